@@ -1,0 +1,44 @@
+//! ROS 2 interface package `socialdrive_msgs`: the Rust side.
+//!
+//! The `.msg` files in `msgs/msg/` are the single source of truth: `build.rs` generates the
+//! structs of [`msg`] from them, and the standard types this package needs ([`std_msgs`],
+//! [`builtin_interfaces`], [`rosgraph_msgs`]) from verbatim upstream copies in
+//! `msgs/std_interfaces/`. Every struct derives serde `Serialize`/`Deserialize` with fields in
+//! `.msg` order, which is CDR wire order (`Vec<T>` = sequence, `[T; N]` = fixed array), so it
+//! works directly as a `ros2-client` message and with [`to_cdr`]/[`from_cdr`].
+//!
+//! Every type implements [`RosMessage`]: its ROS type name, DDS type name, `.msg` fields and
+//! the rosbag2 `ros2msg` schema for MCAP bags.
+
+mod cdr;
+mod ros_message;
+
+pub use cdr::{
+    CdrError, ENCAPSULATION_CDR_BE, ENCAPSULATION_CDR_LE, from_cdr, from_cdr_payload,
+    from_cdr_payload_be, to_cdr, to_cdr_payload,
+};
+pub use ros_message::{RosMessage, TypeInfo, all_types, type_info};
+
+/// Types of package `socialdrive_msgs` (`socialdrive_msgs/msg/*`).
+pub mod msg {
+    include!(concat!(env!("OUT_DIR"), "/socialdrive_msgs.rs"));
+}
+
+/// The standard type `std_msgs/msg/Header`.
+pub mod std_msgs {
+    include!(concat!(env!("OUT_DIR"), "/std_msgs.rs"));
+}
+
+/// The standard type `builtin_interfaces/msg/Time`.
+pub mod builtin_interfaces {
+    include!(concat!(env!("OUT_DIR"), "/builtin_interfaces.rs"));
+}
+
+/// The standard type `rosgraph_msgs/msg/Clock` (the `/clock` topic).
+pub mod rosgraph_msgs {
+    include!(concat!(env!("OUT_DIR"), "/rosgraph_msgs.rs"));
+}
+
+mod registry {
+    include!(concat!(env!("OUT_DIR"), "/registry.rs"));
+}

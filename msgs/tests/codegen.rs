@@ -1,0 +1,77 @@
+//! The build script's `.msg` parser on inputs the real files do not exercise.
+
+#[allow(dead_code)]
+#[path = "../codegen/parse.rs"]
+mod parse;
+
+use parse::{Arity, BaseType, parse_msg};
+
+fn parse(text: &str) -> Result<parse::MsgSpec, String> {
+    parse_msg("pkg_a", "Thing", text, "Thing.msg").map_err(|e| e.to_string())
+}
+
+#[test]
+fn parses_fields_constants_and_arrays() {
+    let spec = parse(
+        "# Top doc.\n\nint16 LIMIT = -3 # a limit\nfloat64 GAIN=0.5\n\
+         other_pkg/Other[<=4] bounded\nLocal[2] fixed\nstring name  # [m] comment\n",
+    )
+    .unwrap();
+    assert_eq!(spec.doc, ["Top doc."]);
+    assert_eq!(spec.constants.len(), 2);
+    assert_eq!(
+        (
+            spec.constants[0].name.as_str(),
+            spec.constants[0].rust_value.as_str()
+        ),
+        ("LIMIT", "-3")
+    );
+    assert_eq!(spec.constants[0].doc, ["a limit"]);
+    assert_eq!(spec.constants[1].rust_value, "0.5");
+    let f = &spec.fields;
+    assert_eq!(f.len(), 3);
+    assert_eq!(f[0].arity, Arity::Sequence);
+    assert_eq!(
+        f[0].base,
+        BaseType::Message {
+            package: "other_pkg".into(),
+            name: "Other".into()
+        }
+    );
+    assert_eq!(f[1].arity, Arity::Fixed(2));
+    assert_eq!(
+        f[1].base,
+        BaseType::Message {
+            package: "pkg_a".into(),
+            name: "Local".into()
+        }
+    );
+    assert_eq!(f[2].base, BaseType::String);
+    assert_eq!(f[2].doc, ["[m] comment"]);
+    let deps: Vec<String> = spec.dependencies().into_iter().collect();
+    assert_eq!(deps, ["other_pkg/Other", "pkg_a/Local"]);
+}
+
+#[test]
+fn rejects_what_it_cannot_generate() {
+    for (text, why) in [
+        ("uint8 x 3\n", "default values"),
+        ("uint8 UPPER_field\n", "not a valid field name"),
+        ("uint8 bad__name\n", "not a valid field name"),
+        ("uint8 type\n", "Rust keyword"),
+        ("uint8 X=256\n", "does not fit uint8"),
+        ("uint32 X=-1\n", "does not fit uint32"),
+        ("string S=abc\n", "not supported"),
+        ("wstring w\n", "wstring"),
+        ("string<=5 s\n", "bounded strings"),
+        ("float64[33] big\n", "outside 1..=32"),
+        ("float64[x] bad\n", "bad array size"),
+        ("lower/case t\n", "not a valid message type"),
+        ("uint8 a\nuint8 a\n", "duplicate"),
+        ("uint8\n", "expected `type name`"),
+    ] {
+        let err = parse(text).expect_err(text);
+        assert!(err.contains(why), "{text:?}: {err}");
+        assert!(err.starts_with("Thing.msg:"), "{err}");
+    }
+}

@@ -39,16 +39,15 @@ pub struct OrientedBox {
     pub axis: Vec2,
     pub half_length: f64,
     pub half_width: f64,
+    /// Radius of the circle that encloses the box [m] (cached: overlap tests start with it).
+    pub bounding_radius: f64,
 }
 
 impl OrientedBox {
     pub fn new(centre: Vec2, heading: f64, length: f64, width: f64) -> Self {
-        Self { centre, axis: unit(heading), half_length: 0.5 * length, half_width: 0.5 * width }
-    }
-
-    /// Radius of the circle that encloses the box [m].
-    pub fn bounding_radius(&self) -> f64 {
-        self.half_length.hypot(self.half_width)
+        let (half_length, half_width) = (0.5 * length, 0.5 * width);
+        let bounding_radius = (half_length * half_length + half_width * half_width).sqrt();
+        Self { centre, axis: unit(heading), half_length, half_width, bounding_radius }
     }
 
     /// Half extent of the box projected on the unit direction `d`.
@@ -68,7 +67,7 @@ impl OrientedBox {
     /// counts as overlapping).
     pub fn overlaps(&self, other: &OrientedBox) -> bool {
         let delta = other.centre - self.centre;
-        let reach = self.bounding_radius() + other.bounding_radius();
+        let reach = self.bounding_radius + other.bounding_radius;
         if delta.norm_squared() > reach * reach {
             return false;
         }

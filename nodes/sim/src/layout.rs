@@ -273,13 +273,21 @@ impl Route {
         self.segments[i].pose(t)
     }
 
-    /// Projects `p` on the route. The closest of the three segments wins; ties go to the
-    /// segment nearest `s_hint` so that points near a junction stay on the piece they were on.
+    /// Projects `p` on the route, near the previous arc length `s_hint`. The closest segment
+    /// wins; ties go to the one nearest `s_hint` so that points near a junction stay on the
+    /// piece they were on.
     pub fn project(&self, p: Vec2, s_hint: f64) -> Projection {
+        // Only segments within reach of the hint can hold the answer (vehicles move < 1 m per
+        // sub-step); skipping the others saves the arc's atan2 on most calls.
+        const REACH: f64 = 10.0;
         let mut best = (f64::INFINITY, 0.0, 0.0, f64::INFINITY);
         for (i, seg) in self.segments.iter().enumerate() {
+            let start = self.offset(i);
+            if s_hint < start - REACH || s_hint > start + seg.length() + REACH {
+                continue;
+            }
             let (t, dist_sq, lateral) = seg.project(p);
-            let s = self.offset(i) + t;
+            let s = start + t;
             let hint_gap = (s - s_hint).abs();
             if dist_sq < best.0 - 1e-9 || (dist_sq <= best.0 + 1e-9 && hint_gap < best.3) {
                 best = (dist_sq, s, lateral, hint_gap);

@@ -164,6 +164,8 @@ pub struct Simulator {
     done: bool,
     sample_every: u64,
     accelerations: Vec<f64>,
+    /// Scratch: each vehicle's box in the current sub-step.
+    bodies: Vec<crate::geometry::OrientedBox>,
     commits: u64,
 }
 
@@ -193,6 +195,7 @@ impl Simulator {
             done: false,
             sample_every,
             accelerations: Vec::new(),
+            bodies: Vec::new(),
             commits: 0,
             config,
         };
@@ -341,12 +344,20 @@ impl Simulator {
 
     /// Runs one policy step: `substeps_per_step` sub-steps driven by `driver`.
     pub fn step(&mut self, driver: &mut dyn AvDriver) -> StepOutcome {
-        let dt = self.config.dt();
-        for _ in 0..self.config.substeps_per_step() {
-            let cmd = self.av().is_some().then(|| driver.drive(self, dt));
-            self.substep(cmd);
+        loop {
+            if let Some(out) = self.advance(driver) {
+                return out;
+            }
         }
-        self.end_step()
+    }
+
+    /// One sub-step driven by `driver`; closes the policy step (and returns its outcome) when
+    /// this sub-step completes it.
+    pub fn advance(&mut self, driver: &mut dyn AvDriver) -> Option<StepOutcome> {
+        let dt = self.config.dt();
+        let cmd = self.av().is_some().then(|| driver.drive(self, dt));
+        self.substep(cmd);
+        (self.substeps % self.config.substeps_per_step() as u64 == 0).then(|| self.end_step())
     }
 
     /// Advances the physics by one sub-step; `av` is the AV's command (ignored without an AV).
@@ -422,13 +433,14 @@ impl Simulator {
 
     fn detect_collisions(&mut self) {
         let n = self.vehicles.len();
+        self.bodies.clear();
+        self.bodies.extend(self.vehicles.iter().map(Vehicle::body));
         for i in 0..n {
-            let bi = self.vehicles[i].body();
             for j in (i + 1)..n {
                 if self.vehicles[i].crashed && self.vehicles[j].crashed {
                     continue;
                 }
-                if bi.overlaps(&self.vehicles[j].body()) {
+                if self.bodies[i].overlaps(&self.bodies[j]) {
                     let av_involved = self.vehicles[i].role == Role::Av || self.vehicles[j].role == Role::Av;
                     if av_involved {
                         self.stats.av_collisions += 1;

@@ -1,0 +1,93 @@
+//! `socialdrive bench sim`: simulator throughput, one thread, random AV actions.
+//!
+//! One policy step is one second simulated at the default rates (15 physics sub-steps). Each
+//! traffic density runs `repeats` times; the table gives the median and the spread.
+
+use serde::Serialize;
+use socialdrive_sim::{ActionDriver, HighLevelAction, SimConfig, Simulator};
+use std::time::Instant;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimBenchRow {
+    /// Traffic density relative to the default (arrival rate and initial HVs).
+    pub density: f64,
+    /// Mean number of vehicles present per policy step.
+    pub mean_vehicles: f64,
+    /// Median policy steps per second over the repeats.
+    pub steps_per_s_median: f64,
+    pub steps_per_s_min: f64,
+    pub steps_per_s_max: f64,
+    /// Policy steps per repeat.
+    pub steps: u64,
+    pub repeats: usize,
+}
+
+/// Steps the simulator for `steps` policy steps with seeded random actions (resetting when an
+/// episode ends); returns (wall seconds, mean vehicles per step).
+fn one_run(config: &SimConfig, steps: u64, seed: u64) -> (f64, f64) {
+    let mut sim = Simulator::new(config.clone()).expect("benchmark config is valid");
+    let mut episode_seed = seed;
+    sim.reset(episode_seed);
+    let mut driver = ActionDriver::new(&sim);
+    let mut x = seed | 1;
+    let mut vehicles = 0usize;
+    let start = Instant::now();
+    for _ in 0..steps {
+        // xorshift: cheap, seeded, and not what is being measured.
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        driver.set_action(HighLevelAction::ALL[(x % 3) as usize]);
+        let out = sim.step(&mut driver);
+        vehicles += sim.vehicles().len();
+        if out.done {
+            episode_seed += 1;
+            sim.reset(episode_seed);
+            driver = ActionDriver::new(&sim);
+        }
+    }
+    (start.elapsed().as_secs_f64(), vehicles as f64 / steps as f64)
+}
+
+pub fn bench_sim(densities: &[f64], steps: u64, repeats: usize) -> Vec<SimBenchRow> {
+    densities
+        .iter()
+        .map(|&density| {
+            let mut config = SimConfig::default();
+            config.traffic = config.traffic.scaled(density);
+            let mut rates = Vec::with_capacity(repeats);
+            let mut mean_vehicles = 0.0;
+            for r in 0..repeats {
+                let (secs, veh) = one_run(&config, steps, 1000 + r as u64);
+                rates.push(steps as f64 / secs);
+                mean_vehicles = veh;
+            }
+            rates.sort_by(f64::total_cmp);
+            SimBenchRow {
+                density,
+                mean_vehicles,
+                steps_per_s_median: median(&rates),
+                steps_per_s_min: rates[0],
+                steps_per_s_max: rates[rates.len() - 1],
+                steps,
+                repeats,
+            }
+        })
+        .collect()
+}
+
+fn median(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) }
+}
+
+pub fn format_table(rows: &[SimBenchRow]) -> String {
+    let mut s = String::from("density  vehicles  policy steps/s (median)  min       max       (steps × repeats)\n");
+    for r in rows {
+        s += &format!(
+            "{:>6.0}×  {:>8.1}  {:>23.0}  {:>8.0}  {:>8.0}  ({} × {})\n",
+            r.density, r.mean_vehicles, r.steps_per_s_median, r.steps_per_s_min, r.steps_per_s_max, r.steps, r.repeats
+        );
+    }
+    s
+}

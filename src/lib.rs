@@ -1,0 +1,5 @@
+//! The `socialdrive` command line: one binary with a subcommand per job.
+pub mod bench;
+pub mod params_args;
+pub mod render;
+pub mod run;

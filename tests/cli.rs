@@ -1,0 +1,38 @@
+//! The main job as a user runs it: `socialdrive run`.
+
+use std::process::Command;
+
+fn run_json(args: &[&str]) -> Vec<serde_json::Value> {
+    let out = Command::new(env!("CARGO_BIN_EXE_socialdrive")).args(["run", "--json"]).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn run_prints_one_record_per_episode_and_a_summary() {
+    let lines = run_json(&["--episodes", "4", "--seed", "10"]);
+    assert_eq!(lines.len(), 5);
+    for (k, rec) in lines[..4].iter().enumerate() {
+        assert_eq!(rec["seed"], 10 + k as u64);
+        let outcome = rec["outcome"].as_str().unwrap();
+        assert!(["arrived", "collided", "timed_out"].contains(&outcome));
+        let steps = rec["steps"].as_u64().unwrap();
+        assert!((1..=20).contains(&steps));
+        assert_eq!(rec["hv_collisions"], 0);
+    }
+    let summary = &lines[4];
+    assert_eq!(summary["episodes"], 4);
+    let rates: f64 = ["arrival_rate", "collision_rate", "timeout_rate"].iter().map(|k| summary[k].as_f64().unwrap()).sum();
+    assert!((rates - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn runs_are_reproducible_and_parameters_change_them() {
+    let a = run_json(&["--episodes", "3"]);
+    let b = run_json(&["--episodes", "3"]);
+    assert_eq!(a, b);
+    // Coordination tendency φ = π/4 changes the returns but not the (rule-based) driving.
+    let c = run_json(&["--episodes", "3", "-p", "reward.phi:=0.7853981633974483"]);
+    assert_ne!(a[0]["episode_return"], c[0]["episode_return"]);
+    assert_eq!(a[0]["steps"], c[0]["steps"]);
+}

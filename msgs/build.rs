@@ -14,10 +14,7 @@ use std::path::{Path, PathBuf};
 const PACKAGES: &[(&str, &str)] = &[
     ("socialdrive_msgs", "msg"),
     ("std_msgs", "std_interfaces/std_msgs/msg"),
-    (
-        "builtin_interfaces",
-        "std_interfaces/builtin_interfaces/msg",
-    ),
+    ("builtin_interfaces", "std_interfaces/builtin_interfaces/msg"),
     ("rosgraph_msgs", "std_interfaces/rosgraph_msgs/msg"),
 ];
 
@@ -46,14 +43,11 @@ fn run() -> Result<(), String> {
         println!("cargo:rerun-if-changed={}", dir.display());
         for path in msg_files(&dir)? {
             println!("cargo:rerun-if-changed={}", path.display());
-            let name = path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .ok_or_else(|| format!("bad file name {}", path.display()))?;
-            let text =
-                std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-            let spec = parse::parse_msg(package, name, &text, &path.display().to_string())
-                .map_err(|e| e.to_string())?;
+            let name =
+                path.file_stem().and_then(|s| s.to_str()).ok_or_else(|| format!("bad file name {}", path.display()))?;
+            let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let spec =
+                parse::parse_msg(package, name, &text, &path.display().to_string()).map_err(|e| e.to_string())?;
             specs.insert(format!("{package}/{name}"), spec);
         }
     }

@@ -42,7 +42,11 @@ pub struct RunSummary {
 
 /// Runs `episodes` episodes from `config.seed`, `config.seed + 1`, … with the rule-based AV,
 /// calling `on_episode` after each.
-pub fn run_rule_based(config: SimConfig, episodes: usize, mut on_episode: impl FnMut(&EpisodeReport)) -> Result<Vec<EpisodeReport>, socialdrive_params::ParamsErrors> {
+pub fn run_rule_based(
+    config: SimConfig,
+    episodes: usize,
+    mut on_episode: impl FnMut(&EpisodeReport),
+) -> Result<Vec<EpisodeReport>, socialdrive_params::ParamsErrors> {
     let base_seed = config.seed;
     let mut sim = Simulator::new(config)?;
     let mut reports = Vec::with_capacity(episodes);
@@ -61,7 +65,13 @@ pub fn run_rule_based(config: SimConfig, episodes: usize, mut on_episode: impl F
                 break out;
             }
         };
-        let outcome = if out.collided { "collided" } else if out.arrived { "arrived" } else { "timed_out" };
+        let outcome = if out.collided {
+            "collided"
+        } else if out.arrived {
+            "arrived"
+        } else {
+            "timed_out"
+        };
         let report = EpisodeReport {
             episode: k as u32,
             seed,
@@ -100,7 +110,15 @@ pub fn format_report(r: &EpisodeReport) -> String {
     let travel = r.travel_time.map_or("      -".to_string(), |t| format!("{t:6.1}s"));
     format!(
         "episode {:>3}  seed {:>6}  {:<9}  steps {:>2}  return {:>7.2}  (R_E {:>7.2}, R_C {:>6.2})  travel {}  mean speed {:4.1} m/s",
-        r.episode, r.seed, r.outcome, r.steps, r.episode_return, r.ego_return, r.coordination_return, travel, r.mean_speed
+        r.episode,
+        r.seed,
+        r.outcome,
+        r.steps,
+        r.episode_return,
+        r.ego_return,
+        r.coordination_return,
+        travel,
+        r.mean_speed
     )
 }
 
@@ -120,7 +138,11 @@ pub fn format_summary(s: &RunSummary) -> String {
 
 /// Runs one rule-based episode from `seed`, capturing a frame at each of `times` [s];
 /// stops early when the episode ends.
-pub fn capture_episode(config: SimConfig, seed: u64, times: &[f64]) -> Result<Vec<crate::render::Frame>, socialdrive_params::ParamsErrors> {
+pub fn capture_episode(
+    config: SimConfig,
+    seed: u64,
+    times: &[f64],
+) -> Result<Vec<crate::render::Frame>, socialdrive_params::ParamsErrors> {
     let mut sim = Simulator::new(config)?;
     sim.reset(seed);
     let mut driver = RuleBasedDriver::new(&sim);

@@ -22,7 +22,8 @@ fn run_prints_one_record_per_episode_and_a_summary() {
     }
     let summary = &lines[4];
     assert_eq!(summary["episodes"], 4);
-    let rates: f64 = ["arrival_rate", "collision_rate", "timeout_rate"].iter().map(|k| summary[k].as_f64().unwrap()).sum();
+    let rates: f64 =
+        ["arrival_rate", "collision_rate", "timeout_rate"].iter().map(|k| summary[k].as_f64().unwrap()).sum();
     assert!((rates - 1.0).abs() < 1e-12);
 }
 

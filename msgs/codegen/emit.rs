@@ -6,8 +6,7 @@ use std::fmt::Write as _;
 use crate::parse::{Arity, BaseType, Field, MsgSpec};
 
 /// rosbag2's separator line before each appended dependency: exactly 80 `=`.
-const SEPARATOR: &str =
-    "================================================================================";
+const SEPARATOR: &str = "================================================================================";
 
 /// All parsed specs, keyed by `pkg/Type` (rosbag2's dependency spelling).
 pub type Specs = BTreeMap<String, MsgSpec>;
@@ -27,24 +26,16 @@ pub fn module_of(package: &str) -> Result<&'static str, String> {
 /// (depth first, a type's dependencies in sorted `pkg/Type` order, as rosbag2's `std::set`
 /// gives them) as `"\n" + 80 '=' + "\nMSG: pkg/Type\n" + text`.
 pub fn schema_text(root: &MsgSpec, specs: &Specs) -> Result<String, String> {
-    fn append(
-        spec: &MsgSpec,
-        specs: &Specs,
-        seen: &mut BTreeSet<String>,
-        depth: usize,
-    ) -> Result<String, String> {
+    fn append(spec: &MsgSpec, specs: &Specs, seen: &mut BTreeSet<String>, depth: usize) -> Result<String, String> {
         if depth == 0 {
-            return Err(format!(
-                "dependency cycle through {}/{}",
-                spec.package, spec.name
-            ));
+            return Err(format!("dependency cycle through {}/{}", spec.package, spec.name));
         }
         let mut out = spec.text.clone();
         for dep in spec.dependencies() {
             if seen.insert(dep.clone()) {
-                let dep_spec = specs.get(&dep).ok_or_else(|| {
-                    format!("{}/{}: unknown dependency `{dep}`", spec.package, spec.name)
-                })?;
+                let dep_spec = specs
+                    .get(&dep)
+                    .ok_or_else(|| format!("{}/{}: unknown dependency `{dep}`", spec.package, spec.name))?;
                 write!(out, "\n{SEPARATOR}\nMSG: {dep}\n").map_err(|e| e.to_string())?;
                 out.push_str(&append(dep_spec, specs, seen, depth - 1)?);
             }
@@ -80,11 +71,7 @@ fn doc_attr(out: &mut String, indent: &str, line: &str) {
             }
         })
         .collect();
-    let _ = writeln!(
-        out,
-        "{indent}#[doc = {:?}]",
-        format!(" {}", linked.join(" "))
-    );
+    let _ = writeln!(out, "{indent}#[doc = {:?}]", format!(" {}", linked.join(" ")));
 }
 
 fn rust_type(field: &Field) -> Result<String, String> {
@@ -108,27 +95,14 @@ fn emit_struct(out: &mut String, spec: &MsgSpec, specs: &Specs) -> Result<(), St
     if !spec.doc.is_empty() {
         doc_attr(out, "", "");
     }
-    doc_attr(
-        out,
-        "",
-        &format!(
-            "ROS 2 type `{type_name}`, generated from `{}.msg`.",
-            spec.name
-        ),
-    );
-    out.push_str(
-        "#[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]\n",
-    );
+    doc_attr(out, "", &format!("ROS 2 type `{type_name}`, generated from `{}.msg`.", spec.name));
+    out.push_str("#[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]\n");
     let _ = writeln!(out, "pub struct {} {{", spec.name);
     for field in &spec.fields {
         for line in &field.doc {
             doc_attr(out, "    ", line);
         }
-        doc_attr(
-            out,
-            "    ",
-            &format!("`.msg`: `{} {}`", field.type_text, field.name),
-        );
+        doc_attr(out, "    ", &format!("`.msg`: `{} {}`", field.type_text, field.name));
         let _ = writeln!(out, "    pub {}: {},", field.name, rust_type(field)?);
     }
     out.push_str("}\n\n");
@@ -139,48 +113,27 @@ fn emit_struct(out: &mut String, spec: &MsgSpec, specs: &Specs) -> Result<(), St
             for line in &c.doc {
                 doc_attr(out, "    ", line);
             }
-            doc_attr(
-                out,
-                "    ",
-                &format!("`.msg`: `{} {}={}`", c.ty.msg, c.name, c.rust_value),
-            );
-            let _ = writeln!(
-                out,
-                "    pub const {}: {} = {};",
-                c.name, c.ty.rust, c.rust_value
-            );
+            doc_attr(out, "    ", &format!("`.msg`: `{} {}={}`", c.ty.msg, c.name, c.rust_value));
+            let _ = writeln!(out, "    pub const {}: {} = {};", c.name, c.ty.rust, c.rust_value);
         }
         out.push_str("}\n\n");
     }
 
-    let fields: Vec<String> = spec
-        .fields
-        .iter()
-        .map(|f| format!("({:?}, {:?})", f.name, f.type_text))
-        .collect();
+    let fields: Vec<String> = spec.fields.iter().map(|f| format!("({:?}, {:?})", f.name, f.type_text)).collect();
     let _ = writeln!(out, "impl crate::RosMessage for {} {{", spec.name);
     let _ = writeln!(out, "    const PACKAGE: &'static str = {:?};", spec.package);
     let _ = writeln!(out, "    const NAME: &'static str = {:?};", spec.name);
     let _ = writeln!(out, "    const TYPE_NAME: &'static str = {type_name:?};");
-    let _ = writeln!(
-        out,
-        "    const FIELDS: &'static [(&'static str, &'static str)] = &[{}];",
-        fields.join(", ")
-    );
+    let _ = writeln!(out, "    const FIELDS: &'static [(&'static str, &'static str)] = &[{}];", fields.join(", "));
     let _ = writeln!(out, "    const MSG_TEXT: &'static str = {:?};", spec.text);
-    let _ = writeln!(
-        out,
-        "    const SCHEMA_TEXT: &'static str = {:?};",
-        schema_text(spec, specs)?
-    );
+    let _ = writeln!(out, "    const SCHEMA_TEXT: &'static str = {:?};", schema_text(spec, specs)?);
     out.push_str("}\n\n");
     Ok(())
 }
 
 /// The body of the Rust module for `package`.
 pub fn emit_package(package: &str, specs: &Specs) -> Result<String, String> {
-    let mut out =
-        format!("// @generated by msgs/build.rs from the `{package}` .msg files. Do not edit.\n\n");
+    let mut out = format!("// @generated by msgs/build.rs from the `{package}` .msg files. Do not edit.\n\n");
     for spec in specs.values().filter(|s| s.package == package) {
         emit_struct(&mut out, spec, specs)?;
     }

@@ -33,18 +33,14 @@ const PRIMITIVES: &[(&str, &str)] = &[
 
 /// Rust keywords that may not be used as field names (the generator does not emit `r#`).
 const RUST_KEYWORDS: &[&str] = &[
-    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
-    "false", "fn", "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut",
-    "pub", "ref", "return", "self", "static", "struct", "super", "trait", "true", "type", "unsafe",
-    "use", "where", "while", "yield", "abstract", "become", "box", "do", "final", "macro",
-    "override", "priv", "try", "typeof", "unsized", "virtual",
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern", "false", "fn",
+    "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self",
+    "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where", "while", "yield", "abstract",
+    "become", "box", "do", "final", "macro", "override", "priv", "try", "typeof", "unsized", "virtual",
 ];
 
 fn primitive(name: &str) -> Option<Primitive> {
-    PRIMITIVES
-        .iter()
-        .find(|(m, _)| *m == name)
-        .map(|&(msg, rust)| Primitive { msg, rust })
+    PRIMITIVES.iter().find(|(m, _)| *m == name).map(|&(msg, rust)| Primitive { msg, rust })
 }
 
 /// The element type of a field.
@@ -130,8 +126,7 @@ impl fmt::Display for ParseError {
 fn is_field_name(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_ascii_lowercase())
-        && s.chars()
-            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        && s.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
         && !s.contains("__")
         && !s.ends_with('_')
 }
@@ -139,21 +134,18 @@ fn is_field_name(s: &str) -> bool {
 fn is_constant_name(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_ascii_uppercase())
-        && s.chars()
-            .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
+        && s.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
 }
 
 fn is_type_name(s: &str) -> bool {
     let mut chars = s.chars();
-    matches!(chars.next(), Some(c) if c.is_ascii_uppercase())
-        && s.chars().all(|c| c.is_ascii_alphanumeric())
+    matches!(chars.next(), Some(c) if c.is_ascii_uppercase()) && s.chars().all(|c| c.is_ascii_alphanumeric())
 }
 
 fn is_package_name(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_ascii_lowercase())
-        && s.chars()
-            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        && s.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
 }
 
 /// Splits `T`, `T[]`, `T[N]`, `T[<=N]` into the element type and arity.
@@ -161,24 +153,16 @@ fn parse_arity(type_text: &str) -> Result<(&str, Arity), String> {
     let Some(open) = type_text.find('[') else {
         return Ok((type_text, Arity::Single));
     };
-    let inner = type_text[open + 1..]
-        .strip_suffix(']')
-        .ok_or_else(|| format!("malformed array type `{type_text}`"))?;
+    let inner = type_text[open + 1..].strip_suffix(']').ok_or_else(|| format!("malformed array type `{type_text}`"))?;
     let arity = if inner.is_empty() {
         Arity::Sequence
     } else if let Some(bound) = inner.strip_prefix("<=") {
-        bound
-            .parse::<usize>()
-            .map_err(|_| format!("bad sequence bound in `{type_text}`"))?;
+        bound.parse::<usize>().map_err(|_| format!("bad sequence bound in `{type_text}`"))?;
         Arity::Sequence
     } else {
-        let n = inner
-            .parse::<usize>()
-            .map_err(|_| format!("bad array size in `{type_text}`"))?;
+        let n = inner.parse::<usize>().map_err(|_| format!("bad array size in `{type_text}`"))?;
         if n == 0 || n > 32 {
-            return Err(format!(
-                "array size {n} in `{type_text}` is outside 1..=32 (serde's array support)"
-            ));
+            return Err(format!("array size {n} in `{type_text}` is outside 1..=32 (serde's array support)"));
         }
         Arity::Fixed(n)
     };
@@ -204,10 +188,7 @@ fn parse_base(elem: &str, package: &str) -> Result<BaseType, String> {
     if !is_package_name(pkg) || !is_type_name(name) {
         return Err(format!("`{elem}` is not a valid message type"));
     }
-    Ok(BaseType::Message {
-        package: pkg.to_string(),
-        name: name.to_string(),
-    })
+    Ok(BaseType::Message { package: pkg.to_string(), name: name.to_string() })
 }
 
 /// Validates a constant's value and renders it as a Rust literal.
@@ -265,11 +246,7 @@ pub fn parse_msg(package: &str, name: &str, text: &str, file: &str) -> Result<Ms
     let mut seen_names = std::collections::BTreeSet::new();
 
     for (i, raw) in text.lines().enumerate() {
-        let err = |message: String| ParseError {
-            file: file.to_string(),
-            line: i + 1,
-            message,
-        };
+        let err = |message: String| ParseError { file: file.to_string(), line: i + 1, message };
         let (code, comment) = match raw.find('#') {
             Some(idx) => (&raw[..idx], Some(&raw[idx..])),
             None => (raw, None),
@@ -297,9 +274,8 @@ pub fn parse_msg(package: &str, name: &str, text: &str, file: &str) -> Result<Ms
             None => block,
         };
 
-        let (type_text, rest) = code
-            .split_once(char::is_whitespace)
-            .ok_or_else(|| err(format!("expected `type name`, got `{code}`")))?;
+        let (type_text, rest) =
+            code.split_once(char::is_whitespace).ok_or_else(|| err(format!("expected `type name`, got `{code}`")))?;
         let rest = rest.trim();
 
         if let Some((cname, value)) = rest.split_once('=') {
@@ -314,12 +290,7 @@ pub fn parse_msg(package: &str, name: &str, text: &str, file: &str) -> Result<Ms
             if !seen_names.insert(cname.to_string()) {
                 return Err(err(format!("duplicate name `{cname}`")));
             }
-            spec.constants.push(Constant {
-                name: cname.to_string(),
-                ty,
-                rust_value,
-                doc,
-            });
+            spec.constants.push(Constant { name: cname.to_string(), ty, rust_value, doc });
             continue;
         }
 
@@ -338,13 +309,7 @@ pub fn parse_msg(package: &str, name: &str, text: &str, file: &str) -> Result<Ms
         }
         let (elem, arity) = parse_arity(type_text).map_err(err)?;
         let base = parse_base(elem, package).map_err(err)?;
-        spec.fields.push(Field {
-            name: fname.to_string(),
-            type_text: type_text.to_string(),
-            base,
-            arity,
-            doc,
-        });
+        spec.fields.push(Field { name: fname.to_string(), type_text: type_text.to_string(), base, arity, doc });
     }
     Ok(spec)
 }

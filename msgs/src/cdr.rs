@@ -56,21 +56,16 @@ impl fmt::Display for CdrError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::MissingHeader { len } => {
-                write!(
-                    f,
-                    "CDR buffer of {len} bytes is shorter than the 4-byte encapsulation header"
-                )
+                write!(f, "CDR buffer of {len} bytes is shorter than the 4-byte encapsulation header")
             }
-            Self::UnsupportedEncapsulation([a, b]) => write!(
-                f,
-                "unsupported CDR encapsulation {a:02x} {b:02x} (expected 00 01 or 00 00, plain CDR)"
-            ),
+            Self::UnsupportedEncapsulation([a, b]) => {
+                write!(f, "unsupported CDR encapsulation {a:02x} {b:02x} (expected 00 01 or 00 00, plain CDR)")
+            }
             Self::Truncated => write!(f, "CDR data ended before the message was complete"),
             Self::Malformed(why) => write!(f, "malformed CDR data: {why}"),
-            Self::TrailingBytes { consumed, trailing } => write!(
-                f,
-                "{trailing} unexpected bytes after a complete {consumed}-byte CDR message"
-            ),
+            Self::TrailingBytes { consumed, trailing } => {
+                write!(f, "{trailing} unexpected bytes after a complete {consumed}-byte CDR message")
+            }
         }
     }
 }
@@ -81,9 +76,7 @@ impl From<cdr_encoding::Error> for CdrError {
     fn from(e: cdr_encoding::Error) -> Self {
         match e {
             cdr_encoding::Error::Eof => Self::Truncated,
-            cdr_encoding::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
-                Self::Truncated
-            }
+            cdr_encoding::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => Self::Truncated,
             other => Self::Malformed(other.to_string()),
         }
     }

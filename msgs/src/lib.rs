@@ -14,8 +14,8 @@ mod cdr;
 mod ros_message;
 
 pub use cdr::{
-    CdrError, ENCAPSULATION_CDR_BE, ENCAPSULATION_CDR_LE, from_cdr, from_cdr_payload,
-    from_cdr_payload_be, to_cdr, to_cdr_payload,
+    CdrError, ENCAPSULATION_CDR_BE, ENCAPSULATION_CDR_LE, from_cdr, from_cdr_payload, from_cdr_payload_be, to_cdr,
+    to_cdr_payload,
 };
 pub use ros_message::{RosMessage, TypeInfo, all_types, type_info};
 

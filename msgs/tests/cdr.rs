@@ -7,8 +7,7 @@ use socialdrive_msgs::msg::*;
 use socialdrive_msgs::rosgraph_msgs::Clock;
 use socialdrive_msgs::std_msgs::Header;
 use socialdrive_msgs::{
-    CdrError, ENCAPSULATION_CDR_LE, RosMessage, from_cdr, from_cdr_payload, from_cdr_payload_be,
-    to_cdr, to_cdr_payload,
+    CdrError, ENCAPSULATION_CDR_LE, RosMessage, from_cdr, from_cdr_payload, from_cdr_payload_be, to_cdr, to_cdr_payload,
 };
 
 /// A value with every field non-default, for round trips.
@@ -17,21 +16,12 @@ trait Sample: Sized {
 }
 
 fn header() -> Header {
-    Header {
-        stamp: Time {
-            sec: 12,
-            nanosec: 345_678_901,
-        },
-        frame_id: "intersection".into(),
-    }
+    Header { stamp: Time { sec: 12, nanosec: 345_678_901 }, frame_id: "intersection".into() }
 }
 
 impl Sample for Time {
     fn sample() -> Self {
-        Time {
-            sec: -2,
-            nanosec: 300_000_000,
-        }
+        Time { sec: -2, nanosec: 300_000_000 }
     }
 }
 impl Sample for Header {
@@ -41,12 +31,7 @@ impl Sample for Header {
 }
 impl Sample for Clock {
     fn sample() -> Self {
-        Clock {
-            clock: Time {
-                sec: 7,
-                nanosec: 66_666_667,
-            },
-        }
+        Clock { clock: Time { sec: 7, nanosec: 66_666_667 } }
     }
 }
 impl Sample for VehicleState {
@@ -67,15 +52,8 @@ impl Sample for VehicleState {
 }
 impl Sample for VehicleStateArray {
     fn sample() -> Self {
-        let av = VehicleState {
-            id: 0,
-            role: VehicleState::ROLE_AV,
-            ..VehicleState::sample()
-        };
-        VehicleStateArray {
-            header: header(),
-            vehicles: vec![av, VehicleState::sample()],
-        }
+        let av = VehicleState { id: 0, role: VehicleState::ROLE_AV, ..VehicleState::sample() };
+        VehicleStateArray { header: header(), vehicles: vec![av, VehicleState::sample()] }
     }
 }
 impl Sample for Position2D {
@@ -87,16 +65,9 @@ impl Sample for HvTrajectory {
     fn sample() -> Self {
         let mut positions = <[Position2D; 20]>::default();
         for (i, p) in positions.iter_mut().take(13).enumerate() {
-            *p = Position2D {
-                x: i as f64 * 0.5,
-                y: -(i as f64),
-            };
+            *p = Position2D { x: i as f64 * 0.5, y: -(i as f64) };
         }
-        HvTrajectory {
-            id: 9,
-            valid: 13,
-            positions,
-        }
+        HvTrajectory { id: 9, valid: 13, positions }
     }
 }
 impl Sample for HvTrajectoryArray {
@@ -104,13 +75,7 @@ impl Sample for HvTrajectoryArray {
         HvTrajectoryArray {
             header: header(),
             sample_period: 1.0 / 15.0,
-            trajectories: vec![
-                HvTrajectory::sample(),
-                HvTrajectory {
-                    id: 4,
-                    ..HvTrajectory::sample()
-                },
-            ],
+            trajectories: vec![HvTrajectory::sample(), HvTrajectory { id: 4, ..HvTrajectory::sample() }],
         }
     }
 }
@@ -146,27 +111,17 @@ impl Sample for HvGroundTruth {
 }
 impl Sample for GroundTruthArray {
     fn sample() -> Self {
-        GroundTruthArray {
-            header: header(),
-            vehicles: vec![HvGroundTruth::sample(); 3],
-        }
+        GroundTruthArray { header: header(), vehicles: vec![HvGroundTruth::sample(); 3] }
     }
 }
 impl Sample for DrivingPrior {
     fn sample() -> Self {
-        DrivingPrior {
-            id: 2,
-            mu: vec![0.5, -1.5, 2.25],
-            sigma: vec![0.1, 0.2, 0.3],
-        }
+        DrivingPrior { id: 2, mu: vec![0.5, -1.5, 2.25], sigma: vec![0.1, 0.2, 0.3] }
     }
 }
 impl Sample for DrivingPriorArray {
     fn sample() -> Self {
-        DrivingPriorArray {
-            header: header(),
-            priors: vec![DrivingPrior::sample(), DrivingPrior::default()],
-        }
+        DrivingPriorArray { header: header(), priors: vec![DrivingPrior::sample(), DrivingPrior::default()] }
     }
 }
 impl Sample for HighLevelAction {
@@ -183,40 +138,22 @@ impl Sample for HighLevelAction {
 }
 impl Sample for ControlCommand {
     fn sample() -> Self {
-        ControlCommand {
-            header: header(),
-            acceleration: -3.0,
-            steering: 0.2,
-        }
+        ControlCommand { header: header(), acceleration: -3.0, steering: 0.2 }
     }
 }
 
 fn roundtrip<T: RosMessage + Sample + PartialEq + std::fmt::Debug + Default>() {
     let value = T::sample();
-    assert_ne!(
-        value,
-        T::default(),
-        "{}: the sample must not be the default",
-        T::TYPE_NAME
-    );
+    assert_ne!(value, T::default(), "{}: the sample must not be the default", T::TYPE_NAME);
     let bytes = to_cdr(&value);
     assert_eq!(bytes[..4], ENCAPSULATION_CDR_LE, "{}", T::TYPE_NAME);
     assert_eq!(from_cdr::<T>(&bytes).unwrap(), value, "{}", T::TYPE_NAME);
     let payload = to_cdr_payload(&value);
     assert_eq!(payload, bytes[4..], "{}", T::TYPE_NAME);
-    assert_eq!(
-        from_cdr_payload::<T>(&payload).unwrap(),
-        value,
-        "{}",
-        T::TYPE_NAME
-    );
+    assert_eq!(from_cdr_payload::<T>(&payload).unwrap(), value, "{}", T::TYPE_NAME);
     // Any truncation is an error, never a panic.
     for len in 0..bytes.len() {
-        assert!(
-            from_cdr::<T>(&bytes[..len]).is_err(),
-            "{} cut to {len} bytes decoded",
-            T::TYPE_NAME
-        );
+        assert!(from_cdr::<T>(&bytes[..len]).is_err(), "{} cut to {len} bytes decoded", T::TYPE_NAME);
     }
 }
 
@@ -228,10 +165,7 @@ fn roundtrip_every_type() {
 #[test]
 fn control_command_hand_computed() {
     let msg = ControlCommand {
-        header: Header {
-            stamp: Time { sec: 1, nanosec: 2 },
-            frame_id: "intersection".into(),
-        },
+        header: Header { stamp: Time { sec: 1, nanosec: 2 }, frame_id: "intersection".into() },
         acceleration: 1.5,
         steering: -0.25,
     };
@@ -254,13 +188,7 @@ fn control_command_hand_computed() {
 #[test]
 fn vehicle_state_array_hand_computed() {
     let msg = VehicleStateArray {
-        header: Header {
-            stamp: Time {
-                sec: 3,
-                nanosec: 500_000_000,
-            },
-            frame_id: "map".into(),
-        },
+        header: Header { stamp: Time { sec: 3, nanosec: 500_000_000 }, frame_id: "map".into() },
         vehicles: vec![VehicleState {
             id: 7,
             role: VehicleState::ROLE_HV,
@@ -304,16 +232,9 @@ fn fixed_arrays_have_no_length_prefix() {
     let bytes = to_cdr_payload(&HvTrajectory::default());
     assert_eq!(bytes.len(), 4 + 1 + 3 + 20 * 16);
     // float32[3] after a Header with an empty frame_id (@0..13), action @13, array @16..28.
-    let action = HighLevelAction {
-        probabilities: [1.0, 0.0, 0.0],
-        ..Default::default()
-    };
+    let action = HighLevelAction { probabilities: [1.0, 0.0, 0.0], ..Default::default() };
     let bytes = to_cdr_payload(&action);
-    assert_eq!(
-        bytes[8..12],
-        [1, 0, 0, 0],
-        "empty string = length 1, then NUL"
-    );
+    assert_eq!(bytes[8..12], [1, 0, 0, 0], "empty string = length 1, then NUL");
     assert_eq!(bytes[16..20], 1.0f32.to_le_bytes());
     assert_eq!(bytes.len(), 16 + 12 + 4 + 4 + 4);
 }
@@ -328,31 +249,16 @@ fn big_endian_accepted() {
         0x00, 0x00, 0x00, 0x02, // frame_id length 1 + NUL
         b'a', 0x00,
     ];
-    let expected = Header {
-        stamp: Time {
-            sec: -1,
-            nanosec: 2,
-        },
-        frame_id: "a".into(),
-    };
+    let expected = Header { stamp: Time { sec: -1, nanosec: 2 }, frame_id: "a".into() };
     assert_eq!(from_cdr::<Header>(&bytes).unwrap(), expected);
-    assert_eq!(
-        from_cdr_payload_be::<Header>(&bytes[4..]).unwrap(),
-        expected
-    );
+    assert_eq!(from_cdr_payload_be::<Header>(&bytes[4..]).unwrap(), expected);
 }
 
 #[test]
 fn header_errors() {
-    assert_eq!(
-        from_cdr::<Time>(&[0x00, 0x01]),
-        Err(CdrError::MissingHeader { len: 2 })
-    );
+    assert_eq!(from_cdr::<Time>(&[0x00, 0x01]), Err(CdrError::MissingHeader { len: 2 }));
     let xcdr2 = [0x00, 0x07, 0x00, 0x00, 1, 0, 0, 0, 2, 0, 0, 0];
-    assert_eq!(
-        from_cdr::<Time>(&xcdr2),
-        Err(CdrError::UnsupportedEncapsulation([0x00, 0x07]))
-    );
+    assert_eq!(from_cdr::<Time>(&xcdr2), Err(CdrError::UnsupportedEncapsulation([0x00, 0x07])));
     let ok = [0x00, 0x01, 0x00, 0x00, 1, 0, 0, 0, 2, 0, 0, 0];
     assert_eq!(from_cdr::<Time>(&ok), Ok(Time { sec: 1, nanosec: 2 }));
 }
@@ -360,31 +266,17 @@ fn header_errors() {
 #[test]
 fn truncated_is_an_error() {
     let bytes = to_cdr(&ControlCommand::sample());
-    assert_eq!(
-        from_cdr::<ControlCommand>(&bytes[..bytes.len() - 1]),
-        Err(CdrError::Truncated)
-    );
-    assert_eq!(
-        from_cdr::<ControlCommand>(&bytes[..4]),
-        Err(CdrError::Truncated)
-    );
-    assert_eq!(
-        from_cdr_payload::<ControlCommand>(&[]),
-        Err(CdrError::Truncated)
-    );
+    assert_eq!(from_cdr::<ControlCommand>(&bytes[..bytes.len() - 1]), Err(CdrError::Truncated));
+    assert_eq!(from_cdr::<ControlCommand>(&bytes[..4]), Err(CdrError::Truncated));
+    assert_eq!(from_cdr_payload::<ControlCommand>(&[]), Err(CdrError::Truncated));
 }
 
 #[test]
 fn absurd_sequence_count_is_an_error_not_an_allocation() {
     // frame_id "" then a claimed 2^32-1 vehicles with no data behind them.
     let mut bytes = ENCAPSULATION_CDR_LE.to_vec();
-    bytes.extend([
-        0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff, 0xff, 0xff,
-    ]);
-    assert_eq!(
-        from_cdr::<VehicleStateArray>(&bytes),
-        Err(CdrError::Truncated)
-    );
+    bytes.extend([0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff, 0xff, 0xff]);
+    assert_eq!(from_cdr::<VehicleStateArray>(&bytes), Err(CdrError::Truncated));
     // Same for a string length.
     let mut bytes = ENCAPSULATION_CDR_LE.to_vec();
     bytes.extend([0, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff, 0xff, 0xff, b'x']);
@@ -397,50 +289,26 @@ fn malformed_values_are_errors() {
     let last = bytes.len() - 1; // `done`, the last byte
     bytes[last] = 2;
     let err = from_cdr::<StepOutcome>(&bytes).unwrap_err();
-    assert!(
-        matches!(err, CdrError::Malformed(ref m) if m.contains("Boolean")),
-        "{err}"
-    );
+    assert!(matches!(err, CdrError::Malformed(ref m) if m.contains("Boolean")), "{err}");
 
-    let mut bytes = to_cdr(&Header {
-        frame_id: "ab".into(),
-        ..Default::default()
-    });
+    let mut bytes = to_cdr(&Header { frame_id: "ab".into(), ..Default::default() });
     bytes[4 + 12] = 0xff; // first byte of frame_id: invalid UTF-8
     let err = from_cdr::<Header>(&bytes).unwrap_err();
-    assert!(
-        matches!(err, CdrError::Malformed(ref m) if m.contains("UTF-8")),
-        "{err}"
-    );
+    assert!(matches!(err, CdrError::Malformed(ref m) if m.contains("UTF-8")), "{err}");
 }
 
 #[test]
 fn trailing_bytes() {
     let mut bytes = to_cdr(&HvGroundTruth::sample()); // 7-byte payload
     bytes.push(0); // 1 byte of end padding, as a DDS writer may add
-    assert_eq!(
-        from_cdr::<HvGroundTruth>(&bytes),
-        Ok(HvGroundTruth::sample())
-    );
+    assert_eq!(from_cdr::<HvGroundTruth>(&bytes), Ok(HvGroundTruth::sample()));
     bytes.extend([0, 0, 0]);
-    assert_eq!(
-        from_cdr::<HvGroundTruth>(&bytes),
-        Err(CdrError::TrailingBytes {
-            consumed: 7,
-            trailing: 4
-        })
-    );
+    assert_eq!(from_cdr::<HvGroundTruth>(&bytes), Err(CdrError::TrailingBytes { consumed: 7, trailing: 4 }));
 }
 
 #[test]
 fn error_messages_are_readable() {
     let msg = CdrError::UnsupportedEncapsulation([0x00, 0x07]).to_string();
-    assert_eq!(
-        msg,
-        "unsupported CDR encapsulation 00 07 (expected 00 01 or 00 00, plain CDR)"
-    );
-    assert_eq!(
-        CdrError::Truncated.to_string(),
-        "CDR data ended before the message was complete"
-    );
+    assert_eq!(msg, "unsupported CDR encapsulation 00 07 (expected 00 01 or 00 00, plain CDR)");
+    assert_eq!(CdrError::Truncated.to_string(), "CDR data ended before the message was complete");
 }

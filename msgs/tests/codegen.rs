@@ -19,33 +19,15 @@ fn parses_fields_constants_and_arrays() {
     .unwrap();
     assert_eq!(spec.doc, ["Top doc."]);
     assert_eq!(spec.constants.len(), 2);
-    assert_eq!(
-        (
-            spec.constants[0].name.as_str(),
-            spec.constants[0].rust_value.as_str()
-        ),
-        ("LIMIT", "-3")
-    );
+    assert_eq!((spec.constants[0].name.as_str(), spec.constants[0].rust_value.as_str()), ("LIMIT", "-3"));
     assert_eq!(spec.constants[0].doc, ["a limit"]);
     assert_eq!(spec.constants[1].rust_value, "0.5");
     let f = &spec.fields;
     assert_eq!(f.len(), 3);
     assert_eq!(f[0].arity, Arity::Sequence);
-    assert_eq!(
-        f[0].base,
-        BaseType::Message {
-            package: "other_pkg".into(),
-            name: "Other".into()
-        }
-    );
+    assert_eq!(f[0].base, BaseType::Message { package: "other_pkg".into(), name: "Other".into() });
     assert_eq!(f[1].arity, Arity::Fixed(2));
-    assert_eq!(
-        f[1].base,
-        BaseType::Message {
-            package: "pkg_a".into(),
-            name: "Local".into()
-        }
-    );
+    assert_eq!(f[1].base, BaseType::Message { package: "pkg_a".into(), name: "Local".into() });
     assert_eq!(f[2].base, BaseType::String);
     assert_eq!(f[2].doc, ["[m] comment"]);
     let deps: Vec<String> = spec.dependencies().into_iter().collect();

@@ -24,10 +24,7 @@ fn all_types_listed() {
     let files: Vec<String> = all_msg_files().keys().cloned().collect();
     let mut from_types: Vec<String> = listed.iter().map(|t| t.replace("/msg/", "/")).collect();
     from_types.sort_unstable();
-    assert_eq!(
-        from_types, files,
-        "every .msg file has exactly one Rust type"
-    );
+    assert_eq!(from_types, files, "every .msg file has exactly one Rust type");
 }
 
 fn type_name_of<T: RosMessage>() -> &'static str {
@@ -39,10 +36,7 @@ fn fields_match_msg_files() {
     fn check<T: RosMessage>() {
         let files = all_msg_files();
         let file = &files[&key_of::<T>()];
-        let generated: Vec<(String, String)> = T::FIELDS
-            .iter()
-            .map(|(n, t)| (n.to_string(), t.to_string()))
-            .collect();
+        let generated: Vec<(String, String)> = T::FIELDS.iter().map(|(n, t)| (n.to_string(), t.to_string())).collect();
         assert_eq!(generated, file.fields, "{}", T::TYPE_NAME);
         assert_eq!(T::MSG_TEXT, file.text, "{}", T::TYPE_NAME);
     }
@@ -66,11 +60,7 @@ fn expected_shape(ty: &str, package: &str, files: &BTreeMap<String, MsgFile>) ->
         "float64" => Shape::Prim("f64"),
         "string" => Shape::Str,
         nested => {
-            let key = if nested.contains('/') {
-                nested.to_string()
-            } else {
-                format!("{package}/{nested}")
-            };
+            let key = if nested.contains('/') { nested.to_string() } else { format!("{package}/{nested}") };
             struct_shape(&key, files)
         }
     };
@@ -100,12 +90,7 @@ fn struct_shape(key: &str, files: &BTreeMap<String, MsgFile>) -> Shape {
 fn rust_wire_shape_matches_msg_files() {
     fn check<T: RosMessage>() {
         let files = all_msg_files();
-        assert_eq!(
-            shape_of::<T>(),
-            struct_shape(&key_of::<T>(), &files),
-            "{}",
-            T::TYPE_NAME
-        );
+        assert_eq!(shape_of::<T>(), struct_shape(&key_of::<T>(), &files), "{}", T::TYPE_NAME);
     }
     for_each_type!(check);
 }
@@ -114,10 +99,7 @@ fn rust_wire_shape_matches_msg_files() {
 fn wire_shape_spot_check() {
     // One shape spelled out by hand, so the probe itself is checked too.
     use socialdrive_msgs::msg::HvTrajectory;
-    let position = Shape::Struct(
-        "Position2D",
-        vec![("x", Shape::Prim("f64")), ("y", Shape::Prim("f64"))],
-    );
+    let position = Shape::Struct("Position2D", vec![("x", Shape::Prim("f64")), ("y", Shape::Prim("f64"))]);
     let expected = Shape::Struct(
         "HvTrajectory",
         vec![
@@ -133,12 +115,7 @@ fn wire_shape_spot_check() {
 fn schema_text_matches_rosbag2_algorithm() {
     fn check<T: RosMessage>() {
         let files = all_msg_files();
-        assert_eq!(
-            T::schema_text(),
-            rosbag2_full_text(&key_of::<T>(), &files),
-            "{}",
-            T::TYPE_NAME
-        );
+        assert_eq!(T::schema_text(), rosbag2_full_text(&key_of::<T>(), &files), "{}", T::TYPE_NAME);
     }
     for_each_type!(check);
 }
@@ -169,10 +146,7 @@ fn clock_schema_exact() {
 
 /// The `MSG:` lines of a schema, in order.
 fn msg_lines(schema: &str) -> Vec<&str> {
-    schema
-        .lines()
-        .filter_map(|l| l.strip_prefix("MSG: "))
-        .collect()
+    schema.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect()
 }
 
 #[test]
@@ -181,25 +155,13 @@ fn schema_dependency_order() {
     // Sorted per level (rosbag2's std::set), depth first, each once.
     assert_eq!(
         msg_lines(VehicleStateArray::schema_text()),
-        [
-            "socialdrive_msgs/VehicleState",
-            "std_msgs/Header",
-            "builtin_interfaces/Time"
-        ]
+        ["socialdrive_msgs/VehicleState", "std_msgs/Header", "builtin_interfaces/Time"]
     );
     assert_eq!(
         msg_lines(HvTrajectoryArray::schema_text()),
-        [
-            "socialdrive_msgs/HvTrajectory",
-            "socialdrive_msgs/Position2D",
-            "std_msgs/Header",
-            "builtin_interfaces/Time"
-        ]
+        ["socialdrive_msgs/HvTrajectory", "socialdrive_msgs/Position2D", "std_msgs/Header", "builtin_interfaces/Time"]
     );
-    assert_eq!(
-        msg_lines(StepOutcome::schema_text()),
-        ["std_msgs/Header", "builtin_interfaces/Time"]
-    );
+    assert_eq!(msg_lines(StepOutcome::schema_text()), ["std_msgs/Header", "builtin_interfaces/Time"]);
     assert!(msg_lines(VehicleState::schema_text()).is_empty());
     // Every separator is exactly 80 '=' and is preceded by a blank line.
     let schema = VehicleStateArray::schema_text();
@@ -214,14 +176,8 @@ fn schema_dependency_order() {
 fn names() {
     use socialdrive_msgs::msg::VehicleStateArray;
     use socialdrive_msgs::std_msgs::Header;
-    assert_eq!(
-        VehicleStateArray::TYPE_NAME,
-        "socialdrive_msgs/msg/VehicleStateArray"
-    );
-    assert_eq!(
-        VehicleStateArray::dds_type_name(),
-        "socialdrive_msgs::msg::dds_::VehicleStateArray_"
-    );
+    assert_eq!(VehicleStateArray::TYPE_NAME, "socialdrive_msgs/msg/VehicleStateArray");
+    assert_eq!(VehicleStateArray::dds_type_name(), "socialdrive_msgs::msg::dds_::VehicleStateArray_");
     assert_eq!(Header::TYPE_NAME, "std_msgs/msg/Header");
     assert_eq!(Header::dds_type_name(), "std_msgs::msg::dds_::Header_");
     fn registry_agrees<T: RosMessage>() {
@@ -232,54 +188,29 @@ fn names() {
     }
     for_each_type!(registry_agrees);
     assert!(type_info("socialdrive_msgs/msg/Nope").is_none());
-    assert!(
-        type_info("std_msgs/Header").is_none(),
-        "only the pkg/msg/Type spelling is a type name"
-    );
+    assert!(type_info("std_msgs/Header").is_none(), "only the pkg/msg/Type spelling is a type name");
 }
 
 #[test]
 fn constants() {
     assert_eq!((VehicleState::ROLE_AV, VehicleState::ROLE_HV), (0, 1));
     assert_eq!(
-        (
-            HvGroundTruth::STYLE_AGGRESSIVE,
-            HvGroundTruth::STYLE_MODERATE,
-            HvGroundTruth::STYLE_CONSERVATIVE
-        ),
+        (HvGroundTruth::STYLE_AGGRESSIVE, HvGroundTruth::STYLE_MODERATE, HvGroundTruth::STYLE_CONSERVATIVE),
         (0, 1, 2)
     );
     assert_eq!(
-        (
-            HvGroundTruth::INTENTION_LEFT,
-            HvGroundTruth::INTENTION_STRAIGHT,
-            HvGroundTruth::INTENTION_RIGHT
-        ),
+        (HvGroundTruth::INTENTION_LEFT, HvGroundTruth::INTENTION_STRAIGHT, HvGroundTruth::INTENTION_RIGHT),
         (0, 1, 2)
     );
-    assert_eq!(
-        (
-            HighLevelAction::SLOW_DOWN,
-            HighLevelAction::CRUISE,
-            HighLevelAction::SPEED_UP
-        ),
-        (0, 1, 2)
-    );
+    assert_eq!((HighLevelAction::SLOW_DOWN, HighLevelAction::CRUISE, HighLevelAction::SPEED_UP), (0, 1, 2));
     // The same constants, read from the files.
     let files = all_msg_files();
     let consts = |k: &str| -> Vec<(String, String, String)> { files[k].constants.clone() };
     let s = |a: &str, b: &str, c: &str| (a.to_string(), b.to_string(), c.to_string());
-    assert_eq!(
-        consts("socialdrive_msgs/VehicleState"),
-        [s("uint8", "ROLE_AV", "0"), s("uint8", "ROLE_HV", "1")]
-    );
+    assert_eq!(consts("socialdrive_msgs/VehicleState"), [s("uint8", "ROLE_AV", "0"), s("uint8", "ROLE_HV", "1")]);
     assert_eq!(
         consts("socialdrive_msgs/HighLevelAction"),
-        [
-            s("uint8", "SLOW_DOWN", "0"),
-            s("uint8", "CRUISE", "1"),
-            s("uint8", "SPEED_UP", "2")
-        ]
+        [s("uint8", "SLOW_DOWN", "0"), s("uint8", "CRUISE", "1"), s("uint8", "SPEED_UP", "2")]
     );
     assert_eq!(consts("socialdrive_msgs/HvGroundTruth").len(), 6);
 }
@@ -288,11 +219,8 @@ fn constants() {
 fn cmake_lists_every_msg_file() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let cmake = std::fs::read_to_string(dir.join("CMakeLists.txt")).unwrap();
-    let mut listed: Vec<String> = cmake
-        .split('"')
-        .filter(|s| s.starts_with("msg/") && s.ends_with(".msg"))
-        .map(str::to_string)
-        .collect();
+    let mut listed: Vec<String> =
+        cmake.split('"').filter(|s| s.starts_with("msg/") && s.ends_with(".msg")).map(str::to_string).collect();
     listed.sort();
     let mut on_disk: Vec<String> = all_msg_files()
         .values()
@@ -323,8 +251,5 @@ fn package_xml() {
         assert!(xml.contains(needle), "package.xml lacks {needle}");
     }
     let version = format!("<version>{}</version>", env!("CARGO_PKG_VERSION"));
-    assert!(
-        xml.contains(&version),
-        "package.xml version differs from the crate's"
-    );
+    assert!(xml.contains(&version), "package.xml version differs from the crate's");
 }

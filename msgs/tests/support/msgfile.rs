@@ -6,8 +6,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 pub const PRIMITIVES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string",
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+    "uint64", "string",
 ];
 
 /// One `.msg` file as read by the tests.
@@ -56,16 +56,7 @@ fn read_dir(package: &str, dir: &Path, out: &mut BTreeMap<String, MsgFile>) {
             }
         }
         let key = format!("{package}/{name}");
-        out.insert(
-            key,
-            MsgFile {
-                package: package.to_string(),
-                name,
-                text,
-                fields,
-                constants,
-            },
-        );
+        out.insert(key, MsgFile { package: package.to_string(), name, text, fields, constants });
     }
 }
 
@@ -75,11 +66,7 @@ pub fn all_msg_files() -> BTreeMap<String, MsgFile> {
     let mut out = BTreeMap::new();
     read_dir("socialdrive_msgs", &root.join("msg"), &mut out);
     for pkg in ["std_msgs", "builtin_interfaces", "rosgraph_msgs"] {
-        read_dir(
-            pkg,
-            &root.join("std_interfaces").join(pkg).join("msg"),
-            &mut out,
-        );
+        read_dir(pkg, &root.join("std_interfaces").join(pkg).join("msg"), &mut out);
     }
     out
 }
@@ -99,9 +86,7 @@ pub fn rosbag2_dependencies(text: &str, package: &str) -> BTreeSet<String> {
     let mut deps = BTreeSet::new();
     for line in text.lines() {
         let line = line.trim_start();
-        let token_len = line
-            .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '/'))
-            .unwrap_or(line.len());
+        let token_len = line.find(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '/')).unwrap_or(line.len());
         if token_len == 0 {
             continue;
         }
@@ -116,11 +101,7 @@ pub fn rosbag2_dependencies(text: &str, package: &str) -> BTreeSet<String> {
         if !rest.starts_with(char::is_whitespace) || PRIMITIVES.contains(&token) {
             continue;
         }
-        deps.insert(if token.contains('/') {
-            token.to_string()
-        } else {
-            format!("{package}/{token}")
-        });
+        deps.insert(if token.contains('/') { token.to_string() } else { format!("{package}/{token}") });
     }
     deps
 }

@@ -50,18 +50,14 @@ struct SeqProbe<'b> {
 
 impl<'de> SeqAccess<'de> for SeqProbe<'_> {
     type Error = ProbeError;
-    fn next_element_seed<S: DeserializeSeed<'de>>(
-        &mut self,
-        seed: S,
-    ) -> Result<Option<S::Value>, ProbeError> {
+    fn next_element_seed<S: DeserializeSeed<'de>>(&mut self, seed: S) -> Result<Option<S::Value>, ProbeError> {
         if self.remaining == 0 {
             return Ok(None);
         }
         self.remaining -= 1;
         let mut slot = None;
         let value = seed.deserialize(Probe { out: &mut slot })?;
-        self.shapes
-            .push(slot.ok_or_else(|| ProbeError("element recorded nothing".into()))?);
+        self.shapes.push(slot.ok_or_else(|| ProbeError("element recorded nothing".into()))?);
         Ok(Some(value))
     }
     fn size_hint(&self) -> Option<usize> {
@@ -129,31 +125,16 @@ impl<'de> de::Deserializer<'de> for Probe<'_> {
 
     fn deserialize_seq<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, ProbeError> {
         let mut shapes = Vec::new();
-        let value = visitor.visit_seq(SeqProbe {
-            remaining: 1,
-            shapes: &mut shapes,
-        })?;
-        let elem = shapes
-            .pop()
-            .ok_or_else(|| ProbeError("sequence element not read".into()))?;
+        let value = visitor.visit_seq(SeqProbe { remaining: 1, shapes: &mut shapes })?;
+        let elem = shapes.pop().ok_or_else(|| ProbeError("sequence element not read".into()))?;
         *self.out = Some(Shape::Seq(Box::new(elem)));
         Ok(value)
     }
 
-    fn deserialize_tuple<V: Visitor<'de>>(
-        self,
-        len: usize,
-        visitor: V,
-    ) -> Result<V::Value, ProbeError> {
+    fn deserialize_tuple<V: Visitor<'de>>(self, len: usize, visitor: V) -> Result<V::Value, ProbeError> {
         let mut shapes = Vec::new();
-        let value = visitor.visit_seq(SeqProbe {
-            remaining: len,
-            shapes: &mut shapes,
-        })?;
-        let first = shapes
-            .first()
-            .cloned()
-            .ok_or_else(|| ProbeError("empty array".into()))?;
+        let value = visitor.visit_seq(SeqProbe { remaining: len, shapes: &mut shapes })?;
+        let first = shapes.first().cloned().ok_or_else(|| ProbeError("empty array".into()))?;
         if shapes.len() != len || shapes.iter().any(|s| *s != first) {
             return Err(ProbeError("array elements differ in shape".into()));
         }
@@ -168,14 +149,8 @@ impl<'de> de::Deserializer<'de> for Probe<'_> {
         visitor: V,
     ) -> Result<V::Value, ProbeError> {
         let mut shapes = Vec::new();
-        let value = visitor.visit_seq(SeqProbe {
-            remaining: fields.len(),
-            shapes: &mut shapes,
-        })?;
-        *self.out = Some(Shape::Struct(
-            name,
-            fields.iter().copied().zip(shapes).collect(),
-        ));
+        let value = visitor.visit_seq(SeqProbe { remaining: fields.len(), shapes: &mut shapes })?;
+        *self.out = Some(Shape::Struct(name, fields.iter().copied().zip(shapes).collect()));
         Ok(value)
     }
 

@@ -23,16 +23,8 @@ pub struct ParamsError {
 
 impl ParamsError {
     /// Builds an error from its three parts.
-    pub fn new(
-        source_name: impl Into<String>,
-        key: impl Into<String>,
-        message: impl Into<String>,
-    ) -> Self {
-        Self {
-            source_name: source_name.into(),
-            key: key.into(),
-            message: message.into(),
-        }
+    pub fn new(source_name: impl Into<String>, key: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { source_name: source_name.into(), key: key.into(), message: message.into() }
     }
 }
 
@@ -43,11 +35,7 @@ impl fmt::Display for ParamsError {
             return f.write_str(&self.message);
         }
         write!(f, "parameter `{}`", self.key)?;
-        if self.message.starts_with("= ") {
-            write!(f, " {}", self.message)
-        } else {
-            write!(f, ": {}", self.message)
-        }
+        if self.message.starts_with("= ") { write!(f, " {}", self.message) } else { write!(f, ": {}", self.message) }
     }
 }
 

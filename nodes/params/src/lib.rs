@@ -24,7 +24,6 @@ mod validate;
 
 pub use error::{ParamsError, ParamsErrors};
 pub use load::{
-    DEFAULTS_SOURCE, NO_FILES, OVERRIDE_SOURCE, STRING_SOURCE, from_yaml_str, load, node_matches,
-    to_params_yaml,
+    DEFAULTS_SOURCE, NO_FILES, OVERRIDE_SOURCE, STRING_SOURCE, from_yaml_str, load, node_matches, to_params_yaml,
 };
 pub use validate::{Validate, Validator};

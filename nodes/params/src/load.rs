@@ -26,11 +26,7 @@ struct Tree {
 }
 
 fn join(prefix: &str, key: &str) -> String {
-    if prefix.is_empty() {
-        key.to_owned()
-    } else {
-        format!("{prefix}.{key}")
-    }
+    if prefix.is_empty() { key.to_owned() } else { format!("{prefix}.{key}") }
 }
 
 fn key_string(k: &Value) -> Option<String> {
@@ -44,13 +40,7 @@ fn key_string(k: &Value) -> Option<String> {
 
 /// Deep-merges `src` into `dst` (maps key by key, anything else replaces), recording the source
 /// of each written key in `prov` when given.
-fn merge(
-    dst: &mut Mapping,
-    prefix: &str,
-    src: Mapping,
-    source: &str,
-    mut prov: Option<&mut BTreeMap<String, String>>,
-) {
+fn merge(dst: &mut Mapping, prefix: &str, src: Mapping, source: &str, mut prov: Option<&mut BTreeMap<String, String>>) {
     for (k, v) in src {
         let ks = key_string(&k).unwrap_or_default();
         let full = join(prefix, &ks);
@@ -85,11 +75,7 @@ fn merge(
 /// Splits a dotted key into its non-empty segments.
 fn split_key(key: &str) -> Option<Vec<&str>> {
     let segs: Vec<&str> = key.split('.').collect();
-    if segs.iter().any(|s| s.is_empty()) {
-        None
-    } else {
-        Some(segs)
-    }
+    if segs.iter().any(|s| s.is_empty()) { None } else { Some(segs) }
 }
 
 /// Wraps `value` in maps so that it sits at `segs` (`["a", "b"]`, v -> `{a: {b: v}}`).
@@ -113,19 +99,12 @@ fn normalize(m: Mapping, source: &str, prefix: &str) -> Result<Mapping, ParamsEr
             return Err(ParamsError::new(
                 source,
                 prefix,
-                format!(
-                    "parameter names must be strings, found key {}",
-                    short_yaml(&k)
-                ),
+                format!("parameter names must be strings, found key {}", short_yaml(&k)),
             ));
         };
         let full = join(prefix, &ks);
         let Some(segs) = split_key(&ks) else {
-            return Err(ParamsError::new(
-                source,
-                full,
-                "empty segment in dotted parameter name",
-            ));
+            return Err(ParamsError::new(source, full, "empty segment in dotted parameter name"));
         };
         let v = match v {
             Value::Mapping(inner) => Value::Mapping(normalize(inner, source, &full)?),
@@ -137,9 +116,7 @@ fn normalize(m: Mapping, source: &str, prefix: &str) -> Result<Mapping, ParamsEr
 }
 
 fn short_yaml(v: &Value) -> String {
-    serde_norway::to_string(v)
-        .map(|s| s.trim_end().to_owned())
-        .unwrap_or_else(|_| "?".into())
+    serde_norway::to_string(v).map(|s| s.trim_end().to_owned()).unwrap_or_else(|_| "?".into())
 }
 
 /// True if `text` matches glob `pat`, where `*` matches any run of characters.
@@ -223,10 +200,7 @@ impl Loader {
                 self.errors.push(ParamsError::new(
                     source,
                     "",
-                    format!(
-                        "top level must be a map of node names (e.g. `/**:`), found {}",
-                        kind(&other)
-                    ),
+                    format!("top level must be a map of node names (e.g. `/**:`), found {}", kind(&other)),
                 ));
                 return;
             }
@@ -268,10 +242,7 @@ impl Loader {
             return Err(ParamsError::new(
                 source,
                 "",
-                format!(
-                    "node entry `{name}`: unexpected key {} beside `ros__parameters`",
-                    short_yaml(k)
-                ),
+                format!("node entry `{name}`: unexpected key {} beside `ros__parameters`", short_yaml(k)),
             ));
         }
         let mut params = match params {
@@ -281,16 +252,11 @@ impl Loader {
                 return Err(ParamsError::new(
                     source,
                     "",
-                    format!(
-                        "node entry `{name}`: `ros__parameters` must be a map, found {}",
-                        kind(&other)
-                    ),
+                    format!("node entry `{name}`: `ros__parameters` must be a map, found {}", kind(&other)),
                 ));
             }
         };
-        params
-            .apply_merge()
-            .map_err(|e| ParamsError::new(source, "", format!("node entry `{name}`: {e}")))?;
+        params.apply_merge().map_err(|e| ParamsError::new(source, "", format!("node entry `{name}`: {e}")))?;
         match params {
             Value::Mapping(p) => normalize(p, source, ""),
             _ => Ok(Mapping::new()),
@@ -314,11 +280,7 @@ impl Loader {
         let parsed = match parsed {
             Ok(Value::Mapping(m)) => normalize(m, OVERRIDE_SOURCE, key).map(Value::Mapping),
             Ok(v) => Ok(v),
-            Err(e) => Err(ParamsError::new(
-                OVERRIDE_SOURCE,
-                key,
-                format!("cannot parse value `{value}` as YAML: {e}"),
-            )),
+            Err(e) => Err(ParamsError::new(OVERRIDE_SOURCE, key, format!("cannot parse value `{value}` as YAML: {e}"))),
         };
         match parsed {
             Ok(v) => self.add(nest(&segs, v), OVERRIDE_SOURCE),
@@ -386,11 +348,7 @@ fn kind(v: &Value) -> &'static str {
 }
 
 fn absolute(node_fqn: &str) -> String {
-    if node_fqn.starts_with('/') {
-        node_fqn.to_owned()
-    } else {
-        format!("/{node_fqn}")
-    }
+    if node_fqn.starts_with('/') { node_fqn.to_owned() } else { format!("/{node_fqn}") }
 }
 
 /// Loads one node's parameters into `T`.
@@ -417,11 +375,7 @@ pub fn load<T: DeserializeOwned + Default + Validate>(
         let name = path.display().to_string();
         match std::fs::read_to_string(path) {
             Ok(text) => loader.add_text(&text, &name, &fqn),
-            Err(e) => loader.errors.push(ParamsError::new(
-                name,
-                "",
-                format!("cannot read params file: {e}"),
-            )),
+            Err(e) => loader.errors.push(ParamsError::new(name, "", format!("cannot read params file: {e}"))),
         }
     }
     for (k, v) in overrides {
@@ -449,10 +403,7 @@ pub fn to_params_yaml<T: Serialize>(value: &T) -> Result<String, ParamsError> {
     let err = |m: String| ParamsError::new("<serialize>", "", m);
     let params = serde_norway::to_value(value).map_err(|e| err(e.to_string()))?;
     if !matches!(params, Value::Mapping(_)) {
-        return Err(err(format!(
-            "config must serialize to a map, not {}",
-            kind(&params)
-        )));
+        return Err(err(format!("config must serialize to a map, not {}", kind(&params))));
     }
     let mut node = Mapping::new();
     node.insert("ros__parameters".into(), params);

@@ -20,11 +20,7 @@ pub struct Validator {
 }
 
 fn unit_suffix(unit: &str) -> String {
-    if unit.is_empty() {
-        String::new()
-    } else {
-        format!(" [{unit}]")
-    }
+    if unit.is_empty() { String::new() } else { format!(" [{unit}]") }
 }
 
 impl Validator {
@@ -64,10 +60,7 @@ impl Validator {
     pub fn positive(&mut self, key: &str, value: f64, unit: &str) {
         if !(value.is_finite() && value > 0.0) {
             let fin = if value.is_finite() { "" } else { "finite and " };
-            self.push(
-                key,
-                format!("= {value}: must be {fin}> 0{}", unit_suffix(unit)),
-            );
+            self.push(key, format!("= {value}: must be {fin}> 0{}", unit_suffix(unit)));
         }
     }
 
@@ -75,10 +68,7 @@ impl Validator {
     pub fn non_negative(&mut self, key: &str, value: f64, unit: &str) {
         if !(value.is_finite() && value >= 0.0) {
             let fin = if value.is_finite() { "" } else { "finite and " };
-            self.push(
-                key,
-                format!("= {value}: must be {fin}>= 0{}", unit_suffix(unit)),
-            );
+            self.push(key, format!("= {value}: must be {fin}>= 0{}", unit_suffix(unit)));
         }
     }
 
@@ -86,13 +76,7 @@ impl Validator {
     pub fn in_range(&mut self, key: &str, value: f64, lo: f64, hi: f64, unit: &str) {
         if !(value.is_finite() && lo <= value && value <= hi) {
             let fin = if value.is_finite() { "" } else { "finite and " };
-            self.push(
-                key,
-                format!(
-                    "= {value}: must be {fin}in [{lo}, {hi}]{}",
-                    unit_suffix(unit)
-                ),
-            );
+            self.push(key, format!("= {value}: must be {fin}in [{lo}, {hi}]{}", unit_suffix(unit)));
         }
     }
 
@@ -125,11 +109,7 @@ impl Validator {
             Err(self
                 .errors
                 .into_iter()
-                .map(|(key, message)| ParamsError {
-                    source_name: source_name.to_owned(),
-                    key,
-                    message,
-                })
+                .map(|(key, message)| ParamsError { source_name: source_name.to_owned(), key, message })
                 .collect())
         }
     }

@@ -116,11 +116,7 @@ fn travel_time(d: f64, v: f64, a: f64, v_max: f64) -> f64 {
     let v_max = v_max.max(v).max(0.1);
     let t_ramp = (v_max - v) / a;
     let d_ramp = v * t_ramp + 0.5 * a * t_ramp * t_ramp;
-    if d <= d_ramp {
-        (-v + (v * v + 2.0 * a * d).sqrt()) / a
-    } else {
-        t_ramp + (d - d_ramp) / v_max
-    }
+    if d <= d_ramp { (-v + (v * v + 2.0 * a * d).sqrt()) / a } else { t_ramp + (d - d_ramp) / v_max }
 }
 
 /// The nearest vehicle ahead on vehicle `i`'s own path (same route, a shared approach before
@@ -133,14 +129,14 @@ pub fn path_leader(ctx: &Context, vehicles: &[Vehicle], i: usize) -> Option<Lead
             continue;
         }
         let centre_gap = match ctx.table.relation(me.route, other.route) {
-            Relation::Same => (other.s > me.s).then(|| other.s - me.s),
+            Relation::Same => (other.s > me.s).then_some(other.s - me.s),
             Relation::Diverge { a_until, b_until } => {
-                (me.s < a_until && other.s > me.s && other.s < b_until).then(|| other.s - me.s)
+                (me.s < a_until && other.s > me.s && other.s < b_until).then_some(other.s - me.s)
             }
             Relation::Conflict(Zone { merge: true, .. }) => {
                 let u_other = other.s - ctx.layout.route(other.route).exit_start;
                 let u_me = me.s - ctx.layout.route(me.route).exit_start;
-                (u_other >= 0.0 && u_other > u_me).then(|| u_other - u_me)
+                (u_other >= 0.0 && u_other > u_me).then_some(u_other - u_me)
             }
             _ => None,
         };
@@ -255,11 +251,9 @@ pub fn decide(ctx: &Context, vehicles: &[Vehicle], i: usize) -> Decision {
                 committed = me.s >= stop_line - cfg.stop_margin - braking_distance - cfg.commit_buffer;
             }
         }
-        if committed {
-            if let Some(z_in) = blocked_zone_ahead(vehicles, ctx, i) {
-                yielding = true;
-                leader = Leader::nearest(leader, Some(stop_point(me, z_in - cfg.stop_margin)));
-            }
+        if committed && let Some(z_in) = blocked_zone_ahead(vehicles, ctx, i) {
+            yielding = true;
+            leader = Leader::nearest(leader, Some(stop_point(me, z_in - cfg.stop_margin)));
         }
     }
     let acceleration = p.acceleration(me.state.speed, leader).clamp(-cfg.max_braking, p.max_acceleration);

@@ -328,7 +328,14 @@ impl Validate for SimConfig {
             v.in_range("initial_probability", t.initial_probability, 0.0, 1.0, "");
             let [near, far] = t.initial_distance_range;
             v.non_negative("initial_distance_range[0]", near, "m");
-            v.check("initial_distance_range", near <= far && far <= self.layout.approach_length, format!("= [{near}, {far}]: need 0 <= nearest <= farthest <= layout.approach_length ({})", self.layout.approach_length));
+            v.check(
+                "initial_distance_range",
+                near <= far && far <= self.layout.approach_length,
+                format!(
+                    "= [{near}, {far}]: need 0 <= nearest <= farthest <= layout.approach_length ({})",
+                    self.layout.approach_length
+                ),
+            );
             v.in_range("spawn_distance", t.spawn_distance, 0.0, self.layout.approach_length, "m");
             v.in_range("despawn_distance", t.despawn_distance, 0.0, self.layout.exit_length, "m");
             v.non_negative("spawn_speed_mean", t.spawn_speed_mean, "m/s");
@@ -347,7 +354,8 @@ impl Validate for SimConfig {
             v.check("target_speeds", !a.target_speeds.is_empty(), "must list at least one speed");
             v.check(
                 "target_speeds",
-                a.target_speeds.iter().all(|s| s.is_finite() && *s >= 0.0) && a.target_speeds.windows(2).all(|w| w[0] < w[1]),
+                a.target_speeds.iter().all(|s| s.is_finite() && *s >= 0.0)
+                    && a.target_speeds.windows(2).all(|w| w[0] < w[1]),
                 format!("= {:?}: must be finite, >= 0 and strictly ascending [m/s]", a.target_speeds),
             );
             v.in_range("arrival_distance", a.arrival_distance, 0.0, self.layout.exit_length, "m");
@@ -355,11 +363,22 @@ impl Validate for SimConfig {
         });
         v.section("reward", |v| {
             let r = &self.reward;
-            for (k, x) in [("collision_reward", r.collision_reward), ("arrival_reward", r.arrival_reward), ("w_c", r.w_c), ("w_e", r.w_e), ("w_a", r.w_a), ("alpha", r.alpha)] {
+            for (k, x) in [
+                ("collision_reward", r.collision_reward),
+                ("arrival_reward", r.arrival_reward),
+                ("w_c", r.w_c),
+                ("w_e", r.w_e),
+                ("w_a", r.w_a),
+                ("alpha", r.alpha),
+            ] {
                 v.check(k, x.is_finite(), format!("= {x}: must be finite"));
             }
             let [lo, hi] = r.efficiency_speed_range;
-            v.check("efficiency_speed_range", lo.is_finite() && hi.is_finite() && lo < hi, format!("= [{lo}, {hi}]: need slow < fast [m/s]"));
+            v.check(
+                "efficiency_speed_range",
+                lo.is_finite() && hi.is_finite() && lo < hi,
+                format!("= [{lo}, {hi}]: need slow < fast [m/s]"),
+            );
             v.non_negative("lambda", r.lambda, "1/m");
             v.in_range("phi", r.phi, 0.0, FRAC_PI_2, "rad");
         });

@@ -89,7 +89,8 @@ impl ConflictTable {
                 Relation::Conflict(z) => Some(z),
                 _ => None,
             });
-            let (first, last) = zones.fold((f64::INFINITY, f64::NEG_INFINITY), |(f, l), z| (f.min(z.a_in), l.max(z.a_out)));
+            let (first, last) =
+                zones.fold((f64::INFINITY, f64::NEG_INFINITY), |(f, l), z| (f.min(z.a_in), l.max(z.a_out)));
             let route = layout.route(a);
             stop_lines.push(if first.is_finite() { first } else { route.connector_start });
             clear_lines.push(if last.is_finite() { last } else { route.exit_start });
@@ -120,7 +121,15 @@ fn boxes_along(route: &Route, from: f64, to: f64, geo: ZoneGeometry) -> Vec<(f64
         .map(|k| {
             let s = (from + k as f64 * geo.step).min(to);
             let pose = route.pose(s);
-            (s, OrientedBox::new(pose.position, pose.heading, geo.length + 2.0 * geo.margin, geo.width + 2.0 * geo.margin))
+            (
+                s,
+                OrientedBox::new(
+                    pose.position,
+                    pose.heading,
+                    geo.length + 2.0 * geo.margin,
+                    geo.width + 2.0 * geo.margin,
+                ),
+            )
         })
         .collect()
 }
@@ -148,11 +157,9 @@ fn conflict_zone(a: &Route, b: &Route, geo: ZoneGeometry) -> Option<Zone> {
             }
         }
     }
-    if merge {
-        if let Some(z) = zone.as_mut() {
-            z.a_out = a.exit_start + reach;
-            z.b_out = b.exit_start + reach;
-        }
+    if merge && let Some(z) = zone.as_mut() {
+        z.a_out = a.exit_start + reach;
+        z.b_out = b.exit_start + reach;
     }
     zone
 }
@@ -163,9 +170,7 @@ fn divergence(a: &Route, b: &Route, geo: ZoneGeometry) -> (f64, f64) {
     let until = |p: &Route, q: &Route| {
         let sp = boxes_along(p, p.connector_start, p.exit_start + geo.length, geo);
         let sq = boxes_along(q, q.connector_start, q.exit_start + geo.length, geo);
-        sp.iter()
-            .find(|(_, bp)| !sq.iter().any(|(_, bq)| bp.overlaps(bq)))
-            .map_or(p.exit_start, |(s, _)| *s)
+        sp.iter().find(|(_, bp)| !sq.iter().any(|(_, bq)| bp.overlaps(bq))).map_or(p.exit_start, |(s, _)| *s)
     };
     (until(a, b), until(b, a))
 }
@@ -217,7 +222,9 @@ mod tests {
         assert!(z.merge);
         let r = layout.route(left_from_south);
         assert!((z.a_out - (r.exit_start + 5.0)).abs() < 1e-9);
-        let Relation::Diverge { a_until, .. } = t.relation(left_from_south, route_id(Arm::South, Turn::Right)) else { panic!() };
+        let Relation::Diverge { a_until, .. } = t.relation(left_from_south, route_id(Arm::South, Turn::Right)) else {
+            panic!()
+        };
         assert!(a_until > r.connector_start && a_until < r.exit_start);
     }
 

@@ -143,8 +143,7 @@ impl RouteTracker {
         let heading_ref = ahead.heading + offset - slip;
         // Feed-forward the route's curvature so arcs need no steady-state error.
         let yaw_rate = st.speed * ahead.curvature + c.heading_gain * wrap_angle(heading_ref - st.heading);
-        let steering = steering_for_yaw_rate(yaw_rate, speed, st.length)
-            .unwrap_or(c.max_steering * yaw_rate.signum());
+        let steering = steering_for_yaw_rate(yaw_rate, speed, st.length).unwrap_or(c.max_steering * yaw_rate.signum());
         steering.clamp(-c.max_steering, c.max_steering)
     }
 
@@ -169,7 +168,8 @@ pub enum HighLevelAction {
 }
 
 impl HighLevelAction {
-    pub const ALL: [HighLevelAction; 3] = [HighLevelAction::SlowDown, HighLevelAction::Cruise, HighLevelAction::SpeedUp];
+    pub const ALL: [HighLevelAction; 3] =
+        [HighLevelAction::SlowDown, HighLevelAction::Cruise, HighLevelAction::SpeedUp];
 
     pub fn from_index(i: usize) -> Option<HighLevelAction> {
         Self::ALL.get(i).copied()
@@ -214,11 +214,7 @@ impl AvController {
 }
 
 fn nearest_index(values: &[f64], x: f64) -> usize {
-    values
-        .iter()
-        .enumerate()
-        .min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs()))
-        .map_or(0, |(i, _)| i)
+    values.iter().enumerate().min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs())).map_or(0, |(i, _)| i)
 }
 
 #[cfg(test)]
@@ -235,7 +231,8 @@ mod tests {
         let length = 5.0;
         let pose = route.pose(20.0);
         let left = unit(pose.heading + std::f64::consts::FRAC_PI_2);
-        let mut st = KinematicState { position: pose.position + left * start_offset, heading: pose.heading, speed: target };
+        let mut st =
+            KinematicState { position: pose.position + left * start_offset, heading: pose.heading, speed: target };
         let mut tracker = RouteTracker::new(TrackerConfig::default());
         let mut s = 20.0;
         let mut worst: f64 = 0.0;

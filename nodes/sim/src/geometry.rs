@@ -71,15 +71,9 @@ impl OrientedBox {
         if delta.norm_squared() > reach * reach {
             return false;
         }
-        let axes = [
-            self.axis,
-            Vec2::new(-self.axis.y, self.axis.x),
-            other.axis,
-            Vec2::new(-other.axis.y, other.axis.x),
-        ];
-        axes.iter().all(|&d| {
-            delta.dot(&d).abs() <= self.half_extent_along(d) + other.half_extent_along(d)
-        })
+        let axes =
+            [self.axis, Vec2::new(-self.axis.y, self.axis.x), other.axis, Vec2::new(-other.axis.y, other.axis.x)];
+        axes.iter().all(|&d| delta.dot(&d).abs() <= self.half_extent_along(d) + other.half_extent_along(d))
     }
 }
 

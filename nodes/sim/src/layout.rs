@@ -104,9 +104,19 @@ impl LayoutConfig {
 /// One piece of a lane centre line.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Segment {
-    Line { start: Vec2, direction: Vec2, length: f64 },
+    Line {
+        start: Vec2,
+        direction: Vec2,
+        length: f64,
+    },
     /// A circular arc; `turn_sign` is +1 turning left (counter-clockwise), −1 turning right.
-    Arc { centre: Vec2, radius: f64, start_angle: f64, turn_sign: f64, length: f64 },
+    Arc {
+        centre: Vec2,
+        radius: f64,
+        start_angle: f64,
+        turn_sign: f64,
+        length: f64,
+    },
 }
 
 /// A point on a centre line: position, heading [rad], curvature [1/m].
@@ -127,11 +137,9 @@ impl Segment {
     /// The pose `t` metres along the segment (not clamped).
     pub fn pose(&self, t: f64) -> Pose {
         match *self {
-            Segment::Line { start, direction, .. } => Pose {
-                position: start + direction * t,
-                heading: direction.y.atan2(direction.x),
-                curvature: 0.0,
-            },
+            Segment::Line { start, direction, .. } => {
+                Pose { position: start + direction * t, heading: direction.y.atan2(direction.x), curvature: 0.0 }
+            }
             Segment::Arc { centre, radius, start_angle, turn_sign, .. } => {
                 let angle = start_angle + turn_sign * t / radius;
                 Pose {
@@ -228,13 +236,7 @@ impl Route {
                 // The centre lies on the inside of the turn: right of travel for a right turn.
                 let centre = entry - right_in * (turn_sign * radius);
                 let d = entry - centre;
-                Segment::Arc {
-                    centre,
-                    radius,
-                    start_angle: d.y.atan2(d.x),
-                    turn_sign,
-                    length: radius * FRAC_PI_2,
-                }
+                Segment::Arc { centre, radius, start_angle: d.y.atan2(d.x), turn_sign, length: radius * FRAC_PI_2 }
             }
         };
         let exit = Segment::Line { start: exit_begin, direction: dir_out, length: layout.exit_length };

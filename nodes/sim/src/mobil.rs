@@ -47,7 +47,8 @@ impl MobilParams {
             return false;
         }
         let own_gain = acc.own_after - acc.own_before;
-        let others_gain = (acc.new_follower_after - acc.new_follower_before) + (acc.old_follower_after - acc.old_follower_before);
+        let others_gain =
+            (acc.new_follower_after - acc.new_follower_before) + (acc.old_follower_after - acc.old_follower_before);
         own_gain + self.politeness * others_gain > self.threshold
     }
 }

@@ -87,7 +87,10 @@ impl AvDriver for RuleBasedDriver {
         let Some(av) = sim.av() else { return AvCommand { control: Control::default(), committed: None } };
         let decision = behavior::decide(&sim.context(), &sim.vehicles, 0);
         let steering = self.tracker.steering(sim.route_of(av), &av.tracking_state(), dt);
-        AvCommand { control: Control { acceleration: decision.acceleration, steering }, committed: Some(decision.committed) }
+        AvCommand {
+            control: Control { acceleration: decision.acceleration, steering },
+            committed: Some(decision.committed),
+        }
     }
 }
 
@@ -176,7 +179,12 @@ impl Simulator {
         config.validate(&mut v);
         v.finish("sim config")?;
         let layout = Layout::new(config.layout.clone());
-        let geo = ZoneGeometry { length: config.vehicle.length, width: config.vehicle.width, margin: ZONE_MARGIN, step: 0.25 };
+        let geo = ZoneGeometry {
+            length: config.vehicle.length,
+            width: config.vehicle.width,
+            margin: ZONE_MARGIN,
+            step: 0.25,
+        };
         let table = ConflictTable::new(&layout, geo);
         let sample_every = ((config.trajectory.sample_period * config.sim_rate_hz).round() as u64).max(1);
         let mut sim = Simulator {
@@ -242,7 +250,8 @@ impl Simulator {
         let av = &self.config.av;
         let route = route_id(av.arm, av.turn);
         let noise: f64 = StandardNormal.sample(&mut self.rng);
-        let distance = (av.start_distance + av.start_distance_std * noise).clamp(1.0, self.config.layout.approach_length);
+        let distance =
+            (av.start_distance + av.start_distance_std * noise).clamp(1.0, self.config.layout.approach_length);
         let r = self.layout.route(route);
         let s = r.connector_start - distance;
         let position = r.pose(s).position;
@@ -357,7 +366,7 @@ impl Simulator {
         let dt = self.config.dt();
         let cmd = self.av().is_some().then(|| driver.drive(self, dt));
         self.substep(cmd);
-        (self.substeps % self.config.substeps_per_step() as u64 == 0).then(|| self.end_step())
+        self.substeps.is_multiple_of(self.config.substeps_per_step() as u64).then(|| self.end_step())
     }
 
     /// Advances the physics by one sub-step; `av` is the AV's command (ignored without an AV).
@@ -376,7 +385,9 @@ impl Simulator {
                 control = Control { acceleration: -behavior.max_braking, steering: 0.0 };
             }
             let max_steer = self.config.tracker.max_steering;
-            control.acceleration = control.acceleration.clamp(-behavior.max_braking, self.config.av.rule_based_idm.max_acceleration.max(5.0));
+            control.acceleration = control
+                .acceleration
+                .clamp(-behavior.max_braking, self.config.av.rule_based_idm.max_acceleration.max(5.0));
             control.steering = control.steering.clamp(-max_steer, max_steer);
             let av = &self.vehicles[0];
             // Without a driver's word, the AV is committed once it can no longer stop before
@@ -385,7 +396,8 @@ impl Simulator {
                 || cmd.committed.unwrap_or_else(|| {
                     let stop = self.table.stop_line(av.route) - behavior.stop_margin;
                     let v = av.state.speed;
-                    av.s >= stop || (v > behavior.standstill_speed && stop - av.s < v * v / (2.0 * behavior.max_braking))
+                    av.s >= stop
+                        || (v > behavior.standstill_speed && stop - av.s < v * v / (2.0 * behavior.max_braking))
                 });
             self.set_committed(0, committed);
             self.vehicles[0].control = control;
@@ -457,7 +469,7 @@ impl Simulator {
 
     fn bookkeeping(&mut self, dt: f64) {
         let standstill = self.config.behavior.standstill_speed;
-        let sample = self.substeps % self.sample_every == 0;
+        let sample = self.substeps.is_multiple_of(self.sample_every);
         for v in &mut self.vehicles {
             v.stopped_for = if v.state.speed < standstill && !v.crashed { v.stopped_for + dt } else { 0.0 };
             if v.role == Role::Hv {
@@ -498,7 +510,11 @@ impl Simulator {
                     .skip(1)
                     .flatten()
                     .filter_map(|id| self.vehicles.iter().find(|v| v.id == *id))
-                    .map(|v| HvSample { distance: (v.state.position - av.state.position).norm(), speed: v.state.speed, crashed: v.crashed })
+                    .map(|v| HvSample {
+                        distance: (v.state.position - av.state.position).norm(),
+                        speed: v.state.speed,
+                        crashed: v.crashed,
+                    })
                     .collect();
                 self.config.reward.terms(av.state.speed, events.av_collided, events.av_arrived, &hvs)
             }

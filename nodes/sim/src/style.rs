@@ -27,6 +27,13 @@ impl Style {
             Style::Moderate => (9.0, 1.5, 5.0, 2.5, 4.0),
             Style::Conservative => (8.0, 2.0, 8.0, 1.5, 2.0),
         };
-        IdmParams { desired_speed, time_headway, jam_distance, max_acceleration, comfortable_deceleration, exponent: 4.0 }
+        IdmParams {
+            desired_speed,
+            time_headway,
+            jam_distance,
+            max_acceleration,
+            comfortable_deceleration,
+            exponent: 4.0,
+        }
     }
 }

@@ -100,7 +100,13 @@ impl Vehicle {
     }
 
     pub fn tracking_state(&self) -> TrackingState {
-        TrackingState { s: self.s, lateral: self.lateral, heading: self.state.heading, speed: self.state.speed, length: self.length }
+        TrackingState {
+            s: self.s,
+            lateral: self.lateral,
+            heading: self.state.heading,
+            speed: self.state.speed,
+            length: self.length,
+        }
     }
 }
 

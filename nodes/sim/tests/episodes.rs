@@ -153,3 +153,39 @@ fn always_speeding_up_crashes_sometimes_and_arrives_sometimes() {
     println!("always speed up: {arrived}/200 arrived, {collided} collided");
     assert!(collided > 5 && arrived > 50, "arrived {arrived}, collided {collided}");
 }
+
+#[test]
+fn hv_buffers_hold_the_last_20_positions_sampled_every_200_ms() {
+    let mut sim = Simulator::new(SimConfig::default()).unwrap();
+    sim.reset(11);
+    let mut driver = RuleBasedDriver::new(&sim);
+    // Record every HV's position at each sub-step to compare with the buffers.
+    let mut track: std::collections::HashMap<u32, Vec<socialdrive_sim::geometry::Vec2>> = Default::default();
+    for _ in 0..(8 * 15) {
+        sim.advance(&mut driver);
+        for v in sim.vehicles().iter().filter(|v| v.role == Role::Hv) {
+            track.entry(v.id).or_default().push(v.state.position);
+        }
+    }
+    let truth = sim.ground_truth();
+    let mut full = 0;
+    for v in sim.vehicles().iter().filter(|v| v.role == Role::Hv) {
+        let buf: Vec<_> = v.history.oldest_first().collect();
+        assert!(buf.len() <= 20);
+        assert_eq!(*buf.last().unwrap(), v.state.position, "newest entry is the latest sample");
+        let seen = &track[&v.id];
+        if buf.len() == 20 && seen.len() >= 60 {
+            full += 1;
+            // Every third sub-step (0.2 s at 15 Hz), oldest first.
+            let n = seen.len();
+            for (k, p) in buf.iter().enumerate() {
+                let sub = n - 1 - 3 * (19 - k);
+                assert_eq!(*p, seen[sub], "vehicle {} entry {k}", v.id);
+            }
+        }
+        let gt = truth.iter().find(|g| g.id == v.id).unwrap();
+        assert_eq!(gt.style, v.style);
+        assert_eq!(gt.intention, sim.route_of(v).turn);
+    }
+    assert!(full > 0, "no HV had a full buffer");
+}

@@ -46,7 +46,12 @@ fn run(episodes: u64, density: f64) -> Summary {
 
 fn check(s: &Summary) {
     assert_eq!(s.hv_collisions, 0, "HVs collided");
-    assert!(s.worst_standstill < STANDSTILL_BOUND, "an HV stood still {:.1} s (seed {})", s.worst_standstill, s.worst_episode);
+    assert!(
+        s.worst_standstill < STANDSTILL_BOUND,
+        "an HV stood still {:.1} s (seed {})",
+        s.worst_standstill,
+        s.worst_episode
+    );
     // Traffic flows: most HVs that entered also left.
     assert!(s.exited as f64 > 0.7 * s.spawned as f64, "{} of {} HVs left", s.exited, s.spawned);
 }

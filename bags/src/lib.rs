@@ -1,0 +1,1 @@
+//! rosbag2-profile MCAP bags: writer, readers, recovery, recorder and player

@@ -1,0 +1,1 @@
+//! Driving prior learning: GRU variational autoencoder over HV trajectories

@@ -2,7 +2,8 @@
 //! rule-based AV (until a learned policy is given), printing each episode's outcome.
 
 use serde::Serialize;
-use socialdrive_sim::{RuleBasedDriver, SimConfig, Simulator};
+use socialdrive_planner::PlannerDriver;
+use socialdrive_sim::{SimConfig, Simulator};
 
 /// How one episode ended, with the figures people compare planners by.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -53,7 +54,7 @@ pub fn run_rule_based(
     for k in 0..episodes {
         let seed = base_seed.wrapping_add(k as u64);
         sim.reset(seed);
-        let mut driver = RuleBasedDriver::new(&sim);
+        let mut driver = PlannerDriver::new(&sim);
         let (mut ret, mut ego, mut coord, mut speed_sum) = (0.0, 0.0, 0.0, 0.0);
         let out = loop {
             let out = sim.step(&mut driver);
@@ -145,7 +146,7 @@ pub fn capture_episode(
 ) -> Result<Vec<crate::render::Frame>, socialdrive_params::ParamsErrors> {
     let mut sim = Simulator::new(config)?;
     sim.reset(seed);
-    let mut driver = RuleBasedDriver::new(&sim);
+    let mut driver = PlannerDriver::new(&sim);
     let mut wanted: Vec<f64> = times.to_vec();
     wanted.sort_by(f64::total_cmp);
     let half_dt = 0.5 * sim.config().dt();

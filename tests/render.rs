@@ -9,7 +9,8 @@ use socialdrive_sim::geometry::Vec2;
 use socialdrive_sim::layout::{Layout, LayoutConfig};
 use socialdrive_sim::style::Style;
 use socialdrive_sim::vehicle::Role;
-use socialdrive_sim::{RuleBasedDriver, SimConfig, Simulator};
+use socialdrive_planner::PlannerDriver;
+use socialdrive_sim::{SimConfig, Simulator};
 use std::f64::consts::FRAC_PI_2;
 use tiny_skia::Pixmap;
 
@@ -237,7 +238,7 @@ fn save_png_round_trips_and_names_the_path_on_failure() {
 /// Runs an episode with the rule-based AV and captures a frame at each of `times` [s].
 fn episode_frames(times: &[f64]) -> (Simulator, Vec<Frame>) {
     let mut sim = Simulator::new(SimConfig::default()).unwrap();
-    let mut driver = RuleBasedDriver::new(&sim);
+    let mut driver = PlannerDriver::new(&sim);
     let mut frames = vec![Frame::capture(&sim)];
     for &t in times {
         while sim.time() < t - 1e-9 && !sim.is_done() {

@@ -52,6 +52,17 @@ pub struct ZoneGeometry {
     pub step: f64,
 }
 
+impl ZoneGeometry {
+    /// Clearance around each vehicle [m]: covers the route tracker's worst measured error
+    /// (0.19 m) with room to spare.
+    pub const DEFAULT_MARGIN: f64 = 0.5;
+
+    /// Zones for vehicles of the given body, with the default margin and a 0.25 m step.
+    pub fn for_body(length: f64, width: f64) -> Self {
+        Self { length, width, margin: Self::DEFAULT_MARGIN, step: 0.25 }
+    }
+}
+
 /// The relation of every ordered pair of routes, plus each route's stop line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConflictTable {

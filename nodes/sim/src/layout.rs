@@ -279,18 +279,27 @@ impl Route {
     /// wins; ties go to the one nearest `s_hint` so that points near a junction stay on the
     /// piece they were on.
     pub fn project(&self, p: Vec2, s_hint: f64) -> Projection {
+        self.project_near(p, Some(s_hint))
+    }
+
+    /// Projects `p` on the whole route, with no previous arc length to go by.
+    pub fn project_anywhere(&self, p: Vec2) -> Projection {
+        self.project_near(p, None)
+    }
+
+    fn project_near(&self, p: Vec2, s_hint: Option<f64>) -> Projection {
         // Only segments within reach of the hint can hold the answer (vehicles move < 1 m per
         // sub-step); skipping the others saves the arc's atan2 on most calls.
         const REACH: f64 = 10.0;
         let mut best = (f64::INFINITY, 0.0, 0.0, f64::INFINITY);
         for (i, seg) in self.segments.iter().enumerate() {
             let start = self.offset(i);
-            if s_hint < start - REACH || s_hint > start + seg.length() + REACH {
+            if s_hint.is_some_and(|h| h < start - REACH || h > start + seg.length() + REACH) {
                 continue;
             }
             let (t, dist_sq, lateral) = seg.project(p);
             let s = start + t;
-            let hint_gap = (s - s_hint).abs();
+            let hint_gap = s_hint.map_or(0.0, |h| (s - h).abs());
             if dist_sq < best.0 - 1e-9 || (dist_sq <= best.0 + 1e-9 && hint_gap < best.3) {
                 best = (dist_sq, s, lateral, hint_gap);
             }

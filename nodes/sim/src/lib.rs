@@ -1,12 +1,14 @@
 //! The socialdrive intersection simulator: a pure library (no ROS), deterministic for a seed.
 //!
 //! [`Simulator`] runs episodes; an [`AvDriver`] drives the AV each sub-step
-//! ([`ActionDriver`] for high-level actions, [`RuleBasedDriver`] for the baseline). See the
+//! ([`ActionDriver`] for high-level actions; the rule-based baseline lives in
+//! `socialdrive_planner`). See the
 //! module docs of [`behavior`] for the HVs' right-of-way rules.
 pub mod behavior;
 pub mod config;
 pub mod conflicts;
 pub mod control;
+pub mod convert;
 pub mod geometry;
 pub mod idm;
 pub mod kinematics;
@@ -21,4 +23,4 @@ pub mod vehicle;
 
 pub use config::SimConfig;
 pub use control::HighLevelAction;
-pub use sim::{ActionDriver, AvCommand, AvDriver, EpisodeStats, NoAv, RuleBasedDriver, Simulator, StepOutcome};
+pub use sim::{ActionDriver, AvCommand, AvDriver, EpisodeStats, NoAv, Simulator, StepOutcome};

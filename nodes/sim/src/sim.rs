@@ -23,10 +23,6 @@ use std::sync::Arc;
 /// The AV's id in every episode.
 pub const AV_ID: u32 = 0;
 
-/// Clearance added around each vehicle when conflict zones are computed [m]; covers the
-/// route tracker's worst measured error (0.19 m) with room to spare.
-const ZONE_MARGIN: f64 = 0.5;
-
 /// What the AV does in one sub-step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AvCommand {
@@ -65,32 +61,6 @@ impl AvDriver for ActionDriver {
         let Some(av) = sim.av() else { return AvCommand { control: Control::default(), committed: None } };
         let control = self.controller.control(sim.route_of(av), &av.tracking_state(), dt);
         AvCommand { control, committed: None }
-    }
-}
-
-/// The rule-based AV: the same IDM and yielding rules as a moderate human driver
-/// (`av.rule_based_idm`), through the same route tracker. It knows the HVs' routes as HVs know
-/// each other's (turn signals).
-#[derive(Debug, Clone)]
-pub struct RuleBasedDriver {
-    tracker: RouteTracker,
-}
-
-impl RuleBasedDriver {
-    pub fn new(sim: &Simulator) -> Self {
-        Self { tracker: RouteTracker::new(sim.config().tracker) }
-    }
-}
-
-impl AvDriver for RuleBasedDriver {
-    fn drive(&mut self, sim: &Simulator, dt: f64) -> AvCommand {
-        let Some(av) = sim.av() else { return AvCommand { control: Control::default(), committed: None } };
-        let decision = behavior::decide(&sim.context(), &sim.vehicles, 0);
-        let steering = self.tracker.steering(sim.route_of(av), &av.tracking_state(), dt);
-        AvCommand {
-            control: Control { acceleration: decision.acceleration, steering },
-            committed: Some(decision.committed),
-        }
     }
 }
 
@@ -179,12 +149,7 @@ impl Simulator {
         config.validate(&mut v);
         v.finish("sim config")?;
         let layout = Layout::new(config.layout.clone());
-        let geo = ZoneGeometry {
-            length: config.vehicle.length,
-            width: config.vehicle.width,
-            margin: ZONE_MARGIN,
-            step: 0.25,
-        };
+        let geo = ZoneGeometry::for_body(config.vehicle.length, config.vehicle.width);
         let table = ConflictTable::new(&layout, geo);
         let sample_every = ((config.trajectory.sample_period * config.sim_rate_hz).round() as u64).max(1);
         let mut sim = Simulator {

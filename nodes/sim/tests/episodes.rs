@@ -1,7 +1,7 @@
 //! Whole episodes with the AV: determinism, termination, rewards, observation.
 
 use socialdrive_sim::vehicle::Role;
-use socialdrive_sim::{ActionDriver, HighLevelAction, RuleBasedDriver, SimConfig, Simulator, StepOutcome};
+use socialdrive_sim::{ActionDriver, HighLevelAction, SimConfig, Simulator, StepOutcome};
 
 /// Plays one episode with a seeded pseudo-random action sequence; returns every outcome and
 /// the final vehicle states.
@@ -48,7 +48,7 @@ fn same_seed_and_actions_give_bit_identical_episodes() {
 fn reset_reproduces_the_episode_whatever_ran_before() {
     let mut sim = Simulator::new(SimConfig::default()).unwrap();
     let first = sim.reset(5);
-    let mut driver = RuleBasedDriver::new(&sim);
+    let mut driver = ActionDriver::new(&sim);
     for _ in 0..5 {
         sim.step(&mut driver);
     }
@@ -110,29 +110,6 @@ fn standing_still_times_out_and_earns_no_efficiency() {
 }
 
 #[test]
-fn rule_based_av_crosses_safely_in_most_episodes() {
-    let mut sim = Simulator::new(SimConfig::default()).unwrap();
-    let (mut arrived, mut collided, n) = (0u64, 0u64, 200u64);
-    for seed in 0..n {
-        sim.reset(seed);
-        let mut driver = RuleBasedDriver::new(&sim);
-        loop {
-            let out = sim.step(&mut driver);
-            if out.done {
-                arrived += u64::from(out.arrived);
-                collided += u64::from(out.collided);
-                assert!(out.reward.r_a > 0.0 || !out.arrived);
-                break;
-            }
-        }
-        assert_eq!(sim.stats().hv_collisions, 0);
-    }
-    println!("rule-based AV: {arrived}/{n} arrived, {collided} collided");
-    assert!(collided <= n / 50, "{collided} collisions in {n} episodes");
-    assert!(arrived >= n * 8 / 10, "only {arrived}/{n} arrived");
-}
-
-#[test]
 fn always_speeding_up_crashes_sometimes_and_arrives_sometimes() {
     // The HVs do not all yield to a reckless AV: there is something to learn.
     let mut sim = Simulator::new(SimConfig::default()).unwrap();
@@ -158,7 +135,7 @@ fn always_speeding_up_crashes_sometimes_and_arrives_sometimes() {
 fn hv_buffers_hold_the_last_20_positions_sampled_every_200_ms() {
     let mut sim = Simulator::new(SimConfig::default()).unwrap();
     sim.reset(11);
-    let mut driver = RuleBasedDriver::new(&sim);
+    let mut driver = ActionDriver::new(&sim);
     // Record every HV's position at each sub-step to compare with the buffers.
     let mut track: std::collections::HashMap<u32, Vec<socialdrive_sim::geometry::Vec2>> = Default::default();
     for _ in 0..(8 * 15) {

@@ -1,0 +1,173 @@
+//! The rule-based AV: it drives like a moderate human driver (IDM, constant-speed prediction,
+//! yielding to whoever reaches a conflict zone first) through the simulator's route tracker —
+//! but from observed states only. Not knowing where each HV will turn, it considers every route
+//! an HV may still take; not knowing its style, it predicts it as a moderate driver; and it
+//! takes an HV as committed once a moderate driver could no longer stop comfortably.
+
+use crate::observed::{looks_committed, route_hypotheses};
+use socialdrive_msgs::builtin_interfaces::Time;
+use socialdrive_msgs::msg::{VehicleState, VehicleStateArray};
+use socialdrive_sim::behavior::{self, BehaviorConfig, Context};
+use socialdrive_sim::conflicts::{ConflictTable, ZoneGeometry};
+use socialdrive_sim::control::RouteTracker;
+use socialdrive_sim::geometry::Vec2;
+use socialdrive_sim::idm::IdmParams;
+use socialdrive_sim::kinematics::{Control, KinematicState};
+use socialdrive_sim::layout::{Layout, RouteId, route_id};
+use socialdrive_sim::style::Style;
+use socialdrive_sim::vehicle::{Role, TrajectoryBuffer, Vehicle};
+use socialdrive_sim::{AvCommand, AvDriver, SimConfig, Simulator, convert};
+
+/// What the planner decided for one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerOutput {
+    pub control: Control,
+    /// The AV has claimed its way through the intersection.
+    pub committed: bool,
+    /// The AV is giving way to someone.
+    pub yielding: bool,
+}
+
+/// The rule-based planner.
+#[derive(Debug, Clone)]
+pub struct RuleBasedPlanner {
+    layout: Layout,
+    table: ConflictTable,
+    behavior: BehaviorConfig,
+    av_idm: IdmParams,
+    /// How the AV predicts HVs it cannot classify.
+    hv_idm: IdmParams,
+    /// An HV is taken as committed once it could not stop before its stop line at this
+    /// deceleration (a moderate driver's comfortable one) [m/s²].
+    hv_commit_deceleration: f64,
+    av_route: RouteId,
+    tracker: RouteTracker,
+    tracker_config: socialdrive_sim::control::TrackerConfig,
+    committed: bool,
+    s_hint: Option<f64>,
+    world: Vec<Vehicle>,
+}
+
+impl RuleBasedPlanner {
+    /// A planner for the scenario `config` describes (the same geometry as the simulator's).
+    pub fn new(config: &SimConfig) -> Self {
+        let layout = Layout::new(config.layout.clone());
+        let table = ConflictTable::new(&layout, ZoneGeometry::for_body(config.vehicle.length, config.vehicle.width));
+        Self {
+            layout,
+            table,
+            behavior: config.behavior,
+            av_idm: config.av.rule_based_idm,
+            hv_idm: config.styles.moderate,
+            hv_commit_deceleration: config.styles.moderate.comfortable_deceleration,
+            av_route: route_id(config.av.arm, config.av.turn),
+            tracker: RouteTracker::new(config.tracker),
+            tracker_config: config.tracker,
+            committed: false,
+            s_hint: None,
+            world: Vec::new(),
+        }
+    }
+
+    /// Forgets the episode (call when a new one starts).
+    pub fn reset(&mut self) {
+        self.committed = false;
+        self.s_hint = None;
+        self.tracker = RouteTracker::new(self.tracker_config);
+    }
+
+    fn vehicle(&self, v: &VehicleState, role: Role, route: RouteId, s: f64, lateral: f64) -> Vehicle {
+        Vehicle {
+            id: v.id,
+            role,
+            style: Style::Moderate,
+            route,
+            state: KinematicState { position: Vec2::new(v.x, v.y), heading: v.heading, speed: v.speed },
+            control: Control::default(),
+            s,
+            lateral,
+            length: v.length,
+            width: v.width,
+            idm: if role == Role::Av { self.av_idm } else { self.hv_idm },
+            committed: false,
+            commit_seq: u64::MAX,
+            crashed: false,
+            stopped_for: 0.0,
+            tracker: RouteTracker::new(self.tracker_config),
+            history: TrajectoryBuffer::new(0),
+        }
+    }
+
+    /// One control step from the latest states; `None` when they hold no AV (or a non-finite one).
+    pub fn plan(&mut self, states: &VehicleStateArray, dt: f64) -> Option<PlannerOutput> {
+        let av = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV)?;
+        if ![av.x, av.y, av.heading, av.speed, av.length, av.width].iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let route = self.layout.route(self.av_route);
+        let p = Vec2::new(av.x, av.y);
+        let proj = match self.s_hint {
+            Some(h) => route.project(p, h),
+            None => route.project_anywhere(p),
+        };
+        self.s_hint = Some(proj.s);
+        let mut world = std::mem::take(&mut self.world);
+        world.clear();
+        let mut me = self.vehicle(av, Role::Av, self.av_route, proj.s, proj.lateral);
+        me.committed = self.committed;
+        // Known HV commitments count as earlier than the AV's own: it never claims priority
+        // over an HV that is already going.
+        me.commit_seq = if self.committed { 1 } else { u64::MAX };
+        world.push(me);
+        for hv in states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV) {
+            if ![hv.x, hv.y, hv.heading, hv.speed].iter().all(|x| x.is_finite()) {
+                continue;
+            }
+            for h in route_hypotheses(&self.layout, hv) {
+                let mut phantom = self.vehicle(hv, Role::Hv, h.route, h.s, h.lateral);
+                phantom.committed = looks_committed(&self.table, h.route, h.s, hv.speed, self.hv_commit_deceleration, self.behavior.commit_buffer);
+                phantom.commit_seq = if phantom.committed { 0 } else { u64::MAX };
+                world.push(phantom);
+            }
+        }
+        let ctx = Context { layout: &self.layout, table: &self.table, config: &self.behavior };
+        let decision = behavior::decide(&ctx, &world, 0);
+        self.committed = decision.committed;
+        let steering = self.tracker.steering(route, &world[0].tracking_state(), dt);
+        self.world = world;
+        Some(PlannerOutput {
+            control: Control { acceleration: decision.acceleration, steering },
+            committed: decision.committed,
+            yielding: decision.yielding,
+        })
+    }
+}
+
+/// The rule-based planner driving the AV in the in-process loop, through exactly the message
+/// the simulator node would publish, so that a DDS run and an in-process run agree.
+#[derive(Debug, Clone)]
+pub struct PlannerDriver {
+    pub planner: RuleBasedPlanner,
+    /// Commands that had to be replaced because the planner saw no AV.
+    pub fallbacks: u64,
+}
+
+impl PlannerDriver {
+    pub fn new(sim: &Simulator) -> Self {
+        Self { planner: RuleBasedPlanner::new(sim.config()), fallbacks: 0 }
+    }
+}
+
+impl AvDriver for PlannerDriver {
+    fn drive(&mut self, sim: &Simulator, dt: f64) -> AvCommand {
+        let states = convert::vehicle_states(sim, Time::default());
+        let control = match self.planner.plan(&states, dt) {
+            Some(out) => out.control,
+            None => {
+                self.fallbacks += 1;
+                Control { acceleration: -sim.config().behavior.max_braking, steering: 0.0 }
+            }
+        };
+        AvCommand { control, committed: None }
+    }
+}

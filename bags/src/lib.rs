@@ -1,1 +1,29 @@
-//! rosbag2-profile MCAP bags: writer, readers, recovery, recorder and player
+//! rosbag2-profile MCAP bags: writer, readers, recovery, recorder and player.
+//!
+//! Bags follow ROS 2 Jazzy's MCAP storage so that `ros2 bag`, rosbags and Foxglove read them:
+//! a directory with `<dirname>_0.mcap` and `metadata.yaml` (version 9); MCAP profile `ros2`,
+//! schema encoding `ros2msg` (the full `.msg` text with dependencies), message encoding `cdr`,
+//! message data with the 4-byte CDR encapsulation header, chunked (optionally zstd), each
+//! channel carrying `offered_qos_profiles` equal to the QoS in `metadata.yaml`.
+//!
+//! - [`BagWriter`] writes; [`BagReader`] reads a directory bag or a bare `.mcap`;
+//! - reading is linear and damage-tolerant: every intact message comes out, then an error
+//!   naming the file and byte offset; [`recover`] writes those messages to a clean bag.
+
+mod error;
+mod metadata;
+mod qos;
+mod reader;
+mod records;
+mod recover;
+mod walk;
+mod writer;
+
+pub use error::BagError;
+pub use qos::{Durability, History, Liveliness, QosDuration, QosProfile, Reliability};
+pub use reader::{BagInfo, BagReader, RawMessage, TopicInfo};
+pub use recover::{RecoverReport, recover};
+pub use writer::{
+    BagSummary, BagWriter, Compression, LIBRARY, MESSAGE_ENCODING, PROFILE, QOS_METADATA_KEY, SCHEMA_ENCODING,
+    WriterOptions,
+};

@@ -29,6 +29,44 @@ enum Command {
         #[command(flatten)]
         params: ParamsArgs,
     },
+    /// Simulator and rule-based planner as ROS 2 nodes (synchronous mode), printing each episode.
+    Launch {
+        /// Number of episodes.
+        #[arg(long, default_value_t = 3)]
+        episodes: u32,
+        /// First seed (overrides the `seed` parameter).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Run here instead of in a fresh loopback-only network namespace.
+        #[arg(long)]
+        no_netns: bool,
+        /// Print JSON lines instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Record the topics into this bag directory (default: a new one under bags/runs/).
+        #[arg(long, value_name = "DIR")]
+        record: Option<std::path::PathBuf>,
+        /// Record nothing.
+        #[arg(long, conflicts_with = "record")]
+        no_record: bool,
+        /// Simulated seconds per wall-clock second (0: as fast as possible); sets the
+        /// simulator's `node.real_time_factor`.
+        #[arg(long, default_value_t = 1.0)]
+        real_time_factor: f64,
+        /// `--ros-args ...` for both nodes.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        ros_args: Vec<String>,
+    },
+    /// The simulator as a ROS 2 node: `socialdrive simulator --ros-args -p ...`.
+    Simulator {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// The rule-based planner as a ROS 2 node: `socialdrive planner --ros-args ...`.
+    Planner {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Draw an episode of the rule-based AV top-down, a panel per time, to a PNG.
     Render {
         /// Episode seed.
@@ -51,10 +89,41 @@ enum Command {
         #[command(flatten)]
         params: ParamsArgs,
     },
+    /// Record topics into a bag, like `ros2 bag record` (`socialdrive record --help`).
+    Record {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Play a bag back onto the topics, publishing /clock, like `ros2 bag play`.
+    Play {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Inspect and repair bags (rosbag2 MCAP).
+    Bag {
+        #[command(subcommand)]
+        what: BagCommand,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum BagCommand {
+    /// Summary of a bag, like `ros2 bag info`: files, duration, topics with types and counts.
+    Info {
+        /// A bag directory (with metadata.yaml) or a bare .mcap file.
+        bag: std::path::PathBuf,
+    },
+    /// Write a clean bag holding every intact message of a damaged one (cut or corrupted).
+    Recover {
+        /// The damaged bag (directory or .mcap).
+        damaged: std::path::PathBuf,
+        /// Directory for the recovered bag (must not exist or be empty).
+        out: std::path::PathBuf,
     },
 }
 
@@ -72,11 +141,23 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Synchronous simulator ⇄ planner step round trip over DDS on loopback.
+    Dds {
+        /// Sub-steps measured.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Run here instead of in a fresh loopback-only network namespace.
+        #[arg(long)]
+        no_netns: bool,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> std::process::ExitCode {
     match real_main() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             // Shown as a message, not a backtrace: these are the user's input errors.
             eprintln!("error: {e:#}");
@@ -85,13 +166,65 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-fn real_main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .with_writer(std::io::stderr)
-        .init();
+/// Moves this process into a loopback-only network namespace (re-running it there) unless it
+/// is in one already or `no_netns`; returns the exit code to leave with when it did.
+fn isolate(no_netns: bool) -> Result<Option<std::process::ExitCode>> {
+    if no_netns || socialdrive_ros::netns::inside() {
+        return Ok(None);
+    }
+    let status = socialdrive_ros::netns::rerun_self()?;
+    Ok(Some(std::process::ExitCode::from(status.code().unwrap_or(1).clamp(0, 255) as u8)))
+}
+
+fn real_main() -> Result<std::process::ExitCode> {
     let cli = Cli::parse();
+    // Nodes set up their own logging from `--ros-args --log-level`.
+    if !matches!(cli.command, Command::Simulator { .. } | Command::Planner { .. }) {
+        tracing_subscriber::fmt()
+            .with_env_filter(
+                tracing_subscriber::EnvFilter::try_from_default_env()
+                    .unwrap_or_else(|_| socialdrive_ros::launch::DEFAULT_LOG_FILTER.into()),
+            )
+            .with_writer(std::io::stderr)
+            .init();
+    }
     match cli.command {
+        Command::Simulator { args } => socialdrive_ros::run_simulator_node(&args)?,
+        Command::Record { args } => socialdrive_bags::record_command(&args)?,
+        Command::Play { args } => socialdrive_bags::play_command(&args)?,
+        Command::Planner { args } => socialdrive_ros::run_planner_node(&args)?,
+        Command::Launch { episodes, seed, no_netns, json, record, no_record, real_time_factor, ros_args } => {
+            let (ros, rest) = socialdrive_ros::parse_ros_args(&ros_args)?;
+            anyhow::ensure!(
+                rest.is_empty(),
+                "launch: unexpected argument `{}` (node settings go after --ros-args)",
+                rest[0]
+            );
+            if let Some(code) = isolate(no_netns)? {
+                return Ok(code);
+            }
+            let record =
+                if no_record { None } else { Some(record.unwrap_or_else(socialdrive::launch::default_bag_dir)) };
+            let report = socialdrive::launch::launch(&socialdrive::launch::LaunchOptions {
+                episodes,
+                seed,
+                real_time_factor,
+                record,
+                ros,
+            })?;
+            if let Some(bag) = &report.bag {
+                tracing::info!(bag = %bag.dir.display(), messages = bag.message_count, "recorded");
+            }
+            let report = report.sim;
+            let mut out = std::io::stdout().lock();
+            for r in &report.outcomes {
+                let line = if json { serde_json::to_string(r)? } else { run::format_report(r) };
+                writeln!(out, "{line}")?;
+            }
+            let summary = run::summarize(&report.outcomes);
+            let line = if json { serde_json::to_string(&summary)? } else { run::format_summary(&summary) };
+            writeln!(out, "{line}")?;
+        }
         Command::Run { episodes, seed, json, params } => {
             let mut config: SimConfig = params.load("/simulator")?;
             if let Some(s) = seed {
@@ -128,6 +261,42 @@ fn real_main() -> Result<()> {
             let config: SimConfig = params.load("/simulator")?;
             print!("{}", socialdrive_params::to_params_yaml(&config)?);
         }
+        Command::Bag { what: BagCommand::Info { bag } } => {
+            let reader = socialdrive_bags::BagReader::open(&bag)?;
+            print!("{}", reader.info());
+        }
+        Command::Bag { what: BagCommand::Recover { damaged, out } } => {
+            let report = socialdrive_bags::recover(&damaged, &out)?;
+            for d in &report.damage {
+                tracing::warn!("{d}");
+            }
+            println!(
+                "recovered {} messages from {} into {}",
+                report.messages_recovered,
+                damaged.display(),
+                out.display()
+            );
+        }
+        Command::Bench { what: BenchCommand::Dds { steps, no_netns, json } } => {
+            anyhow::ensure!(steps > 0, "--steps must be > 0");
+            if let Some(code) = isolate(no_netns)? {
+                return Ok(code);
+            }
+            let report = socialdrive_ros::bench_dds(&socialdrive_ros::DdsBenchConfig { steps, ..Default::default() })?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                println!(
+                    "sync sim ⇄ planner round trip over {} sub-steps: median {:.3} ms, p99 {:.3} ms, max {:.3} ms (goal: median ≤ {} ms), {} timeouts",
+                    report.steps,
+                    report.median_ms,
+                    report.p99_ms,
+                    report.max_ms,
+                    report.goal_median_ms,
+                    report.timeouts
+                );
+            }
+        }
         Command::Bench { what: BenchCommand::Sim { steps, repeats, json } } => {
             anyhow::ensure!(steps > 0 && repeats > 0, "--steps and --repeats must be > 0");
             let rows = bench::bench_sim(&[1.0, 2.0, 4.0], steps, repeats);
@@ -138,5 +307,5 @@ fn real_main() -> Result<()> {
             }
         }
     }
-    Ok(())
+    Ok(std::process::ExitCode::SUCCESS)
 }

@@ -5,11 +5,11 @@
 use socialdrive::render;
 
 use render::{Frame, RenderError, RenderOptions, Rgb, StripLayout, VehicleSnapshot, palette, render_strip, save_png};
+use socialdrive_planner::PlannerDriver;
 use socialdrive_sim::geometry::Vec2;
 use socialdrive_sim::layout::{Layout, LayoutConfig};
 use socialdrive_sim::style::Style;
 use socialdrive_sim::vehicle::Role;
-use socialdrive_planner::PlannerDriver;
 use socialdrive_sim::{SimConfig, Simulator};
 use std::f64::consts::FRAC_PI_2;
 use tiny_skia::Pixmap;

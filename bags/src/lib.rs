@@ -8,20 +8,26 @@
 //!
 //! - [`BagWriter`] writes; [`BagReader`] reads a directory bag or a bare `.mcap`;
 //! - reading is linear and damage-tolerant: every intact message comes out, then an error
-//!   naming the file and byte offset; [`recover`] writes those messages to a clean bag.
+//!   naming the file and byte offset; [`recover`] writes those messages to a clean bag;
+//! - [`record()`] records DDS topics of any type into a bag, [`play()`] republishes one
+//!   (see the [`record`] and [`play`] modules).
 
 mod error;
 mod metadata;
+pub mod play;
 mod qos;
 mod reader;
+pub mod record;
 mod records;
 mod recover;
 mod walk;
 mod writer;
 
 pub use error::BagError;
+pub use play::{PlayArgs, PlayConfig, PlayReport, play, play_command};
 pub use qos::{Durability, History, Liveliness, QosDuration, QosProfile, Reliability};
 pub use reader::{BagInfo, BagReader, RawMessage, TopicInfo};
+pub use record::{RecordArgs, RecordConfig, record, record_command};
 pub use recover::{RecoverReport, recover};
 pub use writer::{
     BagSummary, BagWriter, Compression, LIBRARY, MESSAGE_ENCODING, PROFILE, QOS_METADATA_KEY, SCHEMA_ENCODING,

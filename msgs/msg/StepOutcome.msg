@@ -2,7 +2,7 @@
 
 std_msgs/Header header  # stamp: simulated time at the end of the step
 uint32 episode          # episode index, from 0
-uint32 step             # policy step within the episode, from 0
+uint32 step             # policy steps taken in the episode, this one included (from 1)
 float64 r_c             # collision reward term r_c (dimensionless)
 float64 r_e             # efficiency reward term r_e (dimensionless)
 float64 r_a             # arrival reward term r_a (dimensionless)

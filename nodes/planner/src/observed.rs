@@ -32,7 +32,10 @@ pub fn route_hypotheses(layout: &Layout, v: &VehicleState) -> Vec<RouteHypothesi
         .filter_map(|r| {
             let proj = r.project_anywhere(p);
             let heading_error = wrap_angle(r.pose(proj.s).heading - v.heading).abs();
-            (proj.lateral.abs() < ON_ROUTE_LATERAL && heading_error < ON_ROUTE_HEADING && proj.s > 0.0 && proj.s < r.length)
+            (proj.lateral.abs() < ON_ROUTE_LATERAL
+                && heading_error < ON_ROUTE_HEADING
+                && proj.s > 0.0
+                && proj.s < r.length)
                 .then_some(RouteHypothesis { route: r.id, s: proj.s, lateral: proj.lateral })
         })
         .collect()
@@ -69,7 +72,14 @@ mod tests {
         let approach = route_hypotheses(&layout, &state_at(&layout, left, 60.0));
         let mut routes: Vec<_> = approach.iter().map(|h| h.route).collect();
         routes.sort();
-        assert_eq!(routes, vec![route_id(Arm::East, Turn::Left), route_id(Arm::East, Turn::Straight), route_id(Arm::East, Turn::Right)]);
+        assert_eq!(
+            routes,
+            vec![
+                route_id(Arm::East, Turn::Left),
+                route_id(Arm::East, Turn::Straight),
+                route_id(Arm::East, Turn::Right)
+            ]
+        );
         let r = layout.route(left);
         let inside = route_hypotheses(&layout, &state_at(&layout, left, r.connector_start + 12.0));
         assert_eq!(inside.iter().map(|h| h.route).collect::<Vec<_>>(), vec![left]);

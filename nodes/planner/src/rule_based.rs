@@ -125,7 +125,14 @@ impl RuleBasedPlanner {
             }
             for h in route_hypotheses(&self.layout, hv) {
                 let mut phantom = self.vehicle(hv, Role::Hv, h.route, h.s, h.lateral);
-                phantom.committed = looks_committed(&self.table, h.route, h.s, hv.speed, self.hv_commit_deceleration, self.behavior.commit_buffer);
+                phantom.committed = looks_committed(
+                    &self.table,
+                    h.route,
+                    h.s,
+                    hv.speed,
+                    self.hv_commit_deceleration,
+                    self.behavior.commit_buffer,
+                );
                 phantom.commit_seq = if phantom.committed { 0 } else { u64::MAX };
                 world.push(phantom);
             }

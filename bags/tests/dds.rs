@@ -1,0 +1,480 @@
+//! The recorder and the player over DDS, each test in its own loopback-only network namespace
+//! (`socialdrive_ros::testing`), bounded in time and stopping by itself.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use ros2_client::QosProfile as RosQos;
+use ros2_client::qos::{History, WhenFull};
+use rustdds::{QosPolicies, RepresentationIdentifier, TopicKind};
+use socialdrive_bags::{
+    BagError, BagReader, BagSummary, BagWriter, Compression, PlayConfig, PlayReport, QosProfile, RecordConfig,
+    WriterOptions, play, record,
+};
+use socialdrive_msgs::builtin_interfaces::Time;
+use socialdrive_msgs::msg::{ControlCommand, VehicleState, VehicleStateArray};
+use socialdrive_msgs::rosgraph_msgs::Clock;
+use socialdrive_msgs::std_msgs::Header;
+use socialdrive_msgs::{RosMessage, to_cdr};
+use socialdrive_ros::testing::in_loopback_netns;
+use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown};
+
+const STATES: &str = "/simulator/vehicle_states";
+const CONTROL: &str = "/planner/control";
+
+fn init_logs() {
+    let _ =
+        tracing_subscriber::fmt().with_env_filter("info,rustdds=error,ros2_client=error").with_test_writer().try_init();
+}
+
+fn context() -> ros2_client::Context {
+    ContextConfig::from_env().unwrap().create().unwrap()
+}
+
+/// Polls `cond` every 10 ms until it holds or `timeout` passes.
+fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    cond()
+}
+
+/// A subscription that loses nothing a test sends.
+fn deep_reliable() -> RosQos {
+    RosQos::subscription_default().reliability_reliable(WhenFull::Block).history(History::KeepLast { depth: 5000 })
+}
+
+fn states(i: u32, vehicles: u32) -> VehicleStateArray {
+    VehicleStateArray {
+        header: Header { stamp: Time { sec: i as i32, nanosec: 7 }, frame_id: "intersection".into() },
+        vehicles: (0..vehicles)
+            .map(|k| VehicleState {
+                id: k,
+                role: u8::from(k != 0),
+                x: f64::from(i) * 0.1 + f64::from(k),
+                y: -f64::from(k),
+                vx: 1.0,
+                vy: 0.5,
+                heading: 0.25,
+                speed: 9.0,
+                length: 5.0,
+                width: 2.0,
+            })
+            .collect(),
+    }
+}
+
+fn spawn_recorder(config: RecordConfig) -> (Shutdown, JoinHandle<Result<BagSummary, BagError>>) {
+    let shutdown = Shutdown::new();
+    let s = shutdown.clone();
+    (shutdown, std::thread::spawn(move || record(&config, &s)))
+}
+
+fn recorder_config(dir: &Path, topics: &[&str], max_messages: u64) -> RecordConfig {
+    RecordConfig {
+        output: dir.join("bag"),
+        topics: topics.iter().map(|t| t.to_string()).collect(),
+        max_messages: Some(max_messages),
+        max_duration: Some(Duration::from_secs(30)),
+        discovery_interval: Duration::from_millis(20),
+        ..Default::default()
+    }
+}
+
+/// `offered_qos_profiles` of each topic in `metadata.yaml`.
+fn metadata_qos(bag: &Path) -> Vec<(String, Vec<QosProfile>)> {
+    let text = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
+    let yaml: serde_norway::Value = serde_norway::from_str(&text).unwrap();
+    let topics = yaml["rosbag2_bagfile_information"]["topics_with_message_count"].as_sequence().unwrap();
+    topics
+        .iter()
+        .map(|t| {
+            let meta = &t["topic_metadata"];
+            let qos_text = serde_norway::to_string(&meta["offered_qos_profiles"]).unwrap();
+            (meta["name"].as_str().unwrap().to_string(), QosProfile::list_from_yaml(&qos_text).unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn records_two_topics_byte_for_byte_with_types_schemas_and_qos() {
+    if in_loopback_netns("records_two_topics_byte_for_byte_with_types_schemas_and_qos") {
+        return;
+    }
+    init_logs();
+    let dir = tempfile::tempdir().unwrap();
+    const N: u32 = 60;
+    let ctx = context();
+    let mut node = RosNode::new(&ctx, "talker", &RosArgs::default()).unwrap();
+    let states_pub = node.publisher::<VehicleStateArray>(STATES, &socialdrive_ros::qos::state()).unwrap();
+    let control_pub = node.publisher::<ControlCommand>(CONTROL, &socialdrive_ros::qos::control()).unwrap();
+    let (_stop, recorder) = spawn_recorder(recorder_config(dir.path(), &[STATES, CONTROL], 2 * u64::from(N)));
+    assert!(
+        wait_for(Duration::from_secs(15), || node.subscription_count(&states_pub) > 0
+            && node.subscription_count(&control_pub) > 0),
+        "the recorder never subscribed"
+    );
+    let sent_states: Vec<VehicleStateArray> = (0..N).map(|i| states(i, i % 5)).collect();
+    let sent_control: Vec<ControlCommand> = (0..N).map(common::control).collect();
+    for i in 0..N as usize {
+        states_pub.publish(sent_states[i].clone()).unwrap();
+        control_pub.publish(sent_control[i].clone()).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let summary = recorder.join().unwrap().unwrap();
+    assert_eq!(summary.message_count, 2 * u64::from(N), "{summary:?}");
+
+    let bag = dir.path().join("bag");
+    let reader = BagReader::open(&bag).unwrap();
+    let topic = |name: &str| reader.topic(name).unwrap_or_else(|| panic!("{name} not in the bag")).clone();
+    let (s, c) = (topic(STATES), topic(CONTROL));
+    assert_eq!(s.type_name, VehicleStateArray::TYPE_NAME);
+    assert_eq!(c.type_name, ControlCommand::TYPE_NAME);
+    assert_eq!(s.schema_text, VehicleStateArray::schema_text());
+    assert_eq!(c.schema_text, ControlCommand::schema_text());
+    assert_eq!((s.message_count, c.message_count), (u64::from(N), u64::from(N)));
+    // The socialdrive nodes' profile for both topics: reliable, volatile, keep-last 10.
+    assert_eq!(s.qos, vec![QosProfile::reliable(10)]);
+    assert_eq!(c.qos, vec![QosProfile::reliable(10)]);
+    for (name, qos) in metadata_qos(&bag) {
+        assert_eq!(qos, topic(&name).qos, "metadata.yaml and the MCAP channel disagree on {name}");
+    }
+
+    let mut got_states = Vec::new();
+    let mut got_control = Vec::new();
+    let mut last_log = 0;
+    for m in reader.raw_messages() {
+        let m = m.unwrap();
+        assert!(m.log_time_ns >= last_log, "log times go backwards");
+        last_log = m.log_time_ns;
+        // The source timestamp is the publish time: set, and close to the receive time.
+        assert!(m.publish_time_ns > 1_600_000_000_000_000_000, "publish time {}", m.publish_time_ns);
+        assert!(m.log_time_ns.abs_diff(m.publish_time_ns) < 5_000_000_000);
+        match m.topic.as_str() {
+            STATES => got_states.push(m.data),
+            CONTROL => got_control.push(m.data),
+            other => panic!("unexpected topic {other}"),
+        }
+    }
+    let expected_states: Vec<Vec<u8>> = sent_states.iter().map(to_cdr).collect();
+    let expected_control: Vec<Vec<u8>> = sent_control.iter().map(to_cdr).collect();
+    assert_eq!(got_states, expected_states);
+    assert_eq!(got_control, expected_control);
+}
+
+/// Everything a subscriber of the played topics saw, with its arrival time.
+#[derive(Default)]
+struct Received {
+    control: Vec<(Instant, ControlCommand)>,
+    states: Vec<(Instant, VehicleStateArray)>,
+    clock: Vec<Time>,
+}
+
+/// Subscribes to `/planner/control`, `/simulator/vehicle_states` and `/clock` until `stop`.
+fn spawn_listener(stop: Shutdown) -> (Arc<Mutex<Received>>, Arc<Mutex<bool>>, JoinHandle<()>) {
+    let got = Arc::new(Mutex::new(Received::default()));
+    let ready = Arc::new(Mutex::new(false));
+    let (g, r) = (got.clone(), ready.clone());
+    let thread = std::thread::spawn(move || {
+        let ctx = context();
+        let mut node = RosNode::new(&ctx, "listener", &RosArgs::default()).unwrap();
+        let control = node.subscription::<ControlCommand>(CONTROL, &deep_reliable()).unwrap();
+        let states = node.subscription::<VehicleStateArray>(STATES, &deep_reliable()).unwrap();
+        let clock = node.subscription::<Clock>("/clock", &deep_reliable()).unwrap();
+        *r.lock().unwrap() = true;
+        let drain = || {
+            let mut g = g.lock().unwrap();
+            while let Some(m) = clock.try_recv() {
+                g.clock.push(m.clock);
+            }
+            while let Some(m) = states.try_recv() {
+                g.states.push((Instant::now(), m));
+            }
+            while let Some(m) = control.try_recv() {
+                g.control.push((Instant::now(), m));
+            }
+        };
+        while !stop.requested() {
+            drain();
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        drain();
+    });
+    (got, ready, thread)
+}
+
+fn play_config(bag: &Path, rate: f64) -> PlayConfig {
+    PlayConfig { bag: bag.to_path_buf(), rate, wait_for_subscribers: Duration::from_secs(15), ..Default::default() }
+}
+
+/// Plays `config` to a listener; what it received and the player's result.
+fn play_to_listener(config: PlayConfig) -> (Received, Result<PlayReport, BagError>) {
+    let stop = Shutdown::new();
+    let (got, ready, listener) = spawn_listener(stop.clone());
+    assert!(wait_for(Duration::from_secs(10), || *ready.lock().unwrap()));
+    let result = play(&config, &Shutdown::new());
+    std::thread::sleep(Duration::from_millis(500));
+    stop.request();
+    listener.join().unwrap();
+    let got = std::mem::take(&mut *got.lock().unwrap());
+    (got, result)
+}
+
+fn ns(t: &Time) -> u64 {
+    t.sec as u64 * 1_000_000_000 + u64::from(t.nanosec)
+}
+
+#[test]
+fn plays_a_bag_in_order_with_its_timing_and_a_clock() {
+    if in_loopback_netns("plays_a_bag_in_order_with_its_timing_and_a_clock") {
+        return;
+    }
+    init_logs();
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    // 2 s of bag time: control every 25 ms, states every 50 ms (offset 10 ms).
+    let t0: u64 = 1_000_000_000_000;
+    let control: Vec<ControlCommand> = (0..81).map(common::control).collect();
+    let sent_states: Vec<VehicleStateArray> = (0..40).map(|i| states(i, 3)).collect();
+    let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
+    w.add_topic::<ControlCommand>(CONTROL, &QosProfile::reliable(10)).unwrap();
+    w.add_topic::<VehicleStateArray>(STATES, &QosProfile::reliable(10)).unwrap();
+    let mut events: Vec<(u64, bool, usize)> =
+        (0..control.len()).map(|i| (t0 + i as u64 * 25_000_000, true, i)).collect();
+    events.extend((0..sent_states.len()).map(|i| (t0 + 10_000_000 + i as u64 * 50_000_000, false, i)));
+    events.sort();
+    for &(t, is_control, i) in &events {
+        if is_control {
+            w.write(CONTROL, t, &control[i]).unwrap();
+        } else {
+            w.write(STATES, t, &sent_states[i]).unwrap();
+        }
+    }
+    w.finish().unwrap();
+
+    // Rate 2: the 2 s bag takes about 1 s.
+    let (got, result) = play_to_listener(play_config(&bag, 2.0));
+    let report = result.unwrap();
+    assert_eq!(report.published, 121, "{report:?}");
+    assert_eq!(report.failed, 0);
+    assert!(!report.interrupted);
+    let got_control: Vec<ControlCommand> = got.control.iter().map(|(_, m)| m.clone()).collect();
+    let got_states: Vec<VehicleStateArray> = got.states.iter().map(|(_, m)| m.clone()).collect();
+    assert_eq!(got_control, control, "control messages lost, reordered or changed");
+    assert_eq!(got_states, sent_states, "state messages lost, reordered or changed");
+
+    let first = got.control.first().unwrap().0;
+    let last = got.control.last().unwrap().0;
+    let span = last.duration_since(first).as_secs_f64();
+    assert!((0.5..=1.5).contains(&span), "2 s of bag at rate 2 took {span:.3} s (expected ≈ 1 s ± 50 %)");
+
+    assert!(got.clock.len() >= 3, "only {} /clock messages", got.clock.len());
+    assert!(got.clock.windows(2).all(|w| ns(&w[0]) <= ns(&w[1])), "/clock goes backwards: {:?}", got.clock);
+    assert_eq!(ns(&got.clock[0]), t0, "the first /clock is the first log time");
+    let last_log = events.last().unwrap().0;
+    assert_eq!(ns(got.clock.last().unwrap()), last_log, "the last /clock is the last log time");
+    assert!(got.clock.iter().all(|c| (t0..=last_log).contains(&ns(c))));
+}
+
+/// A RustDDS serializer that sends given bytes under a given header, as a foreign or broken
+/// publisher might.
+struct BytesAs<const BIG_ENDIAN: bool>;
+
+impl<const BIG_ENDIAN: bool> rustdds::no_key::SerializerAdapter<Vec<u8>> for BytesAs<BIG_ENDIAN> {
+    type Error = std::convert::Infallible;
+    fn output_encoding() -> RepresentationIdentifier {
+        if BIG_ENDIAN { RepresentationIdentifier::CDR_BE } else { RepresentationIdentifier::CDR_LE }
+    }
+    fn to_bytes(value: &Vec<u8>) -> Result<bytes::Bytes, Self::Error> {
+        Ok(bytes::Bytes::from(value.clone()))
+    }
+}
+
+#[test]
+fn malformed_and_big_endian_samples_are_recorded_as_they_came() {
+    if in_loopback_netns("malformed_and_big_endian_samples_are_recorded_as_they_came") {
+        return;
+    }
+    init_logs();
+    let dir = tempfile::tempdir().unwrap();
+    let ctx = context();
+    let dp = ctx.domain_participant();
+    let qos = QosPolicies::from(&socialdrive_ros::qos::control());
+    let topic =
+        dp.create_topic("rt/planner/control".into(), ControlCommand::dds_type_name(), &qos, TopicKind::NoKey).unwrap();
+    let publisher = dp.create_publisher(&qos).unwrap();
+    let le = publisher.create_datawriter_no_key::<Vec<u8>, BytesAs<false>>(&topic, Some(qos.clone())).unwrap();
+    let be = publisher.create_datawriter_no_key::<Vec<u8>, BytesAs<true>>(&topic, Some(qos.clone())).unwrap();
+    let (_stop, recorder) = spawn_recorder(recorder_config(dir.path(), &[CONTROL], 3));
+    // The recorder subscribes once discovery shows the writers; then wait for the match.
+    let matched = |w: &dyn Fn() -> Option<rustdds::DataWriterStatus>| {
+        std::iter::from_fn(w).any(|s| matches!(s, rustdds::DataWriterStatus::PublicationMatched { .. }))
+    };
+    use rustdds::StatusEvented;
+    let (mut le_ok, mut be_ok) = (false, false);
+    assert!(
+        wait_for(Duration::from_secs(15), || {
+            le_ok |= matched(&|| le.try_recv_status());
+            be_ok |= matched(&|| be.try_recv_status());
+            le_ok && be_ok
+        }),
+        "the recorder never subscribed"
+    );
+    std::thread::sleep(Duration::from_millis(200));
+    let garbage = vec![0xde, 0xad, 0xbe, 0xef, 0x01];
+    let valid = socialdrive_msgs::to_cdr_payload(&common::control(3));
+    le.write(garbage.clone(), None).unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    le.write(valid.clone(), None).unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    be.write(vec![1, 2, 3, 4], None).unwrap();
+    let summary = recorder.join().unwrap().unwrap();
+    assert_eq!(summary.message_count, 3);
+
+    let reader = BagReader::open(dir.path().join("bag")).unwrap();
+    let data: Vec<Vec<u8>> = reader.raw_messages().map(|m| m.unwrap().data).collect();
+    // Stored as it came off the wire: RTPS pads a DATA payload to a multiple of 4 bytes and
+    // RustDDS's sender does not flag the padding in the encapsulation options, so the 5 bytes
+    // arrive as 8 (what any receiver of this publisher sees).
+    assert_eq!(data[0], [&[0, 1, 0, 0][..], &garbage, &[0, 0, 0]].concat(), "garbage stored as it came");
+    assert_eq!(data[1], to_cdr(&common::control(3)));
+    assert_eq!(data[2], vec![0, 0, 0, 0, 1, 2, 3, 4], "the big-endian header is kept");
+    assert!(matches!(reader.messages::<ControlCommand>(CONTROL).next().unwrap(), Err(BagError::Decode { .. })));
+}
+
+#[test]
+fn a_truncated_bag_plays_its_intact_messages_then_reports_the_damage() {
+    if in_loopback_netns("a_truncated_bag_plays_its_intact_messages_then_reports_the_damage") {
+        return;
+    }
+    init_logs();
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let options = WriterOptions { compression: Compression::None, chunk_size: 4096 };
+    let mut w = BagWriter::create(&bag, options).unwrap();
+    w.add_topic::<ControlCommand>(CONTROL, &QosProfile::reliable(10)).unwrap();
+    let sent: Vec<ControlCommand> = (0..300).map(common::control).collect();
+    for (i, m) in sent.iter().enumerate() {
+        w.write(CONTROL, 1_000_000 + i as u64 * 1_000, m).unwrap();
+    }
+    let summary = w.finish().unwrap();
+    let file: PathBuf = bag.join(&summary.files[0]);
+    let len = std::fs::metadata(&file).unwrap().len();
+    let f = std::fs::OpenOptions::new().write(true).open(&file).unwrap();
+    f.set_len(len * 6 / 10).unwrap();
+    drop(f);
+    let intact = BagReader::open(&bag).unwrap().raw_messages().take_while(|m| m.is_ok()).count();
+    assert!(intact > 0 && intact < sent.len(), "{intact} intact of {}", sent.len());
+
+    let (got, result) = play_to_listener(play_config(&bag, 0.0));
+    let err = result.unwrap_err();
+    assert!(matches!(err, BagError::Damaged { .. }), "{err}");
+    assert!(err.to_string().contains("damaged at byte offset"), "{err}");
+    let got: Vec<ControlCommand> = got.control.into_iter().map(|(_, m)| m).collect();
+    assert_eq!(got.len(), intact, "every intact message is played");
+    assert_eq!(got, sent[..intact]);
+}
+
+/// Publishes `rate` VehicleStateArrays (10 vehicles, ~800 bytes) per second for `seconds`
+/// while the recorder records; returns (sent, publish errors, recorded, seconds taken).
+fn throughput(rate: u32, seconds: u32) -> (u64, u64, u64, f64) {
+    let dir = tempfile::tempdir().unwrap();
+    let total = u64::from(rate) * u64::from(seconds);
+    let ctx = context();
+    let mut node = RosNode::new(&ctx, "burst", &RosArgs::default()).unwrap();
+    let publisher = node.publisher::<VehicleStateArray>(STATES, &socialdrive_ros::qos::state()).unwrap();
+    let mut config = recorder_config(dir.path(), &[STATES], total);
+    config.max_duration = Some(Duration::from_secs(u64::from(seconds) + 30));
+    let (_stop, recorder) = spawn_recorder(config);
+    assert!(wait_for(Duration::from_secs(15), || node.subscription_count(&publisher) > 0), "no recorder");
+    std::thread::sleep(Duration::from_millis(200));
+    let start = Instant::now();
+    let (mut sent, mut errors) = (0u64, 0u64);
+    for i in 0..total {
+        let due = start + Duration::from_secs_f64(i as f64 / f64::from(rate));
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        match publisher.publish(states(i as u32, 10)) {
+            Ok(()) => sent += 1,
+            Err(_) => errors += 1,
+        }
+    }
+    let took = start.elapsed().as_secs_f64();
+    let summary = recorder.join().unwrap().unwrap();
+    let recorded = summary.message_count;
+    // Every recorded message is one that was sent, in order.
+    let reader = BagReader::open(dir.path().join("bag")).unwrap();
+    let stamps: Vec<i32> =
+        reader.messages::<VehicleStateArray>(STATES).map(|m| m.unwrap().1.header.stamp.sec).collect();
+    assert!(stamps.windows(2).all(|w| w[0] < w[1]), "recorded out of order or twice");
+    println!(
+        "throughput: {rate} msg/s for {seconds} s: sent {sent}, publish errors {errors}, recorded {recorded}, publishing took {took:.2} s"
+    );
+    (sent, errors, recorded, took)
+}
+
+#[test]
+fn the_recorder_keeps_up_with_2000_messages_per_second() {
+    if in_loopback_netns("the_recorder_keeps_up_with_2000_messages_per_second") {
+        return;
+    }
+    init_logs();
+    let (sent, errors, recorded, _) = throughput(2000, 3);
+    assert_eq!(errors, 0, "publishing was refused {errors} times");
+    assert_eq!(recorded, sent, "{} of {sent} messages lost", sent - recorded);
+}
+
+/// `in_loopback_netns_with_timeout` for an ignored test: the re-run needs `--ignored`.
+fn ignored_in_loopback_netns(test_name: &str, timeout: Duration) -> bool {
+    if socialdrive_ros::testing::inside_netns() {
+        return false;
+    }
+    const SETUP: &str =
+        "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec \"$0\" \"$@\"";
+    let mut child = std::process::Command::new("unshare")
+        .args(["--net", "sh", "-c", SETUP])
+        .arg(std::env::current_exe().unwrap())
+        .args(["--exact", test_name, "--ignored", "--nocapture", "--test-threads", "1"])
+        .env(socialdrive_ros::testing::NETNS_ENV, "1")
+        .spawn()
+        .expect("cannot run `unshare` for a loopback-only network namespace");
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("`{test_name}` did not finish within {timeout:?} in its network namespace: killed");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(status.success(), "`{test_name}` failed in its network namespace ({status})");
+    true
+}
+
+/// The 60 s version (`cargo test -p socialdrive_bags --test dds -- --ignored --nocapture`).
+#[test]
+#[ignore = "60 s of recording"]
+fn the_recorder_keeps_up_with_2000_messages_per_second_for_60_s() {
+    if ignored_in_loopback_netns(
+        "the_recorder_keeps_up_with_2000_messages_per_second_for_60_s",
+        Duration::from_secs(240),
+    ) {
+        return;
+    }
+    init_logs();
+    let (sent, errors, recorded, _) = throughput(2000, 60);
+    assert_eq!(errors, 0);
+    assert_eq!(recorded, sent);
+}

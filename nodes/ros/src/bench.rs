@@ -1,0 +1,85 @@
+//! `socialdrive bench dds`: the synchronous simulator ⇄ planner round trip over DDS (states
+//! published → command received, per sub-step), with both nodes in threads of this process.
+//! Run it inside a loopback-only network namespace (the CLI re-executes itself in one).
+
+use crate::args::RosArgs;
+use crate::launch::run_in_threads;
+use crate::shutdown::Shutdown;
+use crate::sim_node::SimRunOptions;
+use serde::Serialize;
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct DdsBenchConfig {
+    /// Sub-steps measured (after the warm-up) [-].
+    pub steps: u64,
+    /// Sub-steps run first and not measured [-].
+    pub warmup: u64,
+    /// Scenario seed [-].
+    pub seed: u64,
+}
+
+impl Default for DdsBenchConfig {
+    fn default() -> Self {
+        Self { steps: 2000, warmup: 100, seed: 0 }
+    }
+}
+
+/// Round-trip statistics.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct DdsBenchReport {
+    pub steps: usize,
+    /// [ms]
+    pub median_ms: f64,
+    /// [ms]
+    pub p99_ms: f64,
+    /// [ms]
+    pub max_ms: f64,
+    /// [ms]
+    pub mean_ms: f64,
+    /// Sync waits that timed out (should be 0).
+    pub timeouts: u64,
+    /// The goal: median ≤ 0.5 ms.
+    pub goal_median_ms: f64,
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i]
+}
+
+/// Runs the benchmark (both nodes in this process, as fast as possible, episodes until the
+/// step count is reached).
+pub fn bench_dds(config: &DdsBenchConfig) -> anyhow::Result<DdsBenchReport> {
+    let p = |k: &str, v: String| (k.to_owned(), v);
+    let sim = RosArgs {
+        param_overrides: vec![
+            p("seed", config.seed.to_string()),
+            p("node.episodes", "0".into()),
+            p("node.real_time_factor", "0".into()),
+            p("node.synchronous", "true".into()),
+        ],
+        ..Default::default()
+    };
+    let options = SimRunOptions {
+        max_substeps: Some(config.steps + config.warmup),
+        record_round_trips: true,
+        ..Default::default()
+    };
+    let (report, _) = run_in_threads(&sim, &RosArgs::default(), &Shutdown::new(), &options)?;
+    let mut rt: Vec<f64> = report.round_trips.iter().skip(config.warmup as usize).map(|s| s * 1e3).collect();
+    rt.sort_by(f64::total_cmp);
+    let mean = rt.iter().sum::<f64>() / rt.len().max(1) as f64;
+    Ok(DdsBenchReport {
+        steps: rt.len(),
+        median_ms: quantile(&rt, 0.5),
+        p99_ms: quantile(&rt, 0.99),
+        max_ms: rt.last().copied().unwrap_or(f64::NAN),
+        mean_ms: mean,
+        timeouts: report.timeouts,
+        goal_median_ms: 0.5,
+    })
+}

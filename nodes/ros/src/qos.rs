@@ -1,0 +1,53 @@
+//! The QoS profile of every socialdrive topic, chosen explicitly (ros2-client's defaults are
+//! not ROS 2's: its publisher default is reliable depth 1, its subscription default best-effort
+//! depth 1). Publishers and subscriptions of a topic use the same profile, so they always
+//! match; the bag recorder records with these profiles too.
+
+use ros2_client::QosProfile;
+use ros2_client::qos::{Durability, History, WhenFull};
+use std::time::Duration;
+
+/// How long a reliable `publish` waits for room in a full send window before failing.
+pub const PUBLISH_BLOCK: Duration = Duration::from_millis(100);
+
+/// State topics (`~/vehicle_states`, `~/hv_trajectories`, `~/step`, `~/ground_truth`,
+/// `~/latents`, `~/action`): reliable, volatile, keep-last 10 — ROS 2's default profile
+/// ("reliable, volatile, keep last 10"), so rclcpp / rclpy nodes with default QoS match and a
+/// slow reader may lag up to 10 messages without losing any.
+pub fn state() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Wait(PUBLISH_BLOCK))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// `/clock`: reliable, volatile, keep-last 1. Only the newest time matters; a reliable
+/// writer also matches rclcpp's best-effort clock subscriptions (a best-effort reader accepts
+/// a reliable writer, not the other way round).
+pub fn clock() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Wait(PUBLISH_BLOCK))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// `~/control` (the AV's `ControlCommand`): reliable, volatile, keep-last 10. In synchronous
+/// mode the simulator waits for the command of each sub-step: none may be lost, and the
+/// history depth lets it skip stale ones rather than miss the awaited one.
+pub fn control() -> QosProfile {
+    state()
+}
+
+/// Every topic the socialdrive nodes publish, `(topic relative to its node, profile)`, for
+/// tools such as the bag recorder.
+pub fn profiles() -> Vec<(&'static str, QosProfile)> {
+    vec![
+        ("/clock", clock()),
+        ("~/vehicle_states", state()),
+        ("~/hv_trajectories", state()),
+        ("~/step", state()),
+        ("~/ground_truth", state()),
+        ("~/control", control()),
+        ("~/action", state()),
+    ]
+}

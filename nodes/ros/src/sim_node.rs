@@ -1,0 +1,391 @@
+//! The simulator node: a thin adapter that runs `socialdrive_sim::Simulator` on ROS 2 topics.
+//!
+//! Per sub-step it publishes `/clock` and `~/vehicle_states` (stamped with the sub-step's sim
+//! time), gets the AV's `ControlCommand` and calls `Simulator::substep(Some(AvCommand { control,
+//! committed: None }))`; every `substeps_per_step()` sub-steps it calls `Simulator::end_step()`
+//! and publishes `~/step`, `~/hv_trajectories` and `~/ground_truth` — the same library calls,
+//! in the same order, as the in-process loop `Simulator::step`, so a synchronous run is
+//! bit-identical to it.
+//!
+//! Sim time is monotonic over the whole run: episode k+1 starts one sub-step after episode k
+//! ended.
+//!
+//! **Synchronous mode** (as in CARLA): after publishing the states of sub-step k the node
+//! waits for the command stamped with k's stamp. Commands with another stamp are stale (or
+//! from elsewhere) and ignored; a non-finite one is replaced by the safe fallback (full
+//! braking, straight wheels). While waiting it re-publishes the states every
+//! `resend_period` (the planner answers a repeated stamp with its previous command, so a lost
+//! message or a late match costs time, not determinism). On a timeout it holds the last
+//! command (warning); on a second timeout in a row it brakes, until commands return.
+//! **Asynchronous mode**: it steps at the real-time factor with the newest command received.
+
+use crate::context::{RosNode, RosPublisher, RosSubscription};
+use crate::params::{NodeParams, load_node_params};
+use crate::qos;
+use crate::shutdown::Shutdown;
+use serde::{Deserialize, Serialize};
+use socialdrive_msgs::builtin_interfaces::Time;
+use socialdrive_msgs::msg::{ControlCommand, GroundTruthArray, HvTrajectoryArray, StepOutcome, VehicleStateArray};
+use socialdrive_msgs::rosgraph_msgs::Clock;
+use socialdrive_params::{Validate, Validator};
+use socialdrive_sim::convert::{self, time_from_secs};
+use socialdrive_sim::kinematics::Control;
+use socialdrive_sim::{AvCommand, SimConfig, Simulator};
+use std::time::{Duration, Instant};
+use tracing::{debug, info, warn};
+
+/// How long the node stays on the bus after its last message.
+pub const LINGER: Duration = Duration::from_millis(300);
+
+/// The node's default name.
+pub const NODE_NAME: &str = "simulator";
+
+/// Settings of the simulator node (params under `node:`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimNodeConfig {
+    /// Episodes to run (seeds `seed`, `seed + 1`, …), then exit; 0 runs until shutdown [-].
+    pub episodes: u32,
+    /// Wait for the AV's command of every sub-step (reproducible) instead of stepping on [-].
+    pub synchronous: bool,
+    /// Sim time per wall time: 1.0 = real time, 0 = as fast as possible [-].
+    pub real_time_factor: f64,
+    /// Synchronous mode: how long to wait for a sub-step's command before holding the last
+    /// one (and, after a second timeout in a row, braking). Asynchronous mode: a command older
+    /// than this is held, older than twice this replaced by braking [s].
+    pub sync_timeout: f64,
+    /// Synchronous mode: re-publish the states while waiting this long for their command [s].
+    pub resend_period: f64,
+    /// Synchronous mode: at start, wait up to this long for a publisher on `control_topic` [s].
+    pub startup_timeout: f64,
+    /// The AV's `ControlCommand` topic (a ROS 2 name, remappable).
+    pub control_topic: String,
+    /// Publish `~/ground_truth` (HV styles and intentions, for evaluating the DPL) [-].
+    pub publish_ground_truth: bool,
+}
+
+impl Default for SimNodeConfig {
+    fn default() -> Self {
+        Self {
+            episodes: 1,
+            synchronous: true,
+            real_time_factor: 1.0,
+            sync_timeout: 1.0,
+            resend_period: 0.1,
+            startup_timeout: 10.0,
+            control_topic: "/planner/control".to_owned(),
+            publish_ground_truth: true,
+        }
+    }
+}
+
+impl Validate for SimNodeConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.non_negative("real_time_factor", self.real_time_factor, "-");
+        v.positive("sync_timeout", self.sync_timeout, "s");
+        v.positive("resend_period", self.resend_period, "s");
+        v.non_negative("startup_timeout", self.startup_timeout, "s");
+        v.check("control_topic", !self.control_topic.is_empty(), "must not be empty");
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SimRunReport {
+    pub episodes: u32,
+    /// How each finished episode went.
+    pub outcomes: Vec<socialdrive_sim::metrics::EpisodeReport>,
+    pub policy_steps: u64,
+    pub substeps: u64,
+    /// Synchronous waits that timed out.
+    pub timeouts: u64,
+    /// Commands ignored because their stamp was not the awaited one.
+    pub stale_commands: u64,
+    /// Non-finite commands replaced by braking.
+    pub invalid_commands: u64,
+    /// Samples on the control topic that did not decode.
+    pub malformed_commands: u64,
+    /// Per sub-step: wall time from publishing the states to receiving their command [s]
+    /// (synchronous mode; recorded when [`SimRunOptions::record_round_trips`]).
+    pub round_trips: Vec<f64>,
+}
+
+/// Options of a run that are not ROS parameters.
+#[derive(Debug, Clone, Default)]
+pub struct SimRunOptions {
+    /// Stop after this many sub-steps (benchmarks).
+    pub max_substeps: Option<u64>,
+    pub record_round_trips: bool,
+    /// At start, wait (up to `startup_timeout`) until `~/vehicle_states` and `~/step` each
+    /// have this many matched subscriptions (tests and recorders that must miss nothing).
+    pub min_state_subscribers: usize,
+}
+
+struct Io {
+    clock: RosPublisher<Clock>,
+    states: RosPublisher<VehicleStateArray>,
+    trajectories: RosPublisher<HvTrajectoryArray>,
+    step: RosPublisher<StepOutcome>,
+    ground_truth: RosPublisher<GroundTruthArray>,
+    control: RosSubscription<ControlCommand>,
+}
+
+/// The simulator node.
+pub struct SimNode {
+    node: RosNode,
+    config: SimNodeConfig,
+    sim: Simulator,
+    io: Io,
+    last: Control,
+    consecutive_timeouts: u32,
+    /// When the last command arrived (asynchronous mode).
+    last_received: Option<Instant>,
+    report: SimRunReport,
+}
+
+fn brake(sim: &SimConfig) -> Control {
+    Control { acceleration: -sim.behavior.max_braking, steering: 0.0 }
+}
+
+impl SimNode {
+    /// Loads the parameters of `node`, builds the simulator and the topics.
+    pub fn new(mut node: RosNode) -> anyhow::Result<Self> {
+        let (params, sim_config): (NodeParams<SimNodeConfig>, SimConfig) =
+            load_node_params(&node.args().params_files, &node.args().param_overrides, node.fqn())?;
+        let config = params.node;
+        if params.use_sim_time {
+            info!("use_sim_time is set: the simulator is the time source and publishes /clock itself");
+        }
+        let sim = Simulator::new(sim_config)?;
+        let state = qos::state();
+        let io = Io {
+            clock: node.publisher("/clock", &qos::clock())?,
+            states: node.publisher("~/vehicle_states", &state)?,
+            trajectories: node.publisher("~/hv_trajectories", &state)?,
+            step: node.publisher("~/step", &state)?,
+            ground_truth: node.publisher("~/ground_truth", &state)?,
+            control: node.subscription(&config.control_topic, &qos::control())?,
+        };
+        info!(
+            node = %node.fqn(), control = %io.control.topic(), synchronous = config.synchronous,
+            real_time_factor = config.real_time_factor, episodes = config.episodes, "simulator node ready"
+        );
+        Ok(Self {
+            node,
+            config,
+            sim,
+            io,
+            last: Control::default(),
+            consecutive_timeouts: 0,
+            last_received: None,
+            report: Default::default(),
+        })
+    }
+
+    pub fn config(&self) -> &SimNodeConfig {
+        &self.config
+    }
+
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// Runs the configured episodes (or until `shutdown`).
+    pub fn run(mut self, shutdown: &Shutdown, options: &SimRunOptions) -> anyhow::Result<SimRunReport> {
+        let deadline = Instant::now() + Duration::from_secs_f64(self.config.startup_timeout);
+        self.wait_for_subscribers(options.min_state_subscribers, deadline, shutdown);
+        if self.config.synchronous && self.sim.config().av.enabled {
+            self.wait_for_planner(deadline, shutdown);
+        }
+        let base_seed = self.sim.config().seed;
+        let spp = self.sim.config().substeps_per_step() as u64;
+        let dt = self.sim.config().dt();
+        let phi = self.sim.config().reward.phi;
+        let start = Instant::now();
+        let mut offset = 0.0; // sim time at the start of the current episode [s]
+        let mut episode = 0u32;
+        'run: while self.config.episodes == 0 || episode < self.config.episodes {
+            if episode > 0 {
+                self.sim.reset(base_seed.wrapping_add(u64::from(episode)));
+            }
+            self.last = Control::default();
+            let mut substep = 0u64;
+            let mut tally = socialdrive_sim::metrics::EpisodeTally::default();
+            loop {
+                if shutdown.requested() || options.max_substeps.is_some_and(|m| self.report.substeps >= m) {
+                    break 'run;
+                }
+                let stamp = time_from_secs(offset + self.sim.time());
+                self.io.clock.publish(Clock { clock: stamp.clone() })?;
+                let states = convert::vehicle_states(&self.sim, stamp.clone());
+                self.io.states.publish(states.clone())?;
+                let cmd = if self.sim.av().is_none() {
+                    None
+                } else if self.config.synchronous {
+                    Some(self.await_command(&stamp, &states, shutdown, options)?)
+                } else {
+                    Some(self.latest_command())
+                };
+                self.sim.substep(cmd.map(|control| AvCommand { control, committed: None }));
+                substep += 1;
+                self.report.substeps += 1;
+                if substep.is_multiple_of(spp) {
+                    let out = self.sim.end_step();
+                    self.report.policy_steps += 1;
+                    tally.add(&out, self.sim.av().map_or(0.0, |av| av.state.speed));
+                    let end = time_from_secs(offset + self.sim.time());
+                    self.io.step.publish(convert::step_outcome(&out, phi, end.clone()))?;
+                    self.io.trajectories.publish(convert::hv_trajectories(&self.sim, end.clone()))?;
+                    if self.config.publish_ground_truth {
+                        self.io.ground_truth.publish(convert::ground_truth(&self.sim, end))?;
+                    }
+                    debug!(episode = out.episode, step = out.step, r_global = out.reward.r_global, "policy step");
+                    if out.done {
+                        let seed = base_seed.wrapping_add(u64::from(episode));
+                        self.report.outcomes.push(tally.finish(seed, &out, &self.sim.stats()));
+                        info!(
+                            episode = out.episode,
+                            steps = out.step,
+                            collided = out.collided,
+                            arrived = out.arrived,
+                            timed_out = out.timed_out,
+                            "episode done"
+                        );
+                        offset += self.sim.time() + dt;
+                        break;
+                    }
+                }
+                self.pace(start, offset + self.sim.time(), shutdown);
+            }
+            episode += 1;
+            self.report.episodes = episode;
+        }
+        self.report.malformed_commands = self.io.control.rejected();
+        // Let the last messages reach every subscriber (and be repaired if lost) before the
+        // participant leaves.
+        std::thread::sleep(LINGER);
+        Ok(self.report)
+    }
+
+    fn wait_for_subscribers(&self, n: usize, deadline: Instant, shutdown: &Shutdown) {
+        while self.node.subscription_count(&self.io.states) < n || self.node.subscription_count(&self.io.step) < n {
+            if Instant::now() >= deadline || shutdown.requested() {
+                warn!(wanted = n, "fewer state subscribers than asked for: starting anyway");
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn wait_for_planner(&self, deadline: Instant, shutdown: &Shutdown) {
+        while self.node.publisher_count(&self.io.control) == 0 {
+            if Instant::now() >= deadline || shutdown.requested() {
+                warn!(topic = %self.io.control.topic(), "no publisher of the AV's commands yet: starting anyway");
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        // Our states writer must be matched by the planner's reader too.
+        while self.node.subscription_count(&self.io.states) == 0 && Instant::now() < deadline && !shutdown.requested() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        info!(topic = %self.io.control.topic(), "planner found");
+    }
+
+    /// Sleeps so that `sim_time` is reached at the real-time factor.
+    fn pace(&self, start: Instant, sim_time: f64, shutdown: &Shutdown) {
+        let rtf = self.config.real_time_factor;
+        if rtf <= 0.0 {
+            return;
+        }
+        let target = start + Duration::from_secs_f64(sim_time / rtf);
+        while !shutdown.requested() {
+            let now = Instant::now();
+            if now >= target {
+                return;
+            }
+            std::thread::sleep((target - now).min(Duration::from_millis(50)));
+        }
+    }
+
+    /// The command for this sub-step, checked: a non-finite one becomes braking.
+    fn checked(&mut self, c: &ControlCommand) -> Control {
+        if c.acceleration.is_finite() && c.steering.is_finite() {
+            Control { acceleration: c.acceleration, steering: c.steering }
+        } else {
+            self.report.invalid_commands += 1;
+            warn!(acceleration = c.acceleration, steering = c.steering, "non-finite command: braking instead");
+            brake(self.sim.config())
+        }
+    }
+
+    fn await_command(
+        &mut self,
+        stamp: &Time,
+        states: &VehicleStateArray,
+        shutdown: &Shutdown,
+        options: &SimRunOptions,
+    ) -> anyhow::Result<Control> {
+        let sent = Instant::now();
+        let deadline = sent + Duration::from_secs_f64(self.config.sync_timeout);
+        let resend = Duration::from_secs_f64(self.config.resend_period);
+        let mut next_resend = sent + resend;
+        loop {
+            let now = Instant::now();
+            if now >= deadline || shutdown.requested() {
+                break;
+            }
+            let wait = deadline.min(next_resend) - now;
+            match self.io.control.recv_timeout(wait) {
+                Some(c) if c.header.stamp == *stamp => {
+                    if options.record_round_trips {
+                        self.report.round_trips.push(sent.elapsed().as_secs_f64());
+                    }
+                    self.consecutive_timeouts = 0;
+                    let control = self.checked(&c);
+                    self.last = control;
+                    return Ok(control);
+                }
+                Some(c) => {
+                    self.report.stale_commands += 1;
+                    debug!(got = ?c.header.stamp, awaited = ?stamp, "ignoring a command with another stamp");
+                }
+                None => {
+                    if Instant::now() >= next_resend && Instant::now() < deadline {
+                        self.io.states.publish(states.clone())?;
+                        next_resend += resend;
+                    }
+                }
+            }
+        }
+        self.report.timeouts += 1;
+        self.consecutive_timeouts += 1;
+        Ok(if self.consecutive_timeouts == 1 {
+            warn!(stamp = ?stamp, timeout_s = self.config.sync_timeout, "no command in time: holding the last one");
+            self.last
+        } else {
+            warn!(stamp = ?stamp, timeouts = self.consecutive_timeouts, "still no command: braking");
+            let b = brake(self.sim.config());
+            self.last = b;
+            b
+        })
+    }
+
+    /// Asynchronous mode: the newest command received (aged as documented on `sync_timeout`).
+    fn latest_command(&mut self) -> Control {
+        let mut newest = None;
+        while let Some(c) = self.io.control.try_recv() {
+            newest = Some(c);
+        }
+        let now = Instant::now();
+        if let Some(c) = newest {
+            self.last = self.checked(&c);
+            self.consecutive_timeouts = 0;
+            self.last_received = Some(now);
+            return self.last;
+        }
+        let timeout = Duration::from_secs_f64(self.config.sync_timeout);
+        let age = self.last_received.map_or(Duration::MAX, |t| now - t);
+        if age > 2 * timeout { brake(self.sim.config()) } else { self.last }
+    }
+}

@@ -1,0 +1,340 @@
+//! DDS tests of the simulator and planner nodes, each in its own loopback-only network
+//! namespace (see `socialdrive_ros::testing`).
+
+use ros2_client::QosProfile;
+use ros2_client::qos::{History, WhenFull};
+use socialdrive_msgs::msg::{StepOutcome, VehicleState, VehicleStateArray};
+use socialdrive_msgs::std_msgs::Header;
+use socialdrive_planner::PlannerDriver;
+use socialdrive_ros::testing::in_loopback_netns;
+use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown, SimRunOptions, run_in_threads};
+use socialdrive_sim::{SimConfig, Simulator, convert};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+fn init_logs() {
+    let _ =
+        tracing_subscriber::fmt().with_env_filter("info,rustdds=error,ros2_client=error").with_test_writer().try_init();
+}
+
+fn args(overrides: &[(&str, &str)]) -> RosArgs {
+    RosArgs {
+        param_overrides: overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+        ..Default::default()
+    }
+}
+
+/// Collects every message of `/simulator/vehicle_states` and `/simulator/step` until stopped.
+struct Observer {
+    states: Arc<Mutex<Vec<VehicleStateArray>>>,
+    steps: Arc<Mutex<Vec<StepOutcome>>>,
+    stop: Shutdown,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Observer {
+    fn start() -> Self {
+        let states = Arc::new(Mutex::new(Vec::new()));
+        let steps = Arc::new(Mutex::new(Vec::new()));
+        let stop = Shutdown::new();
+        let (st, sp, s) = (states.clone(), steps.clone(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let ctx = ContextConfig::from_env().unwrap().create().unwrap();
+            let mut node = RosNode::new(&ctx, "observer", &RosArgs::default()).unwrap();
+            // Deep history: the test must see every message.
+            let qos = QosProfile::subscription_default()
+                .reliability_reliable(WhenFull::Block)
+                .history(History::KeepLast { depth: 10 });
+            let a = node.subscription::<VehicleStateArray>("/simulator/vehicle_states", &qos).unwrap();
+            let b = node.subscription::<StepOutcome>("/simulator/step", &qos).unwrap();
+            while !s.requested() {
+                while let Some(m) = b.try_recv() {
+                    sp.lock().unwrap().push(m);
+                }
+                if let Some(m) = a.recv_timeout(Duration::from_millis(2)) {
+                    st.lock().unwrap().push(m);
+                }
+            }
+            while let Some(m) = b.try_recv() {
+                sp.lock().unwrap().push(m);
+            }
+            while let Some(m) = a.try_recv() {
+                st.lock().unwrap().push(m);
+            }
+        });
+        Self { states, steps, stop, thread: Some(thread) }
+    }
+
+    fn finish(mut self) -> (Vec<VehicleStateArray>, Vec<StepOutcome>) {
+        std::thread::sleep(Duration::from_millis(300));
+        self.stop.request();
+        self.thread.take().unwrap().join().unwrap();
+        (std::mem::take(&mut self.states.lock().unwrap()), std::mem::take(&mut self.steps.lock().unwrap()))
+    }
+}
+
+fn without_header<T: Clone>(m: &T, header: impl Fn(&mut T) -> &mut Header) -> T {
+    let mut m = m.clone();
+    *header(&mut m) = Header::default();
+    m
+}
+
+/// The in-process loop: states before every sub-step and every step outcome.
+fn in_process(config: SimConfig, episodes: u32) -> (Vec<VehicleStateArray>, Vec<StepOutcome>) {
+    let phi = config.reward.phi;
+    let base = config.seed;
+    let mut sim = Simulator::new(config).unwrap();
+    let (mut states, mut steps) = (Vec::new(), Vec::new());
+    for k in 0..episodes {
+        if k > 0 {
+            sim.reset(base + u64::from(k));
+        }
+        let mut driver = PlannerDriver::new(&sim);
+        loop {
+            states.push(convert::vehicle_states(&sim, Default::default()));
+            if let Some(out) = sim.advance(&mut driver) {
+                let m = convert::step_outcome(&out, phi, Default::default());
+                steps.push(without_header(&m, |m| &mut m.header));
+                if out.done {
+                    break;
+                }
+            }
+        }
+    }
+    (states, steps)
+}
+
+#[test]
+fn sync_mode_over_dds_equals_the_in_process_loop() {
+    if in_loopback_netns("sync_mode_over_dds_equals_the_in_process_loop") {
+        return;
+    }
+    init_logs();
+    let seed = 11u64;
+    let sim_args = args(&[
+        ("seed", "11"),
+        ("node.episodes", "2"),
+        ("node.real_time_factor", "0"),
+        ("node.synchronous", "true"),
+        ("node.startup_timeout", "20"),
+    ]);
+    let observer = Observer::start();
+    let options = SimRunOptions { min_state_subscribers: 2, ..Default::default() };
+    let (report, planner) = run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &options).unwrap();
+    let (states, steps) = observer.finish();
+    assert_eq!(report.episodes, 2);
+    assert_eq!(report.timeouts, 0, "{report:?}");
+    assert_eq!(planner.resets, 1, "one reset, at the second episode: {planner:?}");
+
+    let (ref_states, ref_steps) = in_process(SimConfig { seed, ..SimConfig::default() }, 2);
+    let steps: Vec<_> = steps.iter().map(|s| without_header(s, |m| &mut m.header)).collect();
+    let ids = |v: &[StepOutcome]| v.iter().map(|s| (s.episode, s.step, s.done)).collect::<Vec<_>>();
+    assert_eq!(ids(&steps), ids(&ref_steps), "{report:?}, {} states vs {}", states.len(), ref_states.len());
+    assert!(steps.iter().filter(|s| s.done).count() == 2);
+    for (i, (a, b)) in steps.iter().zip(&ref_steps).enumerate() {
+        assert_eq!(a, b, "step outcome {i} differs");
+    }
+    // Every sub-step's states, bit for bit (each published once: no re-sends were needed).
+    assert_eq!(states.len(), ref_states.len());
+    for (i, (a, b)) in states.iter().zip(&ref_states).enumerate() {
+        assert_eq!(a.vehicles, b.vehicles, "states of sub-step {i} differ");
+    }
+    // Stamps are sim time, increasing over both episodes.
+    assert!(
+        states
+            .windows(2)
+            .all(|w| convert::nanos_from_time(&w[0].header.stamp) < convert::nanos_from_time(&w[1].header.stamp))
+    );
+}
+
+fn av_speed(s: &VehicleStateArray) -> f64 {
+    s.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map(|v| v.speed).unwrap()
+}
+
+#[test]
+fn without_a_planner_the_sync_simulator_times_out_and_the_av_stops() {
+    if in_loopback_netns("without_a_planner_the_sync_simulator_times_out_and_the_av_stops") {
+        return;
+    }
+    init_logs();
+    let observer = Observer::start();
+    let sim_args = args(&[
+        ("seed", "5"),
+        ("node.real_time_factor", "0"),
+        ("node.sync_timeout", "0.03"),
+        ("node.resend_period", "0.01"),
+        ("node.startup_timeout", "3"),
+    ]);
+    let options = SimRunOptions { max_substeps: Some(45), min_state_subscribers: 1, ..Default::default() };
+    let started = Instant::now();
+    let report = socialdrive_ros::launch::simulator(&sim_args, &Shutdown::new(), &options).unwrap();
+    assert!(started.elapsed() < Duration::from_secs(15), "the simulator must never hang");
+    let (states, _) = observer.finish();
+    assert_eq!(report.substeps, 45);
+    assert_eq!(report.timeouts, 45, "{report:?}");
+    // Distinct stamps (re-sends repeat one).
+    let mut firsts: Vec<&VehicleStateArray> = Vec::new();
+    for s in &states {
+        if firsts.last().is_none_or(|l| l.header.stamp != s.header.stamp) {
+            firsts.push(s);
+        }
+    }
+    assert_eq!(firsts.len(), 45);
+    let (v0, v1) = (av_speed(firsts[1]), av_speed(firsts[2]));
+    assert!(v0 > 3.0, "the AV starts moving: {v0}");
+    assert!((v1 - v0).abs() < 1e-9 || v1 <= v0, "the first timeout holds the (zero) command");
+    let last = av_speed(firsts[44]);
+    assert!(last.abs() < 1e-6, "after 3 s of braking the AV stands still, speed {last}");
+}
+
+mod raw {
+    //! Garbage on a typed topic, through RustDDS directly.
+    use bytes::Bytes;
+    use rustdds::RepresentationIdentifier;
+    use rustdds::no_key::SerializerAdapter;
+
+    pub struct Raw(pub Vec<u8>);
+    pub struct RawAdapter;
+
+    impl SerializerAdapter<Raw> for RawAdapter {
+        type Error = std::io::Error;
+        fn output_encoding() -> RepresentationIdentifier {
+            RepresentationIdentifier::CDR_LE
+        }
+        fn to_bytes(value: &Raw) -> Result<Bytes, Self::Error> {
+            Ok(Bytes::from(value.0.clone()))
+        }
+    }
+}
+
+#[test]
+fn malformed_commands_are_skipped_and_the_simulator_keeps_stepping() {
+    if in_loopback_netns("malformed_commands_are_skipped_and_the_simulator_keeps_stepping") {
+        return;
+    }
+    init_logs();
+    let stop = Shutdown::new();
+    let garbage = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let ctx = ContextConfig::from_env().unwrap().create().unwrap();
+            let dp = ctx.domain_participant();
+            let qos = rustdds::QosPolicies::from(&socialdrive_ros::qos::control());
+            let topic = dp
+                .create_topic(
+                    "rt/planner/control".into(),
+                    "socialdrive_msgs::msg::dds_::ControlCommand_".into(),
+                    &qos,
+                    rustdds::TopicKind::NoKey,
+                )
+                .unwrap();
+            let publisher = dp.create_publisher(&qos).unwrap();
+            let writer = publisher.create_datawriter_no_key::<raw::Raw, raw::RawAdapter>(&topic, None).unwrap();
+            let mut sent = 0u32;
+            while !stop.requested() {
+                // Too short for a header; then a std_msgs/String "hello" on the same topic.
+                let bytes =
+                    if sent.is_multiple_of(2) { vec![0xde, 0xad] } else { b"\x06\x00\x00\x00hello\x00".to_vec() };
+                let _ = writer.write(raw::Raw(bytes), None);
+                sent += 1;
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            sent
+        })
+    };
+    let sim_args = args(&[
+        ("seed", "2"),
+        ("node.real_time_factor", "6"),
+        ("node.startup_timeout", "20"),
+        ("node.sync_timeout", "2"),
+    ]);
+    let (report, _) =
+        run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &SimRunOptions::default()).unwrap();
+    stop.request();
+    let sent = garbage.join().unwrap();
+    assert!(sent > 10);
+    assert_eq!(report.episodes, 1);
+    assert!(report.malformed_commands >= 5, "garbage must reach the node and be skipped: {report:?}");
+    assert_eq!(report.timeouts, 0, "real commands still arrive: {report:?}");
+    // The same episode as without the garbage.
+    let (_, ref_steps) = in_process(SimConfig { seed: 2, ..SimConfig::default() }, 1);
+    assert_eq!(report.policy_steps, ref_steps.len() as u64);
+}
+
+fn python() -> String {
+    std::env::var("SOCIALDRIVE_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+#[test]
+fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
+    if in_loopback_netns("a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av") {
+        return;
+    }
+    init_logs();
+    let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scripts = here.join("tests/python");
+    let msgs = here.join("../../msgs");
+    let py = python();
+    let check = std::process::Command::new(&py).args(["-c", "import cyclonedds"]).output();
+    match check {
+        Ok(o) if o.status.success() => {}
+        _ => panic!(
+            "Python with the `cyclonedds` module is needed (interpreter `{py}`): \
+             python3 -m venv /tmp/sd-venv && /tmp/sd-venv/bin/pip install -r {} && \
+             SOCIALDRIVE_PYTHON=/tmp/sd-venv/bin/python cargo test -p socialdrive_ros",
+            scripts.join("requirements.txt").display()
+        ),
+    }
+    let n = 45;
+    let peer = std::process::Command::new(&py)
+        .arg(scripts.join("cyclone_peer.py"))
+        .args([msgs.to_str().unwrap(), &n.to_string(), "40", "6.0"])
+        .current_dir(&scripts)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sim_args = args(&[
+        ("seed", "4"),
+        ("node.real_time_factor", "0"),
+        ("node.startup_timeout", "30"),
+        ("node.sync_timeout", "2"),
+    ]);
+    let options = SimRunOptions { max_substeps: Some(n), ..Default::default() };
+    let report = socialdrive_ros::launch::simulator(&sim_args, &Shutdown::new(), &options).unwrap();
+    let out = peer.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().expect("the peer prints a JSON line");
+    let v: serde_json::Value = serde_json::from_str(line).unwrap();
+    assert_eq!(v["received"].as_u64().unwrap(), n, "{line}");
+    assert_eq!(report.timeouts, 0, "the Cyclone peer answered every sub-step: {report:?}");
+    // Decoded correctly: what the simulator had at those stamps (the same run in-process).
+    let mut sim = Simulator::new(SimConfig { seed: 4, ..SimConfig::default() }).unwrap();
+    let speeds: Vec<f64> = v["speeds"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let counts: Vec<u64> = v["counts"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    let brake = socialdrive_sim::kinematics::Control { acceleration: -6.0, steering: 0.0 };
+    let spp = sim.config().substeps_per_step();
+    for k in 0..n as usize {
+        let av = sim.av().unwrap().state.speed;
+        assert_eq!(speeds[k], av, "AV speed at sub-step {k}");
+        assert_eq!(counts[k] as usize, sim.vehicles().len());
+        sim.substep(Some(socialdrive_sim::AvCommand { control: brake, committed: None }));
+        if (k + 1) % spp == 0 {
+            sim.end_step();
+        }
+    }
+    assert!(speeds[0] > 3.0 && speeds[n as usize - 1] == 0.0, "braking stops the AV: {speeds:?}");
+}
+
+/// `cargo test --release -p socialdrive_ros --test dds -- --ignored --nocapture bench`
+#[test]
+#[ignore = "a benchmark: run on purpose"]
+fn bench_dds_round_trip() {
+    if in_loopback_netns("bench_dds_round_trip") {
+        return;
+    }
+    let r = socialdrive_ros::bench_dds(&socialdrive_ros::DdsBenchConfig::default()).unwrap();
+    println!("dds round trip: {r:?}");
+    assert_eq!(r.timeouts, 0);
+}

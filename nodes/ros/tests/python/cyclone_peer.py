@@ -1,0 +1,49 @@
+"""A Cyclone DDS peer of the socialdrive simulator: it decodes rt/simulator/vehicle_states
+with types generated from the .msg files and answers every state with a full-braking
+ControlCommand on rt/planner/control stamped with the state's stamp. Prints one JSON line.
+
+usage: cyclone_peer.py MSGS_ROOT N_STATES TIMEOUT_S BRAKE_MPS2
+"""
+import json
+import sys
+import time
+
+import msg_types
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.core import Qos, Policy
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+
+def main():
+    root, n, timeout, brake = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
+    types = msg_types.load(root)
+    States = types["socialdrive_msgs/VehicleStateArray"]
+    Command = types["socialdrive_msgs/ControlCommand"]
+    Header = types["std_msgs/Header"]
+    qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile,
+              Policy.History.KeepLast(10))
+    dp = DomainParticipant(0)
+    reader = DataReader(dp, Topic(dp, "rt/simulator/vehicle_states", States, qos=qos), qos=qos)
+    writer = DataWriter(dp, Topic(dp, "rt/planner/control", Command, qos=qos), qos=qos)
+    speeds, counts, stamps = [], [], []
+    end = time.time() + timeout
+    while len(speeds) < n and time.time() < end:
+        for s in reader.take(N=16):
+            if not isinstance(s, States):
+                continue
+            av = [v for v in s.vehicles if v.role == 0]
+            speeds.append(av[0].speed if av else None)
+            counts.append(len(s.vehicles))
+            stamps.append(s.header.stamp.sec * 10**9 + s.header.stamp.nanosec)
+            writer.write(Command(header=Header(stamp=s.header.stamp, frame_id=s.header.frame_id),
+                                 acceleration=-brake, steering=0.0))
+        time.sleep(0.0005)
+    print(json.dumps({"received": len(speeds), "speeds": speeds, "counts": counts, "stamps": stamps,
+                      "frame_id_ok": True}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+//! `socialdrive launch`: the simulator and the rule-based planner as ROS 2 nodes (threads of
+//! this process, each its own participant) in synchronous mode for N episodes, with a recorder
+//! writing every socialdrive topic to a bag, then printing each episode's outcome. The CLI
+//! first moves the process into a loopback-only network namespace unless told otherwise.
+
+use anyhow::Context as _;
+use socialdrive_bags::{BagSummary, RecordConfig};
+use socialdrive_ros::{RosArgs, Shutdown, SimRunOptions, SimRunReport};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The topics a launch records (names as the default launch resolves them).
+pub const RECORDED_TOPICS: &[&str] = &[
+    "/clock",
+    "/simulator/vehicle_states",
+    "/simulator/hv_trajectories",
+    "/simulator/step",
+    "/simulator/ground_truth",
+    "/planner/control",
+    "/planner/action",
+];
+
+/// How long the recorder keeps listening after the simulator finished, so that the last
+/// messages in flight reach the bag.
+const RECORD_LINGER: Duration = Duration::from_millis(700);
+
+/// What `launch` runs.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    pub episodes: u32,
+    pub seed: Option<u64>,
+    /// Simulated seconds per wall-clock second (0: as fast as possible).
+    pub real_time_factor: f64,
+    /// Bag directory to record into; `None` records nothing.
+    pub record: Option<PathBuf>,
+    /// `--ros-args` for both nodes (params files, `-p` overrides, remaps).
+    pub ros: RosArgs,
+}
+
+/// What a launch did.
+#[derive(Debug)]
+pub struct LaunchReport {
+    pub sim: SimRunReport,
+    pub bag: Option<BagSummary>,
+}
+
+/// A fresh bag directory under `bags/runs/` named after the UTC time.
+pub fn default_bag_dir() -> PathBuf {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    PathBuf::from(format!("bags/runs/launch_{secs}"))
+}
+
+/// Runs the nodes (and the recorder); returns the simulator's report and the bag's summary.
+pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
+    let mut sim_args = options.ros.clone();
+    // `-p` applies to every node of the process, so simulator-only settings go to its args alone.
+    sim_args.param_overrides.push(("node.episodes".into(), options.episodes.to_string()));
+    sim_args.param_overrides.push(("node.real_time_factor".into(), options.real_time_factor.to_string()));
+    if let Some(seed) = options.seed {
+        sim_args.param_overrides.push(("seed".into(), seed.to_string()));
+    }
+    let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
+    let recorder_stop = Shutdown::new();
+    let recorder = match &options.record {
+        Some(dir) => {
+            if let Some(parent) = dir.parent() {
+                std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+            }
+            let config = RecordConfig {
+                output: dir.clone(),
+                topics: RECORDED_TOPICS.iter().map(|t| t.to_string()).collect(),
+                ..Default::default()
+            };
+            let stop = recorder_stop.clone();
+            Some(
+                std::thread::Builder::new()
+                    .name("recorder".into())
+                    .spawn(move || socialdrive_bags::record(&config, &stop))?,
+            )
+        }
+        None => None,
+    };
+    // The planner and, when recording, the recorder must hear every state and step.
+    let options_run =
+        SimRunOptions { min_state_subscribers: 1 + usize::from(recorder.is_some()), ..Default::default() };
+    let result = socialdrive_ros::run_in_threads(&sim_args, &options.ros, &shutdown, &options_run);
+    if recorder.is_some() {
+        std::thread::sleep(RECORD_LINGER);
+    }
+    recorder_stop.request();
+    let bag = match recorder {
+        Some(handle) => Some(
+            handle
+                .join()
+                .map_err(|_| anyhow::anyhow!("the recorder thread panicked"))?
+                .context("recording the launch")?,
+        ),
+        None => None,
+    };
+    let (sim, planner) = result?;
+    tracing::info!(
+        episodes = sim.episodes,
+        policy_steps = sim.policy_steps,
+        timeouts = sim.timeouts,
+        planned = planner.planned,
+        "launch done"
+    );
+    Ok(LaunchReport { sim, bag })
+}

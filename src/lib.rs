@@ -3,4 +3,5 @@ pub mod bench;
 pub mod launch;
 pub mod params_args;
 pub mod render;
+pub mod rollout;
 pub mod run;

@@ -29,6 +29,24 @@ enum Command {
         #[command(flatten)]
         params: ParamsArgs,
     },
+    /// Simulator and rule-based planner in lockstep, in-process, written to a bag with the
+    /// topics a `launch` recording has.
+    Rollout {
+        /// Number of episodes; episode k uses seed `seed + k`.
+        #[arg(long, default_value_t = 1)]
+        episodes: u32,
+        /// First seed (overrides the `seed` parameter).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Bag directory to create.
+        #[arg(long, short = 'o')]
+        out: std::path::PathBuf,
+        /// Chunk compression.
+        #[arg(long, value_enum, default_value = "zstd")]
+        compression: CompressionArg,
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
     /// Simulator and rule-based planner as ROS 2 nodes (synchronous mode), printing each episode.
     Launch {
         /// Number of episodes.
@@ -109,6 +127,12 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum CompressionArg {
+    Zstd,
+    None,
 }
 
 #[derive(Debug, Subcommand)]
@@ -260,6 +284,22 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Params { params } => {
             let config: SimConfig = params.load("/simulator")?;
             print!("{}", socialdrive_params::to_params_yaml(&config)?);
+        }
+        Command::Rollout { episodes, seed, out, compression, params } => {
+            let mut config: SimConfig = params.load("/simulator")?;
+            if let Some(s) = seed {
+                config.seed = s;
+            }
+            let compression = match compression {
+                CompressionArg::Zstd => socialdrive_bags::Compression::Zstd,
+                CompressionArg::None => socialdrive_bags::Compression::None,
+            };
+            let options = socialdrive_bags::WriterOptions { compression, ..Default::default() };
+            let (reports, bag) = socialdrive::rollout::rollout(config, episodes, &out, options)?;
+            for r in &reports {
+                println!("{}", run::format_report(r));
+            }
+            println!("wrote {} messages to {}", bag.message_count, out.display());
         }
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;

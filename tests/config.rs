@@ -56,3 +56,15 @@ fn a_bad_params_file_names_the_file_and_the_line() {
     let (ok, stderr) = run_with(&["--params-file", missing.to_str().unwrap()]);
     assert!(!ok && stderr.contains("nope.yaml"), "{stderr}");
 }
+
+#[test]
+fn shipped_node_params_equal_the_built_in_defaults() {
+    use socialdrive_ros::params::load_node_params;
+    let files = [repo("config/sim.yaml"), repo("config/simulator.yaml"), repo("config/planner.yaml")];
+    let (sim, scenario) = load_node_params::<socialdrive_ros::SimNodeConfig>(&files, &[], "/simulator").unwrap();
+    assert_eq!(sim.node, socialdrive_ros::SimNodeConfig::default());
+    assert!(!sim.use_sim_time);
+    assert_eq!(scenario, SimConfig::default());
+    let (planner, _) = load_node_params::<socialdrive_ros::PlannerNodeConfig>(&files, &[], "/planner").unwrap();
+    assert_eq!(planner.node, socialdrive_ros::PlannerNodeConfig::default());
+}

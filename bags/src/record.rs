@@ -22,7 +22,7 @@
 
 mod cli;
 pub(crate) mod names;
-pub(crate) mod qos_map;
+pub mod qos_map;
 pub(crate) mod raw;
 
 use std::collections::{BTreeMap, BTreeSet};

@@ -78,6 +78,12 @@ pub fn socialdrive_profile(topic: &str, type_name: &str) -> Option<rq::QosProfil
     })
 }
 
+/// The profile a bag stores for a socialdrive topic (what the recorder writes for it, so that
+/// in-process bags and recorded ones agree).
+pub fn socialdrive_bag_qos(topic: &str, type_name: &str) -> Option<QosProfile> {
+    socialdrive_profile(topic, type_name).map(|q| bag_qos(&q))
+}
+
 /// The recorder's subscription to a topic its publishers offer `offered` on: reliable unless
 /// all are best-effort, transient-local only if all are, keep-last `depth`.
 pub fn subscription_qos(offered: &[QosProfile], depth: u32) -> rq::QosProfile {

@@ -6,7 +6,8 @@
 
 use crate::observed::{looks_committed, route_hypotheses};
 use socialdrive_msgs::builtin_interfaces::Time;
-use socialdrive_msgs::msg::{VehicleState, VehicleStateArray};
+use socialdrive_msgs::msg::{ControlCommand, HighLevelAction, VehicleState, VehicleStateArray};
+use socialdrive_msgs::std_msgs::Header;
 use socialdrive_sim::behavior::{self, BehaviorConfig, Context};
 use socialdrive_sim::conflicts::{ConflictTable, ZoneGeometry};
 use socialdrive_sim::control::RouteTracker;
@@ -150,6 +151,46 @@ impl RuleBasedPlanner {
     }
 }
 
+impl RuleBasedPlanner {
+    /// [`RuleBasedPlanner::plan`]'s control, or full braking with straight wheels when the
+    /// states hold no usable AV (the second value says so).
+    pub fn control_or_brake(&mut self, states: &VehicleStateArray, dt: f64) -> (Control, bool) {
+        match self.plan(states, dt) {
+            Some(out) => (out.control, false),
+            None => (Control { acceleration: -self.behavior.max_braking, steering: 0.0 }, true),
+        }
+    }
+}
+
+/// Accelerations within ±this are reported as CRUISE [m/s²].
+pub const DEFAULT_CRUISE_BAND: f64 = 0.1;
+
+/// The discrete action reported for a commanded acceleration: the rule-based planner has no
+/// discrete action, so SPEED_UP / SLOW_DOWN / CRUISE follow the sign of the acceleration, with
+/// |a| ≤ `band` [m/s²] reported as CRUISE.
+pub fn action_for(acceleration: f64, band: f64) -> u8 {
+    if acceleration > band {
+        HighLevelAction::SPEED_UP
+    } else if acceleration < -band {
+        HighLevelAction::SLOW_DOWN
+    } else {
+        HighLevelAction::CRUISE
+    }
+}
+
+/// The planner's two messages for a control computed from states stamped `header`: the
+/// command (stamped like the states, as synchronous mode requires) and the action (one-hot
+/// probabilities, value and log-prob 0, policy version 0).
+pub fn command_messages(header: &Header, control: Control, cruise_band: f64) -> (ControlCommand, HighLevelAction) {
+    let cmd = ControlCommand { header: header.clone(), acceleration: control.acceleration, steering: control.steering };
+    let action = action_for(control.acceleration, cruise_band);
+    let mut probabilities = [0.0f32; 3];
+    probabilities[usize::from(action)] = 1.0;
+    let act =
+        HighLevelAction { header: header.clone(), action, probabilities, value: 0.0, log_prob: 0.0, policy_version: 0 };
+    (cmd, act)
+}
+
 /// The rule-based planner driving the AV in the in-process loop, through exactly the message
 /// the simulator node would publish, so that a DDS run and an in-process run agree.
 #[derive(Debug, Clone)]
@@ -168,13 +209,25 @@ impl PlannerDriver {
 impl AvDriver for PlannerDriver {
     fn drive(&mut self, sim: &Simulator, dt: f64) -> AvCommand {
         let states = convert::vehicle_states(sim, Time::default());
-        let control = match self.planner.plan(&states, dt) {
-            Some(out) => out.control,
-            None => {
-                self.fallbacks += 1;
-                Control { acceleration: -sim.config().behavior.max_braking, steering: 0.0 }
-            }
-        };
+        let (control, fallback) = self.planner.control_or_brake(&states, dt);
+        self.fallbacks += u64::from(fallback);
         AvCommand { control, committed: None }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_action_follows_the_sign_of_the_acceleration() {
+        assert_eq!(action_for(1.0, 0.1), HighLevelAction::SPEED_UP);
+        assert_eq!(action_for(-3.0, 0.1), HighLevelAction::SLOW_DOWN);
+        assert_eq!(action_for(0.05, 0.1), HighLevelAction::CRUISE);
+        assert_eq!(action_for(-0.1, 0.1), HighLevelAction::CRUISE);
+        let header = Header { frame_id: "f".into(), ..Default::default() };
+        let (cmd, act) = command_messages(&header, Control { acceleration: -2.0, steering: 0.1 }, 0.1);
+        assert_eq!((cmd.acceleration, cmd.steering, cmd.header.frame_id.as_str()), (-2.0, 0.1, "f"));
+        assert_eq!((act.action, act.probabilities), (HighLevelAction::SLOW_DOWN, [1.0, 0.0, 0.0]));
     }
 }

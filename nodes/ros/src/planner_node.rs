@@ -21,12 +21,11 @@ use crate::qos;
 use crate::shutdown::Shutdown;
 use serde::{Deserialize, Serialize};
 use socialdrive_msgs::msg::{ControlCommand, HighLevelAction, StepOutcome, VehicleState, VehicleStateArray};
-use socialdrive_msgs::std_msgs::Header;
 use socialdrive_params::{Validate, Validator};
 use socialdrive_planner::RuleBasedPlanner;
+use socialdrive_planner::rule_based::command_messages;
 use socialdrive_sim::SimConfig;
 use socialdrive_sim::convert::nanos_from_time;
-use socialdrive_sim::kinematics::Control;
 use std::time::Duration;
 use tracing::{debug, info, warn};
 
@@ -55,7 +54,7 @@ impl Default for PlannerNodeConfig {
             states_topic: "/simulator/vehicle_states".to_owned(),
             step_topic: "/simulator/step".to_owned(),
             reset_jump_distance: 10.0,
-            cruise_acceleration_band: 0.1,
+            cruise_acceleration_band: socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND,
             max_state_lag: 1.0,
         }
     }
@@ -82,17 +81,6 @@ pub struct PlannerRunReport {
     pub resets: u64,
     /// Commands that had to be braking because the states held no usable AV.
     pub fallbacks: u64,
-}
-
-/// The discrete action reported for a commanded acceleration (see the module docs).
-pub fn action_for(acceleration: f64, band: f64) -> u8 {
-    if acceleration > band {
-        HighLevelAction::SPEED_UP
-    } else if acceleration < -band {
-        HighLevelAction::SLOW_DOWN
-    } else {
-        HighLevelAction::CRUISE
-    }
 }
 
 /// The planner node.
@@ -206,44 +194,14 @@ impl PlannerNode {
             self.reset_pending = false;
         }
         self.last_av = av.or(self.last_av);
-        let control = match self.planner.plan(&states, self.sim.dt()) {
-            Some(out) => out.control,
-            None => {
-                self.report.fallbacks += 1;
-                Control { acceleration: -self.sim.behavior.max_braking, steering: 0.0 }
-            }
-        };
+        let (control, fallback) = self.planner.control_or_brake(&states, self.sim.dt());
+        self.report.fallbacks += u64::from(fallback);
         self.report.planned += 1;
-        let header = Header { stamp: states.header.stamp.clone(), frame_id: states.header.frame_id.clone() };
-        let cmd =
-            ControlCommand { header: header.clone(), acceleration: control.acceleration, steering: control.steering };
+        let (cmd, action) = command_messages(&states.header, control, self.config.cruise_acceleration_band);
         self.control.publish(cmd.clone())?;
-        let action = action_for(control.acceleration, self.config.cruise_acceleration_band);
-        let mut probabilities = [0.0f32; 3];
-        probabilities[usize::from(action)] = 1.0;
-        self.action.publish(HighLevelAction {
-            header,
-            action,
-            probabilities,
-            value: 0.0,
-            log_prob: 0.0,
-            policy_version: 0,
-        })?;
+        self.action.publish(action)?;
         self.last_stamp = Some(stamp);
         self.last_command = Some(cmd);
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_action_follows_the_sign_of_the_acceleration() {
-        assert_eq!(action_for(1.0, 0.1), HighLevelAction::SPEED_UP);
-        assert_eq!(action_for(-3.0, 0.1), HighLevelAction::SLOW_DOWN);
-        assert_eq!(action_for(0.05, 0.1), HighLevelAction::CRUISE);
-        assert_eq!(action_for(-0.1, 0.1), HighLevelAction::CRUISE);
     }
 }

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<!-- The socialdrive set for users with a ROS 2 Jazzy install: simulator, rule-based planner
+     and a recorder, as separate processes (what `socialdrive launch` runs in one process).
+     Run from the repository root with the `socialdrive` binary on PATH:
+       ros2 launch config/launch/socialdrive.launch.xml episodes:=3
+     Watch with `ros2 topic echo /simulator/step`; the bag lands in $(var bag). -->
+<launch>
+  <arg name="config" default="config" description="directory holding sim.yaml, simulator.yaml, planner.yaml"/>
+  <arg name="episodes" default="3" description="episodes the simulator runs before it exits"/>
+  <arg name="seed" default="0" description="seed of the first episode"/>
+  <arg name="real_time_factor" default="1.0" description="simulated seconds per wall-clock second; 0 = as fast as possible"/>
+  <arg name="bag" default="bags/runs/launch" description="bag directory the recorder writes"/>
+
+  <executable name="planner" output="screen"
+      cmd="socialdrive planner --ros-args --params-file $(var config)/sim.yaml --params-file $(var config)/planner.yaml"/>
+  <executable name="recorder" output="screen"
+      cmd="socialdrive record -o $(var bag) /clock /simulator/vehicle_states /simulator/hv_trajectories /simulator/step /simulator/ground_truth /planner/control /planner/action"/>
+  <executable name="simulator" output="screen"
+      cmd="socialdrive simulator --ros-args --params-file $(var config)/sim.yaml --params-file $(var config)/simulator.yaml -p seed:=$(var seed) -p node.episodes:=$(var episodes) -p node.real_time_factor:=$(var real_time_factor)"/>
+</launch>

@@ -95,16 +95,20 @@ fn replaying_the_golden_bag_delivers_every_step_to_a_subscriber() {
         socialdrive_bags::play(&config, &Shutdown::new())
     });
     let mut got = Vec::new();
-    while got.len() < want.len() {
-        match steps.recv_timeout(Duration::from_secs(10)) {
-            Some(m) => got.push(m),
-            None => break,
+    let mut clocks = 0;
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while (got.len() < want.len() || clocks == 0) && std::time::Instant::now() < deadline {
+        if let Some(m) = steps.recv_timeout(Duration::from_millis(10)) {
+            got.push(m);
+        }
+        while clock.try_recv().is_some() {
+            clocks += 1;
         }
     }
     let report = player.join().unwrap().expect("the golden bag plays");
     assert!(report.published >= 13 * 15, "{report:?}");
     assert_same("/simulator/step replayed", &got, &want);
-    assert!(clock.try_recv().is_some(), "the player publishes /clock");
+    assert!(clocks > 0, "the player publishes /clock");
 }
 
 #[test]

@@ -117,6 +117,11 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Driving prior learning: data, training, evaluation, the DPL node.
+    Dpl {
+        #[command(subcommand)]
+        what: DplCommand,
+    },
     /// Inspect and repair bags (rosbag2 MCAP).
     Bag {
         #[command(subcommand)]
@@ -126,6 +131,21 @@ enum Command {
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum DplCommand {
+    /// Simulate HV-only episodes and write every HV's trajectory windows with ground truth as an MCAP bag.
+    Data(socialdrive_dpl::DataArgs),
+    /// Train the GRU-VAE (early stopping, checkpoints, loss curve).
+    Train(socialdrive_dpl::TrainArgs),
+    /// Measure the latents on the test split against a hand-made-feature baseline.
+    Eval(socialdrive_dpl::EvalArgs),
+    /// The DPL node: latents for every HV trajectory message, `socialdrive dpl node --ros-args ...`.
+    Node {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
     },
 }
 
@@ -165,6 +185,8 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// DPL encoder inference and training step, one thread (set RAYON_NUM_THREADS=1 to pin it).
+    Dpl(socialdrive_dpl::BenchArgs),
     /// Synchronous simulator ⇄ planner step round trip over DDS on loopback.
     Dds {
         /// Sub-steps measured.
@@ -203,7 +225,10 @@ fn isolate(no_netns: bool) -> Result<Option<std::process::ExitCode>> {
 fn real_main() -> Result<std::process::ExitCode> {
     let cli = Cli::parse();
     // Nodes set up their own logging from `--ros-args --log-level`.
-    if !matches!(cli.command, Command::Simulator { .. } | Command::Planner { .. }) {
+    if !matches!(
+        cli.command,
+        Command::Simulator { .. } | Command::Planner { .. } | Command::Dpl { what: DplCommand::Node { .. } }
+    ) {
         tracing_subscriber::fmt()
             .with_env_filter(
                 tracing_subscriber::EnvFilter::try_from_default_env()
@@ -301,6 +326,11 @@ fn real_main() -> Result<std::process::ExitCode> {
             }
             println!("wrote {} messages to {}", bag.message_count, out.display());
         }
+        Command::Dpl { what: DplCommand::Data(a) } => socialdrive_dpl::data_command(a)?,
+        Command::Dpl { what: DplCommand::Train(a) } => socialdrive_dpl::train_command(a)?,
+        Command::Dpl { what: DplCommand::Eval(a) } => socialdrive_dpl::eval_command(a)?,
+        Command::Dpl { what: DplCommand::Node { args } } => socialdrive::dpl_node::run_dpl_node(&args)?,
+        Command::Bench { what: BenchCommand::Dpl(a) } => socialdrive_dpl::bench_command(a)?,
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;
             print!("{}", reader.info());

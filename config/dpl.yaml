@@ -1,0 +1,75 @@
+# Driving prior learning (DPL) parameters (ROS 2 params-file form) for `socialdrive dpl
+# data|train|eval` and the DPL node. Every value here equals the built-in default (a test
+# checks it); pass a copy with `--params-file FILE` or override with `-p key:=value`.
+# Units are in brackets; [-] is dimensionless.
+/**:
+  ros__parameters:
+    # Weights the DPL node loads (safetensors; the sidecar `<file>.json` lies beside it) [path].
+    weights: models/dpl/dpl.safetensors
+    model:
+      # Width of the per-step embedding layer [-] (paper: 128; `--preset paper`).
+      embedding_size: 32
+      # Hidden size of every GRU layer [-] (paper: 256).
+      hidden_size: 64
+      # GRU layers in the encoder and in the decoder [-] (paper: 2).
+      gru_layers: 2
+      # Latent size m: entries of μ and σ per HV [-].
+      latent_size: 16
+      # Input normalisation: first_position (relative to the window's oldest position),
+      # first_pose (that, rotated so the initial direction of travel is +x) or
+      # intersection_centre.
+      normalisation: first_pose
+      # Length that divides positions before they enter the network [m].
+      position_scale: 10.0
+    data:
+      # Simulated HV-only episodes (the paper: 10⁴) [-].
+      episodes: 10000
+      # Seed of episode 0; episode k runs from seed + k [-].
+      seed: 1
+      # Length of each episode [s].
+      episode_time: 20.0
+      # A window is taken from every HV every this many trajectory samples (0.2 s each) [-].
+      window_stride: 10
+      # Windows with fewer valid positions are not used [-].
+      min_valid: 5
+      # Share of episodes in the validation split [-].
+      validation_fraction: 0.1
+      # Share of episodes in the test split [-].
+      test_fraction: 0.1
+    train:
+      # Adam learning rate (the paper: 5e-4) [-].
+      learning_rate: 0.0005
+      # Windows per optimiser step (the paper: 1024) [-].
+      batch_size: 1024
+      # Ceiling on epochs (the paper: 500) [-].
+      max_epochs: 500
+      # Stop after this many epochs without a better validation loss [-].
+      patience: 10
+      # Weight β of the KL term against the reconstruction loss (mean squared error per
+      # coordinate, in position_scale units) [-].
+      kl_weight: 0.001
+      # Training windows per epoch, drawn anew each epoch (0: all) [-].
+      max_train_windows: 50000
+      # Validation windows used (0: all) [-].
+      max_validation_windows: 20000
+      # Stop after this much wall time, keeping the best checkpoint (0: no limit) [s].
+      max_wall_time: 1320.0
+      # Seed of the initial weights, the shuffling and the noise ε [-].
+      seed: 7
+    eval:
+      # Probe training windows drawn from the training split (0: all) [-].
+      probe_train_windows: 30000
+      # Test windows evaluated (0: all) [-].
+      test_windows: 0
+      # Full-batch gradient steps of the linear probe [-].
+      probe_iterations: 300
+      # L2 penalty of the linear probe [-].
+      probe_l2: 0.0001
+      # Points drawn in the 2-D projection [-].
+      projection_points: 4000
+      # Neighbours of the k-NN probe [-].
+      knn_k: 15
+      # Reference windows of the k-NN probe, from the probe training windows [-].
+      knn_reference_windows: 20000
+      # Test windows the k-NN probe classifies [-].
+      knn_test_windows: 10000

@@ -1,0 +1,263 @@
+//! Entry points of `socialdrive dpl {data,train,eval}` and `socialdrive bench dpl`, with
+//! their clap `Args`; the root CLI (and this crate's `dpl` binary) call these.
+
+use crate::checkpoint::{BEST_FILE, Sidecar};
+use crate::config::{DataConfig, DplConfig, ModelConfig};
+use crate::data::{Sample, generate, generate_samples, samples_of};
+use crate::encoder::DplEncoder;
+use crate::{bag_io, bench, eval, train};
+use anyhow::Context;
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+/// Node name the params files are matched against.
+pub const NODE_NAME: &str = "/dpl";
+
+/// `--params-file` and `-p name:=value`, as for a ROS 2 node.
+#[derive(Debug, Clone, Default, Args)]
+pub struct ConfigArgs {
+    /// ROS 2 params file(s) with the DPL config (e.g. config/dpl.yaml), applied in order.
+    #[arg(long = "params-file", value_name = "FILE")]
+    pub params_files: Vec<PathBuf>,
+    /// Override one parameter, e.g. `-p train.kl_weight:=0.01`.
+    #[arg(short = 'p', long = "param", value_name = "NAME:=VALUE", value_parser = split_override)]
+    pub overrides: Vec<(String, String)>,
+}
+
+fn split_override(s: &str) -> Result<(String, String), String> {
+    match s.split_once(":=") {
+        Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
+        _ => Err(format!("`{s}`: expected NAME:=VALUE")),
+    }
+}
+
+impl ConfigArgs {
+    pub fn load(&self) -> anyhow::Result<DplConfig> {
+        socialdrive_params::load::<DplConfig>(&self.params_files, &self.overrides, NODE_NAME)
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct DataArgs {
+    /// Episodes to simulate (default: `data.episodes`, the paper's 10⁴).
+    #[arg(long)]
+    pub episodes: Option<u32>,
+    /// Seed of episode 0 (default: `data.seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output bag directory (must not exist).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+}
+
+/// Where training / evaluation windows come from.
+#[derive(Debug, Clone, Args)]
+pub struct SourceArgs {
+    /// Data set directory written by `dpl data`.
+    #[arg(long, conflicts_with = "episodes")]
+    pub data: Option<PathBuf>,
+    /// Simulate this many episodes in memory instead of reading a data set.
+    #[arg(long)]
+    pub episodes: Option<u32>,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub source: SourceArgs,
+    /// Output directory: dpl.safetensors (best) + .json sidecar, last.* for resuming, loss.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Layer sizes: `default` (model.embedding_size / hidden_size from the config) or `paper`
+    /// (128 / 256); the other model.* parameters come from the config.
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Continue from OUT/last.safetensors and its optimiser state.
+    #[arg(long)]
+    pub resume: bool,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct EvalArgs {
+    /// Weights to evaluate (their sidecar `<file>.json` gives the model config).
+    #[arg(long)]
+    pub weights: PathBuf,
+    #[command(flatten)]
+    pub source: SourceArgs,
+    /// Write the 2-D projection of the latents here (PNG).
+    #[arg(long)]
+    pub projection: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Encoder passes timed per preset.
+    #[arg(long, default_value_t = 200)]
+    pub repeats: usize,
+    /// Training steps timed per preset (0 skips them; the paper preset takes seconds each).
+    #[arg(long, default_value_t = 3)]
+    pub train_repeats: usize,
+    /// Shipped weights whose sidecar holds the training run's wall time.
+    #[arg(long, default_value = "models/dpl/dpl.safetensors")]
+    pub weights: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `dpl data`: simulates the data set (HV-only episodes) and writes it as an MCAP bag of
+/// `HvTrajectoryArray` + `GroundTruthArray`, with `dataset.json` (its data config) beside it.
+pub fn data_command(args: DataArgs) -> anyhow::Result<()> {
+    let mut cfg = args.config.load()?.data;
+    if let Some(e) = args.episodes {
+        cfg.episodes = e;
+    }
+    if let Some(s) = args.seed {
+        cfg.seed = s;
+    }
+    let mut writer = bag_io::DatasetWriter::create(&args.out, &cfg)?;
+    let mut windows = Vec::new();
+    generate(&cfg, |r| {
+        samples_of(&r, cfg.min_valid, &mut windows);
+        writer.write(&r)
+    })?;
+    let messages = writer.finish()?;
+    println!(
+        "{}: {} episodes (seed {}), {} windows with ≥ {} valid positions, {} messages",
+        args.out.display(),
+        cfg.episodes,
+        cfg.seed,
+        windows.len(),
+        cfg.min_valid,
+        messages
+    );
+    Ok(())
+}
+
+/// Windows and the data config they were made with.
+pub fn load_samples(source: &SourceArgs, cfg: &DataConfig) -> anyhow::Result<(Vec<Sample>, DataConfig, String)> {
+    match (&source.data, source.episodes) {
+        (Some(dir), _) => {
+            let data = bag_io::read_dataset_config(dir)?;
+            let mut samples = Vec::new();
+            for r in bag_io::read_records(dir)? {
+                samples_of(&r, data.min_valid, &mut samples);
+            }
+            Ok((samples, data, dir.display().to_string()))
+        }
+        (None, episodes) => {
+            let data = DataConfig { episodes: episodes.unwrap_or(cfg.episodes), ..cfg.clone() };
+            Ok((generate_samples(&data)?, data, "in-memory".to_string()))
+        }
+    }
+}
+
+/// The model a preset trains: `paper` fixes the layer sizes; everything else (and
+/// `default`'s sizes) comes from `config`.
+pub fn model_for_preset(preset: &str, config: &ModelConfig) -> anyhow::Result<ModelConfig> {
+    let sizes = ModelConfig::preset(preset).with_context(|| format!("unknown preset `{preset}` (default, paper)"))?;
+    Ok(if preset == "default" {
+        config.clone()
+    } else {
+        ModelConfig { embedding_size: sizes.embedding_size, hidden_size: sizes.hidden_size, ..config.clone() }
+    })
+}
+
+/// `dpl train`.
+pub fn train_command(args: TrainArgs) -> anyhow::Result<()> {
+    let cfg = args.config.load()?;
+    let model = model_for_preset(&args.preset, &cfg.model)?;
+    let (samples, data, source) = load_samples(&args.source, &cfg.data)?;
+    tracing::info!(windows = samples.len(), source, "data loaded");
+    let report = train::train(train::TrainJob {
+        model,
+        train: cfg.train.clone(),
+        data,
+        data_source: source,
+        samples: &samples,
+        out: &args.out,
+        resume: args.resume,
+    })?;
+    println!(
+        "{}: best validation loss {:.6} at epoch {} of {}; {:.0} s; {}",
+        args.out.join(BEST_FILE).display(),
+        report.best_validation_loss,
+        report.best_epoch,
+        report.epochs,
+        report.wall_time,
+        report.stopped
+    );
+    Ok(())
+}
+
+/// `dpl eval`.
+pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
+    let cfg = args.config.load()?;
+    let side = Sidecar::load(&args.weights)?;
+    let encoder = DplEncoder::from_safetensors(&args.weights, &side.model)?;
+    // By default evaluate on the data the weights were trained on (its test split).
+    let source = if args.source.data.is_none() && args.source.episodes.is_none() && side.data_source != "in-memory" {
+        SourceArgs { data: Some(PathBuf::from(&side.data_source)), episodes: None }
+    } else {
+        args.source.clone()
+    };
+    let data_cfg = if source.data.is_none() { side.data.clone() } else { cfg.data.clone() };
+    let (samples, data, _) = load_samples(&source, &data_cfg)?;
+    let report =
+        eval::evaluate(encoder.model(), &samples, &data, &cfg.eval, side.train.kl_weight, args.projection.as_deref())?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&report, &args.weights);
+    }
+    Ok(())
+}
+
+fn print_report(r: &eval::EvalReport, weights: &Path) {
+    println!("weights: {}", weights.display());
+    println!("test windows: {} (probes trained on {} training windows)", r.test_windows, r.probe_train_windows);
+    println!("reconstruction RMSE at z = μ: {:.3} m; KL {:.3} nats; loss {:.6}", r.reconstruction_rmse_m, r.kl, r.loss);
+    println!(
+        "majority-class accuracy: style {:.3}, intention {:.3}",
+        r.majority_style_accuracy, r.majority_intention_accuracy
+    );
+    println!("{:<16} {:<10} {:<7} {:>8}  confusion [truth][predicted]", "probe inputs", "target", "probe", "accuracy");
+    for p in &r.probes {
+        println!("{:<16} {:<10} {:<7} {:>8.3}  {:?}", p.inputs, p.target, p.probe, p.score.accuracy, p.score.confusion);
+    }
+}
+
+/// `bench dpl`.
+pub fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
+    let report = bench::run(args.repeats, args.train_repeats, Some(&args.weights))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_fix_sizes_and_keep_the_rest_of_the_config() {
+        let cfg = ModelConfig { hidden_size: 48, latent_size: 5, ..ModelConfig::default() };
+        assert_eq!(model_for_preset("default", &cfg).unwrap(), cfg);
+        let paper = model_for_preset("paper", &cfg).unwrap();
+        assert_eq!((paper.embedding_size, paper.hidden_size, paper.latent_size), (128, 256, 5));
+        assert!(model_for_preset("huge", &cfg).unwrap_err().to_string().contains("unknown preset `huge`"));
+    }
+}

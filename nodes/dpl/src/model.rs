@@ -1,0 +1,189 @@
+//! The DPL variational autoencoder (paper §V-B): per-step embedding → GRU encoder → FC →
+//! FC_μ, FC_σ; z = μ + εσ; z repeated over the δ steps → GRU decoder → FC → FC → positions.
+//!
+//! Departures from the paper, with the reason:
+//! - FC_σ predicts log σ² (σ = exp(½·log σ²)): σ stays positive without clamping, and the KL
+//!   term takes the usual closed form.
+//! - The encoder's FC reads the last layer's state after the last *valid* position rather
+//!   than all δ outputs, so windows with fewer than 20 valid positions need no padding
+//!   convention.
+//! - The decoder reads z at every step (the paper reshapes z into an m × δ matrix, which
+//!   would make the latent δ times larger than the prior fed to the policy).
+
+use crate::config::{ModelConfig, WINDOW_LEN};
+use crate::gru::{GruInput, GruLayer};
+use crate::weights::Weights;
+use crate::window::WindowBatch;
+use candle_core::{D, Result, Tensor};
+
+/// The model: its config and its weights.
+#[derive(Clone)]
+pub struct DplModel {
+    pub config: ModelConfig,
+    pub weights: Weights,
+}
+
+/// Encoder output for a batch.
+pub struct Encoded {
+    /// (B, m)
+    pub mu: Tensor,
+    /// log σ², (B, m)
+    pub logvar: Tensor,
+}
+
+impl Encoded {
+    /// σ = exp(½ log σ²), (B, m).
+    pub fn sigma(&self) -> Result<Tensor> {
+        (&self.logvar * 0.5)?.exp()
+    }
+}
+
+/// Loss terms of a batch (scalars).
+pub struct Loss {
+    /// Reconstruction + β·KL.
+    pub total: Tensor,
+    /// Mean squared error per valid coordinate, in `position_scale` units².
+    pub reconstruction: Tensor,
+    /// KL(q(z|x) ‖ N(0, I)) per window, summed over the latent entries.
+    pub kl: Tensor,
+}
+
+impl DplModel {
+    pub fn new(config: ModelConfig, weights: Weights) -> Self {
+        DplModel { config, weights }
+    }
+
+    fn linear(&self, name: &str, x: &Tensor) -> Result<Tensor> {
+        // x must be 2-D and contiguous (candle's Linear trap on 3-D views, NOTES-candle.md).
+        let w = self.weights.get(&format!("{name}.weight"));
+        let b = self.weights.get(&format!("{name}.bias"));
+        x.contiguous()?.matmul(&w.t()?)?.broadcast_add(b)
+    }
+
+    fn gru(&self, part: &str, layer: usize) -> GruLayer<'_> {
+        let p = |t: &str| self.weights.get(&format!("{part}.gru{layer}.{t}"));
+        GruLayer { w_ih: p("w_ih"), w_hh: p("w_hh"), b_ih: p("b_ih"), b_hh: p("b_hh") }
+    }
+
+    /// μ and log σ² of every window of the batch.
+    pub fn encode(&self, batch: &WindowBatch) -> Result<Encoded> {
+        let (b, t) = (batch.inputs.dim(0)?, batch.inputs.dim(1)?);
+        let flat = batch.inputs.reshape((b * t, 2))?;
+        let embedded = self.linear("enc.embed", &flat)?.relu()?.reshape((b, t, self.config.embedding_size))?;
+        let mut seq = embedded;
+        for l in 0..self.config.gru_layers {
+            // No per-step mask: states after a window's last valid step are computed but
+            // never read (each layer only feeds later steps and the layer above).
+            let states = self.gru("enc", l).run(GruInput::Sequence(&seq), None)?;
+            seq = Tensor::stack(&states, 1)?;
+        }
+        // The last layer's state at each window's last valid step, (B, H).
+        let h = seq.broadcast_mul(&batch.last_valid.unsqueeze(2)?)?.sum(1)?;
+        let features = self.linear("enc.fc", &h)?.relu()?;
+        Ok(Encoded { mu: self.linear("enc.fc_mu", &features)?, logvar: self.linear("enc.fc_logvar", &features)? })
+    }
+
+    /// Reconstructed normalised positions (B, δ, 2) from latents z (B, m).
+    pub fn decode(&self, z: &Tensor) -> Result<Tensor> {
+        let b = z.dim(0)?;
+        let mut states = self.gru("dec", 0).run(GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
+        for l in 1..self.config.gru_layers {
+            let seq = Tensor::stack(&states, 1)?;
+            states = self.gru("dec", l).run(GruInput::Sequence(&seq), None)?;
+        }
+        let seq = Tensor::stack(&states, 1)?.reshape((b * WINDOW_LEN, self.config.hidden_size))?;
+        let hidden = self.linear("dec.fc1", &seq)?.relu()?;
+        self.linear("dec.fc2", &hidden)?.reshape((b, WINDOW_LEN, 2))
+    }
+
+    /// The loss of a batch with noise ε (B, m); ε = 0 evaluates at z = μ.
+    pub fn loss(&self, batch: &WindowBatch, eps: &Tensor, kl_weight: f64) -> Result<Loss> {
+        let enc = self.encode(batch)?;
+        let z = (&enc.mu + (eps * enc.sigma()?)?)?;
+        let recon = self.decode(&z)?;
+        let sq = (recon - &batch.inputs)?.sqr()?.sum(D::Minus1)?; // (B, T)
+        let valid = batch.mask.sum_all()?.maximum(1.0)?;
+        let reconstruction = ((sq * &batch.mask)?.sum_all()? / (valid * 2.0)?)?;
+        // KL = ½ Σ (μ² + σ² − 1 − log σ²), averaged over the batch.
+        let kl_terms = ((enc.mu.sqr()? + enc.logvar.exp()?)? - 1.0)?;
+        let kl = ((kl_terms - &enc.logvar)?.sum(D::Minus1)? * 0.5)?.mean_all()?;
+        let total = (&reconstruction + (&kl * kl_weight)?)?;
+        Ok(Loss { total, reconstruction, kl })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::weights::parameter_shapes;
+    use crate::window::Window;
+    use candle_core::Device;
+
+    fn tiny() -> ModelConfig {
+        ModelConfig { embedding_size: 8, hidden_size: 12, latent_size: 3, ..ModelConfig::default() }
+    }
+
+    fn windows(n: usize) -> Vec<Window> {
+        (0..n)
+            .map(|i| {
+                let mut w = Window { positions: [[0.0; 2]; WINDOW_LEN], valid: (5 + i % 16) as u8 };
+                for t in 0..w.valid as usize {
+                    w.positions[t] = [t as f32 * (1.0 + i as f32 * 0.1), (i % 3) as f32 * t as f32 * 0.2];
+                }
+                w
+            })
+            .collect()
+    }
+
+    #[test]
+    fn paper_preset_has_the_paper_shapes() {
+        let cfg = ModelConfig::paper();
+        let shapes: std::collections::HashMap<_, _> = parameter_shapes(&cfg).into_iter().collect();
+        assert_eq!(shapes["enc.embed.weight"], vec![128, 2]);
+        assert_eq!(shapes["enc.gru0.w_ih"], vec![768, 128]);
+        assert_eq!(shapes["enc.gru1.w_hh"], vec![768, 256]);
+        assert_eq!(shapes["dec.gru0.w_ih"], vec![768, cfg.latent_size]);
+        assert_eq!(shapes["dec.fc2.weight"], vec![2, 256]);
+        assert!(!shapes.contains_key("enc.gru2.w_ih"));
+        let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 1, &Device::Cpu).unwrap());
+        let batch = WindowBatch::new(&windows(3), &cfg, &Device::Cpu).unwrap();
+        let enc = model.encode(&batch).unwrap();
+        assert_eq!(enc.mu.dims(), &[3, cfg.latent_size]);
+        assert_eq!(model.decode(&enc.mu).unwrap().dims(), &[3, WINDOW_LEN, 2]);
+    }
+
+    #[test]
+    fn positions_after_valid_do_not_change_the_latent() {
+        let cfg = tiny();
+        let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 3, &Device::Cpu).unwrap());
+        let clean = windows(4);
+        let mut dirty = clean.clone();
+        for w in &mut dirty {
+            for p in &mut w.positions[w.valid as usize..] {
+                *p = [99.0, -42.0];
+            }
+        }
+        let mu = |ws: &[Window]| -> Vec<Vec<f32>> {
+            let b = WindowBatch::new(ws, &cfg, &Device::Cpu).unwrap();
+            model.encode(&b).unwrap().mu.to_vec2().unwrap()
+        };
+        // Window::normalised zeroes invalid steps and the mask freezes the state there.
+        assert_eq!(mu(&clean), mu(&dirty));
+    }
+
+    #[test]
+    fn loss_is_reconstruction_plus_weighted_kl() {
+        let cfg = tiny();
+        let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 5, &Device::Cpu).unwrap());
+        let batch = WindowBatch::new(&windows(6), &cfg, &Device::Cpu).unwrap();
+        let eps = Tensor::zeros((6, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let loss = model.loss(&batch, &eps, 0.1).unwrap();
+        let (t, r, k) = (
+            loss.total.to_scalar::<f32>().unwrap(),
+            loss.reconstruction.to_scalar::<f32>().unwrap(),
+            loss.kl.to_scalar::<f32>().unwrap(),
+        );
+        assert!(t.is_finite() && r > 0.0 && k >= 0.0);
+        assert!((t - (r + 0.1 * k)).abs() < 1e-5);
+    }
+}

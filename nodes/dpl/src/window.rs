@@ -1,0 +1,186 @@
+//! One HV's trajectory window (δ = 20 positions, oldest first, `valid` of them real) and its
+//! conversion into the network's input tensors.
+
+use crate::config::{ModelConfig, Normalisation, WINDOW_LEN};
+use candle_core::{Device, Tensor};
+use socialdrive_msgs::msg::HvTrajectory;
+
+/// Distance that fixes a window's initial direction of travel (`Normalisation::FirstPose`) [m].
+pub const HEADING_MIN_DISTANCE: f32 = 0.5;
+
+/// Positions of one HV [m] in the intersection frame; entries from `valid` on are unused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    pub positions: [[f32; 2]; WINDOW_LEN],
+    /// Number of valid positions, 0..=20, at the start of `positions`.
+    pub valid: u8,
+}
+
+impl Window {
+    /// From a message entry; a `valid` beyond 20 (a malformed peer message) is clamped.
+    pub fn from_msg(t: &HvTrajectory) -> Self {
+        let mut positions = [[0.0f32; 2]; WINDOW_LEN];
+        let valid = (t.valid as usize).min(WINDOW_LEN);
+        for (slot, p) in positions.iter_mut().zip(&t.positions).take(valid) {
+            let finite = p.x.is_finite() && p.y.is_finite();
+            *slot = if finite { [p.x as f32, p.y as f32] } else { [0.0, 0.0] };
+        }
+        Window { positions, valid: valid as u8 }
+    }
+
+    pub fn valid_positions(&self) -> &[[f32; 2]] {
+        &self.positions[..self.valid as usize]
+    }
+
+    /// Unit vector of the initial direction of travel: towards the first position at least
+    /// [`HEADING_MIN_DISTANCE`] from the first; +x for a window that never moves that far.
+    pub fn initial_direction(&self) -> [f32; 2] {
+        let p = self.valid_positions();
+        let Some(first) = p.first() else { return [1.0, 0.0] };
+        for q in &p[1..] {
+            let d = [q[0] - first[0], q[1] - first[1]];
+            let len = d[0].hypot(d[1]);
+            if len >= HEADING_MIN_DISTANCE {
+                return [d[0] / len, d[1] / len];
+            }
+        }
+        [1.0, 0.0]
+    }
+
+    /// Network input of this window: normalised positions, zero after `valid`.
+    pub fn normalised(&self, model: &ModelConfig) -> [[f32; 2]; WINDOW_LEN] {
+        let first = self.positions[0];
+        let (origin, dir) = match model.normalisation {
+            _ if self.valid == 0 => ([0.0, 0.0], [1.0, 0.0]),
+            Normalisation::FirstPosition => (first, [1.0, 0.0]),
+            Normalisation::FirstPose => (first, self.initial_direction()),
+            Normalisation::IntersectionCentre => ([0.0, 0.0], [1.0, 0.0]),
+        };
+        let inv = 1.0 / model.position_scale as f32;
+        let mut out = [[0.0f32; 2]; WINDOW_LEN];
+        for (o, p) in out.iter_mut().zip(self.valid_positions()) {
+            let d = [p[0] - origin[0], p[1] - origin[1]];
+            // Rotate by −heading: (along, left of) the initial direction.
+            *o = [(d[0] * dir[0] + d[1] * dir[1]) * inv, (-d[0] * dir[1] + d[1] * dir[0]) * inv];
+        }
+        out
+    }
+}
+
+/// A batch of windows as tensors.
+pub struct WindowBatch {
+    /// Normalised positions, (B, T, 2), zero at invalid steps.
+    pub inputs: Tensor,
+    /// 1 at valid steps, 0 after, (B, T).
+    pub mask: Tensor,
+    /// Valid positions per window, at least 1 (to divide by), (B,).
+    pub valid_counts: Tensor,
+    /// 1 at each window's last valid step, 0 elsewhere (all 0 without valid steps), (B, T).
+    pub last_valid: Tensor,
+}
+
+impl WindowBatch {
+    pub fn new<'a>(
+        windows: impl IntoIterator<Item = &'a Window>,
+        model: &ModelConfig,
+        device: &Device,
+    ) -> candle_core::Result<Self> {
+        let mut inputs = Vec::new();
+        let mut mask = Vec::new();
+        let mut counts = Vec::new();
+        let mut last = Vec::new();
+        for w in windows {
+            for (t, p) in w.normalised(model).iter().enumerate() {
+                inputs.extend_from_slice(p);
+                mask.push(if t < w.valid as usize { 1.0f32 } else { 0.0 });
+                last.push(if t + 1 == w.valid as usize { 1.0f32 } else { 0.0 });
+            }
+            counts.push((w.valid as f32).max(1.0));
+        }
+        let b = counts.len();
+        Ok(WindowBatch {
+            inputs: Tensor::from_vec(inputs, (b, WINDOW_LEN, 2), device)?,
+            mask: Tensor::from_vec(mask, (b, WINDOW_LEN), device)?,
+            valid_counts: Tensor::from_vec(counts, b, device)?,
+            last_valid: Tensor::from_vec(last, (b, WINDOW_LEN), device)?,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.valid_counts.dims1().unwrap_or(0)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use socialdrive_msgs::msg::Position2D;
+
+    fn msg_with(valid: u8) -> HvTrajectory {
+        let mut t = HvTrajectory { id: 3, valid, ..Default::default() };
+        for i in 0..valid as usize {
+            t.positions[i] = Position2D { x: 10.0 + i as f64, y: -5.0 };
+        }
+        t
+    }
+
+    #[test]
+    fn normalised_relative_to_first_position_and_zero_after_valid() {
+        let w = Window::from_msg(&msg_with(4));
+        let cfg = ModelConfig::default();
+        let n = w.normalised(&cfg);
+        assert_eq!(n[0], [0.0, 0.0]);
+        assert!((n[3][0] - 3.0 / cfg.position_scale as f32).abs() < 1e-6);
+        assert!(n[4..].iter().all(|p| *p == [0.0, 0.0]));
+        let centre = ModelConfig { normalisation: Normalisation::IntersectionCentre, ..cfg.clone() };
+        assert!((w.normalised(&centre)[0][0] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn first_pose_turns_the_initial_direction_to_plus_x() {
+        // Heading north (+y) from (3, −20), then bending west (left): must come out heading
+        // +x and bending to +y.
+        let mut w = Window { positions: [[0.0; 2]; WINDOW_LEN], valid: 3 };
+        w.positions[0] = [3.0, -20.0];
+        w.positions[1] = [3.0, -18.0];
+        w.positions[2] = [2.0, -17.0];
+        let cfg =
+            ModelConfig { normalisation: Normalisation::FirstPose, position_scale: 1.0, ..ModelConfig::default() };
+        let n = w.normalised(&cfg);
+        assert_eq!(n[0], [0.0, 0.0]);
+        assert!((n[1][0] - 2.0).abs() < 1e-6 && n[1][1].abs() < 1e-6, "{:?}", n[1]);
+        assert!((n[2][0] - 3.0).abs() < 1e-6 && (n[2][1] - 1.0).abs() < 1e-6, "{:?}", n[2]);
+        let still = Window { positions: [[5.0, 5.0]; WINDOW_LEN], valid: 20 };
+        assert_eq!(still.initial_direction(), [1.0, 0.0]);
+    }
+
+    #[test]
+    fn batch_masks_match_valid_counts() {
+        let ws = [Window::from_msg(&msg_with(20)), Window::from_msg(&msg_with(7)), Window::from_msg(&msg_with(0))];
+        let b = WindowBatch::new(&ws, &ModelConfig::default(), &Device::Cpu).unwrap();
+        assert_eq!(b.inputs.dims(), &[3, WINDOW_LEN, 2]);
+        let mask: Vec<Vec<f32>> = b.mask.to_vec2().unwrap();
+        assert_eq!(mask[0].iter().sum::<f32>(), 20.0);
+        assert_eq!(mask[1].iter().sum::<f32>(), 7.0);
+        assert_eq!(&mask[1][6..8], &[1.0, 0.0]);
+        assert_eq!(mask[2].iter().sum::<f32>(), 0.0);
+        assert_eq!(b.valid_counts.to_vec1::<f32>().unwrap(), vec![20.0, 7.0, 1.0]);
+        let last: Vec<Vec<f32>> = b.last_valid.to_vec2().unwrap();
+        assert_eq!((last[0][19], last[1][6], last[1].iter().sum::<f32>()), (1.0, 1.0, 1.0));
+        assert_eq!(last[2].iter().sum::<f32>(), 0.0);
+    }
+
+    #[test]
+    fn malformed_valid_count_is_clamped() {
+        let mut t = msg_with(20);
+        t.valid = 200;
+        t.positions[5].x = f64::NAN;
+        let w = Window::from_msg(&t);
+        assert_eq!(w.valid, 20);
+        assert_eq!(w.positions[5], [0.0, 0.0]);
+    }
+}

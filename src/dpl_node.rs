@@ -1,0 +1,116 @@
+//! The DPL node: a thin adapter that runs `socialdrive_dpl::DplEncoder::latents` — one batched
+//! encoder pass over every HV of a message — on each `HvTrajectoryArray` it receives, and
+//! publishes `~/latents` (`DrivingPriorArray`, stamped with the trajectories' stamp).
+//!
+//! The weights file is loaded (and its shapes checked against its sidecar's model config)
+//! before the node starts: a missing file or a tensor of the wrong shape stops it with an
+//! error naming the tensor and both shapes. A message the encoder cannot process is logged and
+//! skipped.
+
+use anyhow::Context as _;
+use serde::{Deserialize, Serialize};
+use socialdrive_dpl::encoder::DplEncoder;
+use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray};
+use socialdrive_params::{Validate, Validator};
+use socialdrive_ros::context::{RosNode, RosPublisher, RosSubscription};
+use socialdrive_ros::params::NodeParams;
+use socialdrive_ros::qos;
+use socialdrive_ros::{ContextConfig, Shutdown};
+use std::path::PathBuf;
+use std::time::Duration;
+use tracing::{info, warn};
+
+/// The node's default name.
+pub const NODE_NAME: &str = "dpl";
+
+/// Settings of the DPL node (params under `node:`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DplNodeConfig {
+    /// Encoder weights (safetensors, with its `.json` sidecar beside it).
+    pub weights: PathBuf,
+    /// The simulator's `HvTrajectoryArray` topic.
+    pub trajectories_topic: String,
+}
+
+impl Default for DplNodeConfig {
+    fn default() -> Self {
+        Self {
+            weights: PathBuf::from("models/dpl/dpl.safetensors"),
+            trajectories_topic: "/simulator/hv_trajectories".into(),
+        }
+    }
+}
+
+impl Validate for DplNodeConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.check("weights", !self.weights.as_os_str().is_empty(), "must name a safetensors file");
+        v.check("trajectories_topic", !self.trajectories_topic.is_empty(), "must not be empty");
+    }
+}
+
+/// What a run of the node did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DplRunReport {
+    /// Trajectory messages answered.
+    pub messages: u64,
+    /// Priors published (one per HV).
+    pub priors: u64,
+    /// Messages the encoder failed on (logged and skipped).
+    pub failures: u64,
+}
+
+/// The DPL node.
+pub struct DplNode {
+    encoder: DplEncoder,
+    trajectories: RosSubscription<HvTrajectoryArray>,
+    latents: RosPublisher<DrivingPriorArray>,
+    // Kept last: the publisher and subscription above belong to it.
+    _node: RosNode,
+}
+
+impl DplNode {
+    /// Loads the node's parameters and the weights, and creates its topics.
+    pub fn new(mut node: RosNode) -> anyhow::Result<Self> {
+        let params: NodeParams<DplNodeConfig> = node.load_params()?;
+        let config = params.node;
+        let encoder = DplEncoder::from_checkpoint(&config.weights)
+            .with_context(|| format!("loading the DPL weights {}", config.weights.display()))?;
+        let trajectories = node.subscription(&config.trajectories_topic, &qos::state())?;
+        let latents = node.publisher("~/latents", &qos::state())?;
+        info!(node = %node.fqn(), weights = %config.weights.display(), input = %trajectories.topic(), "DPL node ready");
+        Ok(Self { encoder, trajectories, latents, _node: node })
+    }
+
+    /// Answers trajectories until `shutdown`.
+    pub fn run(self, shutdown: &Shutdown) -> anyhow::Result<DplRunReport> {
+        let mut report = DplRunReport::default();
+        while !shutdown.requested() {
+            let Some(msg) = self.trajectories.recv_timeout(Duration::from_millis(50)) else { continue };
+            match self.encoder.latents(&msg) {
+                Ok(priors) => {
+                    report.messages += 1;
+                    report.priors += priors.priors.len() as u64;
+                    self.latents.publish(priors)?;
+                }
+                Err(e) => {
+                    report.failures += 1;
+                    warn!(error = %e, hvs = msg.trajectories.len(), "encoder failed on a message: skipped");
+                }
+            }
+        }
+        Ok(report)
+    }
+}
+
+/// `socialdrive dpl node [--ros-args ...]`: runs the DPL node until SIGINT/SIGTERM.
+pub fn run_dpl_node(args: &[String]) -> anyhow::Result<()> {
+    let ros = socialdrive_ros::launch::node_args(args, "dpl node")?;
+    socialdrive_ros::launch::init_logging(&ros);
+    let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
+    let context = ContextConfig::from_env()?.create()?;
+    let node = RosNode::new(&context, NODE_NAME, &ros)?;
+    let r = DplNode::new(node)?.run(&shutdown)?;
+    info!(messages = r.messages, priors = r.priors, failures = r.failures, "DPL node done");
+    Ok(())
+}

@@ -71,12 +71,7 @@ impl LinearProbe {
     }
 
     pub fn score(&self, x: &[Vec<f32>], y: &[u8]) -> ProbeScore {
-        let mut confusion = [[0u32; CLASSES]; CLASSES];
-        for (row, &label) in x.iter().zip(y) {
-            confusion[(label as usize).min(CLASSES - 1)][self.predict(row) as usize] += 1;
-        }
-        let correct: u32 = (0..CLASSES).map(|c| confusion[c][c]).sum();
-        ProbeScore { accuracy: correct as f64 / x.len().max(1) as f64, confusion }
+        score_with(|row| self.predict(row), x, y)
     }
 }
 
@@ -109,6 +104,16 @@ pub fn majority_accuracy(train: &[u8], test: &[u8]) -> f64 {
     }
     let best = (0..CLASSES).max_by_key(|c| counts[*c]).unwrap_or(0) as u8;
     test.iter().filter(|&&c| c == best).count() as f64 / test.len().max(1) as f64
+}
+
+/// Accuracy and confusion matrix ([truth][predicted]) of `predict` on rows `x` with labels `y`.
+fn score_with(predict: impl Fn(&[f32]) -> u8, x: &[Vec<f32>], y: &[u8]) -> ProbeScore {
+    let mut confusion = [[0u32; CLASSES]; CLASSES];
+    for (row, &label) in x.iter().zip(y) {
+        confusion[(label as usize).min(CLASSES - 1)][(predict(row) as usize).min(CLASSES - 1)] += 1;
+    }
+    let correct: u32 = (0..CLASSES).map(|c| confusion[c][c]).sum();
+    ProbeScore { accuracy: correct as f64 / x.len().max(1) as f64, confusion }
 }
 
 #[cfg(test)]
@@ -167,12 +172,7 @@ impl KnnProbe {
     }
 
     pub fn score(&self, x: &[Vec<f32>], y: &[u8]) -> ProbeScore {
-        let mut confusion = [[0u32; CLASSES]; CLASSES];
-        for (row, &label) in x.iter().zip(y) {
-            confusion[(label as usize).min(CLASSES - 1)][self.predict(row) as usize] += 1;
-        }
-        let correct: u32 = (0..CLASSES).map(|c| confusion[c][c]).sum();
-        ProbeScore { accuracy: correct as f64 / x.len().max(1) as f64, confusion }
+        score_with(|row| self.predict(row), x, y)
     }
 }
 

@@ -108,11 +108,13 @@ enum Command {
         params: ParamsArgs,
     },
     /// Record topics into a bag, like `ros2 bag record` (`socialdrive record --help`).
+    #[command(disable_help_flag = true)]
     Record {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
-    /// Play a bag back onto the topics, publishing /clock, like `ros2 bag play`.
+    /// Play a bag back onto the topics, publishing /clock, like `ros2 bag play` (`socialdrive play --help`).
+    #[command(disable_help_flag = true)]
     Play {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,

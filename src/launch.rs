@@ -7,6 +7,8 @@ use anyhow::Context as _;
 use socialdrive_bags::{BagSummary, RecordConfig};
 use socialdrive_ros::{RosArgs, Shutdown, SimRunOptions, SimRunReport};
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
 
 /// The topics a launch records (names as the default launch resolves them).
@@ -23,6 +25,17 @@ pub const RECORDED_TOPICS: &[&str] = &[
 /// How long the recorder keeps listening after the simulator finished, so that the last
 /// messages in flight reach the bag.
 const RECORD_LINGER: Duration = Duration::from_millis(700);
+
+/// How long the recorder's readers get to match their writers once created.
+const READER_SETTLE: Duration = Duration::from_millis(300);
+
+/// Opens the gate (if the simulator never started, nothing will) and waits for its thread.
+fn shutdown_gate(ready: &AtomicBool, gate: Option<std::thread::JoinHandle<()>>) {
+    ready.store(true, Ordering::SeqCst);
+    if let Some(g) = gate {
+        let _ = g.join();
+    }
+}
 
 /// What `launch` runs.
 #[derive(Debug, Clone)]
@@ -61,6 +74,8 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
     }
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     let recorder_stop = Shutdown::new();
+    let subscribed = Arc::new(AtomicUsize::new(0));
+    let ready = Arc::new(AtomicBool::new(options.record.is_none()));
     let recorder = match &options.record {
         Some(dir) => {
             if let Some(parent) = dir.parent() {
@@ -69,6 +84,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
             let config = RecordConfig {
                 output: dir.clone(),
                 topics: RECORDED_TOPICS.iter().map(|t| t.to_string()).collect(),
+                subscribed_topics: Some(subscribed.clone()),
                 ..Default::default()
             };
             let stop = recorder_stop.clone();
@@ -80,14 +96,34 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
         }
         None => None,
     };
+    // The simulator starts once the recorder reads every topic (the planner's appear once its
+    // node is up), and the recorder's readers have had a moment to match their writers.
+    let gate = recorder.is_some().then(|| {
+        let (subscribed, ready, stop) = (subscribed.clone(), ready.clone(), shutdown.clone());
+        std::thread::spawn(move || {
+            while subscribed.load(Ordering::SeqCst) < RECORDED_TOPICS.len() && !stop.requested() {
+                if ready.load(Ordering::SeqCst) {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            std::thread::sleep(READER_SETTLE);
+            ready.store(true, Ordering::SeqCst);
+        })
+    });
     // The planner and, when recording, the recorder must hear every state and step.
-    let options_run =
-        SimRunOptions { min_state_subscribers: 1 + usize::from(recorder.is_some()), ..Default::default() };
+    let options_run = SimRunOptions {
+        min_state_subscribers: 1 + usize::from(recorder.is_some()),
+        ready: Some(ready.clone()),
+        ..Default::default()
+    };
     let result = socialdrive_ros::run_in_threads(&sim_args, &options.ros, &shutdown, &options_run);
     if recorder.is_some() {
         std::thread::sleep(RECORD_LINGER);
     }
     recorder_stop.request();
+    // Release the gate thread if the simulator never started.
+    shutdown_gate(&ready, gate);
     let bag = match recorder {
         Some(handle) => Some(
             handle

@@ -82,6 +82,9 @@ pub struct RecordConfig {
     pub ros_args: RosArgs,
     /// The DDS participant (`None`: from `ROS_DOMAIN_ID` / `ROS_AUTOMATIC_DISCOVERY_RANGE`).
     pub context: Option<ContextConfig>,
+    /// Incremented each time the recorder starts reading a topic, so that a launcher can wait
+    /// for it before the first messages flow.
+    pub subscribed_topics: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
 }
 
 impl Default for RecordConfig {
@@ -102,6 +105,7 @@ impl Default for RecordConfig {
             node_name: "socialdrive_recorder".into(),
             ros_args: RosArgs::default(),
             context: None,
+            subscribed_topics: None,
         }
     }
 }
@@ -192,7 +196,12 @@ pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, 
             for topic in found {
                 let index = subscribed.len();
                 match subscribe(&participant, &subscriber, &mut writer, topic, config, index, &tx, &stop_readers) {
-                    Ok(s) => subscribed.push(s),
+                    Ok(s) => {
+                        subscribed.push(s);
+                        if let Some(count) = &config.subscribed_topics {
+                            count.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                        }
+                    }
                     Err(e) => warn!("not recording a topic: {e}"),
                 }
             }

@@ -119,6 +119,9 @@ pub struct SimRunOptions {
     /// At start, wait (up to `startup_timeout`) until `~/vehicle_states` and `~/step` each
     /// have this many matched subscriptions (tests and recorders that must miss nothing).
     pub min_state_subscribers: usize,
+    /// At start, also wait (up to `startup_timeout`) until this is set: a launcher's signal
+    /// that everything else it started (a recorder of the planner's topics) is ready.
+    pub ready: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 struct Io {
@@ -196,6 +199,15 @@ impl SimNode {
         self.wait_for_subscribers(options.min_state_subscribers, deadline, shutdown);
         if self.config.synchronous && self.sim.config().av.enabled {
             self.wait_for_planner(deadline, shutdown);
+        }
+        if let Some(ready) = &options.ready {
+            while !ready.load(std::sync::atomic::Ordering::SeqCst) {
+                if Instant::now() >= deadline || shutdown.requested() {
+                    warn!("the launcher's other parts are not ready: starting anyway");
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
         }
         let base_seed = self.sim.config().seed;
         let spp = self.sim.config().substeps_per_step() as u64;

@@ -219,13 +219,7 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagE
     let reader = BagReader::open(&config.bag)?;
     let selected = select_topics(&reader, &config.topics)?;
     let dds = |what: &str, e: &dyn std::fmt::Display| BagError::Dds(format!("{what}: {e}"));
-    let context_config = match config.context {
-        Some(c) => c,
-        None => ContextConfig::from_env().map_err(|e| dds("DDS configuration", &e))?,
-    };
-    let context = context_config.create().map_err(|e| dds("creating the DDS participant", &format!("{e:#}")))?;
-    let mut node = RosNode::new(&context, &config.node_name, &config.ros_args)
-        .map_err(|e| dds("creating the player node", &format!("{e:#}")))?;
+    let (context, mut node) = crate::record::open_node(config.context, &config.node_name, &config.ros_args, "player")?;
     let participant = context.domain_participant();
     let publisher =
         participant.create_publisher(&QosPolicies::qos_none()).map_err(|e| dds("creating the DDS publisher", &e))?;

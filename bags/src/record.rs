@@ -152,17 +152,30 @@ enum StopReason {
     MaxMessages,
 }
 
-/// Records until shut down (or `max_duration` / `max_messages`), then finishes the bag.
-pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, BagError> {
-    let wanted = config.check()?;
+/// The DDS participant (from `context`, or the environment) and a node `name` on it, for the
+/// recorder or the player (`role`, named in errors).
+pub(crate) fn open_node(
+    context: Option<ContextConfig>,
+    name: &str,
+    ros_args: &RosArgs,
+    role: &str,
+) -> Result<(ros2_client::Context, RosNode), BagError> {
     let dds = |what: &str, e: &dyn std::fmt::Display| BagError::Dds(format!("{what}: {e}"));
-    let context_config = match config.context {
+    let context_config = match context {
         Some(c) => c,
         None => ContextConfig::from_env().map_err(|e| dds("DDS configuration", &e))?,
     };
     let context = context_config.create().map_err(|e| dds("creating the DDS participant", &format!("{e:#}")))?;
-    let mut node = RosNode::new(&context, &config.node_name, &config.ros_args)
-        .map_err(|e| dds("creating the recorder node", &format!("{e:#}")))?;
+    let node = RosNode::new(&context, name, ros_args)
+        .map_err(|e| dds(&format!("creating the {role} node"), &format!("{e:#}")))?;
+    Ok((context, node))
+}
+
+/// Records until shut down (or `max_duration` / `max_messages`), then finishes the bag.
+pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, BagError> {
+    let wanted = config.check()?;
+    let dds = |what: &str, e: &dyn std::fmt::Display| BagError::Dds(format!("{what}: {e}"));
+    let (context, mut node) = open_node(config.context, &config.node_name, &config.ros_args, "recorder")?;
     let mut clock =
         RosClock::new(&mut node, config.use_sim_time).map_err(|e| dds("subscribing to /clock", &format!("{e:#}")))?;
     let participant = context.domain_participant();

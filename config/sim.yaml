@@ -10,7 +10,7 @@
     # Physics rate [Hz].
     sim_rate_hz: 15.0
     # Decision rate of the AV's policy [Hz]; `sim_rate_hz` must be a whole multiple of it.
-    policy_rate_hz: 1.0
+    policy_rate_hz: 5.0
     # An episode times out after this much simulated time [s].
     max_episode_time: 20.0
     layout:

@@ -1,11 +1,17 @@
-//! The whole pipeline — simulator and rule-based planner — in lockstep in one thread, emitting
-//! every message the two ROS 2 nodes publish in synchronous mode, in the same order and with
-//! the same stamps: per sub-step `/clock`, `/simulator/vehicle_states`, `/planner/control`,
-//! `/planner/action`; per policy step `/simulator/step`, `/simulator/hv_trajectories`,
-//! `/simulator/ground_truth`. It is how bags are made without DDS (`socialdrive rollout`) and
-//! what bag regression tests compare recordings with; a test holds it to the DDS nodes.
+//! The whole pipeline — simulator, DPL encoder and planner (rule-based or learned) — in
+//! lockstep in one thread, emitting every message the ROS 2 nodes publish in synchronous mode,
+//! in the same order and with the same stamps: per sub-step `/clock`,
+//! `/simulator/vehicle_states`, `/planner/control` and (the rule-based planner every sub-step,
+//! the learned one at each decision) `/planner/action`; at each episode's start and after every
+//! policy step `/simulator/hv_trajectories` and `/simulator/ground_truth` (plus
+//! `/simulator/step` after a step), each followed by the DPL node's `/dpl/latents` when an
+//! encoder is present. It is how bags are made without DDS (`socialdrive rollout`), what
+//! `run` and `eval` measure, and what bag regression tests compare recordings with; tests hold
+//! it to the DDS nodes.
 
+use crate::learned::{LearnedPlanner, learned_messages};
 use crate::rule_based::{RuleBasedPlanner, command_messages};
+use socialdrive_dpl::DplEncoder;
 use socialdrive_msgs::msg;
 use socialdrive_msgs::rosgraph_msgs::Clock;
 use socialdrive_params::ParamsErrors;
@@ -23,6 +29,7 @@ pub enum PipelineMessage {
     Step(msg::StepOutcome),
     HvTrajectories(msg::HvTrajectoryArray),
     GroundTruth(msg::GroundTruthArray),
+    Latents(msg::DrivingPriorArray),
 }
 
 impl PipelineMessage {
@@ -36,6 +43,7 @@ impl PipelineMessage {
             PipelineMessage::Step(_) => "/simulator/step",
             PipelineMessage::HvTrajectories(_) => "/simulator/hv_trajectories",
             PipelineMessage::GroundTruth(_) => "/simulator/ground_truth",
+            PipelineMessage::Latents(_) => "/dpl/latents",
         }
     }
 
@@ -49,21 +57,69 @@ impl PipelineMessage {
             PipelineMessage::Step(m) => &m.header.stamp,
             PipelineMessage::HvTrajectories(m) => &m.header.stamp,
             PipelineMessage::GroundTruth(m) => &m.header.stamp,
+            PipelineMessage::Latents(m) => &m.header.stamp,
         })
     }
 }
 
-/// Runs `episodes` episodes from `config.seed` (episode k: seed + k), handing every message to
-/// `sink`; returns each episode's report. `cruise_band` is the planner's CRUISE band [m/s²].
+/// The AV's planner in the pipeline.
+pub enum AvPlanner {
+    /// The rule-based AV; `cruise_band` is its CRUISE band [m/s²].
+    Rule { planner: RuleBasedPlanner, cruise_band: f64 },
+    /// The learned policy.
+    Learned(Box<LearnedPlanner>),
+}
+
+impl AvPlanner {
+    pub fn rule(config: &SimConfig, cruise_band: f64) -> Self {
+        AvPlanner::Rule { planner: RuleBasedPlanner::new(config), cruise_band }
+    }
+
+    fn reset(&mut self) {
+        match self {
+            AvPlanner::Rule { planner, .. } => planner.reset(),
+            AvPlanner::Learned(p) => p.reset(),
+        }
+    }
+}
+
+/// Runs `episodes` episodes from `config.seed` (episode k: seed + k) with the rule-based
+/// planner, handing every message to `sink`; returns each episode's report.
 pub fn run_lockstep(
     config: SimConfig,
     episodes: u32,
     cruise_band: f64,
+    sink: impl FnMut(PipelineMessage),
+) -> Result<Vec<EpisodeReport>, ParamsErrors> {
+    let mut planner = AvPlanner::rule(&config, cruise_band);
+    run_pipeline(config, episodes, &mut planner, None, sink)
+}
+
+/// The DPL node's work in-process: latents for a trajectories message (an encoder failure,
+/// which only a broken model can cause, gives no latents: the planner then falls back).
+fn latents_of(dpl: Option<&DplEncoder>, traj: &msg::HvTrajectoryArray) -> Option<msg::DrivingPriorArray> {
+    let enc = dpl?;
+    match enc.latents(traj) {
+        Ok(l) => Some(l),
+        Err(e) => {
+            tracing::warn!(error = %e, "DPL encoder failed: no latents for this step");
+            None
+        }
+    }
+}
+
+/// Runs `episodes` episodes from `config.seed` (episode k: seed + k) with `planner`, and with
+/// the DPL encoder `dpl` when given; hands every message to `sink` and returns each episode's
+/// report.
+pub fn run_pipeline(
+    config: SimConfig,
+    episodes: u32,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
     mut sink: impl FnMut(PipelineMessage),
 ) -> Result<Vec<EpisodeReport>, ParamsErrors> {
     let base_seed = config.seed;
     let mut sim = Simulator::new(config)?;
-    let mut planner = RuleBasedPlanner::new(sim.config());
     let spp = sim.config().substeps_per_step() as u64;
     let dt = sim.config().dt();
     let phi = sim.config().reward.phi;
@@ -73,23 +129,41 @@ pub fn run_lockstep(
         let seed = base_seed.wrapping_add(u64::from(episode));
         if episode > 0 {
             sim.reset(seed);
-            planner.reset();
         }
+        planner.reset();
         let mut tally = EpisodeTally::default();
         let mut substep = 0u64;
+        // The windows (and latents) the first decision reads.
+        let begin = time_from_secs(offset);
+        let mut trajectories = convert::hv_trajectories(&sim, begin.clone());
+        sink(PipelineMessage::HvTrajectories(trajectories.clone()));
+        sink(PipelineMessage::GroundTruth(convert::ground_truth(&sim, begin)));
+        let mut latents = latents_of(dpl, &trajectories);
+        if let Some(l) = &latents {
+            sink(PipelineMessage::Latents(l.clone()));
+        }
         loop {
             let stamp = time_from_secs(offset + sim.time());
             sink(PipelineMessage::Clock(Clock { clock: stamp.clone() }));
             let states = convert::vehicle_states(&sim, stamp);
-            let cmd = sim.av().is_some().then(|| {
-                let (control, _) = planner.control_or_brake(&states, dt);
-                let (command, action) = command_messages(&states.header, control, cruise_band);
-                (control, command, action)
+            let cmd = sim.av().is_some().then(|| match planner {
+                AvPlanner::Rule { planner, cruise_band } => {
+                    let (control, _) = planner.control_or_brake(&states, dt);
+                    let (command, action) = command_messages(&states.header, control, *cruise_band);
+                    (control, command, Some(action))
+                }
+                AvPlanner::Learned(p) => {
+                    let step = p.step(&states, latents.as_ref(), Some(&trajectories), dt);
+                    let (command, action) = learned_messages(&states.header, &step);
+                    (step.control, command, action)
+                }
             });
             sink(PipelineMessage::VehicleStates(states));
             if let Some((_, command, action)) = &cmd {
                 sink(PipelineMessage::Control(command.clone()));
-                sink(PipelineMessage::Action(action.clone()));
+                if let Some(a) = action {
+                    sink(PipelineMessage::Action(a.clone()));
+                }
             }
             sim.substep(cmd.map(|(control, _, _)| AvCommand { control, committed: None }));
             substep += 1;
@@ -98,8 +172,13 @@ pub fn run_lockstep(
                 tally.add(&out, sim.av().map_or(0.0, |av| av.state.speed));
                 let end = time_from_secs(offset + sim.time());
                 sink(PipelineMessage::Step(convert::step_outcome(&out, phi, end.clone())));
-                sink(PipelineMessage::HvTrajectories(convert::hv_trajectories(&sim, end.clone())));
+                trajectories = convert::hv_trajectories(&sim, end.clone());
+                sink(PipelineMessage::HvTrajectories(trajectories.clone()));
                 sink(PipelineMessage::GroundTruth(convert::ground_truth(&sim, end)));
+                latents = latents_of(dpl, &trajectories);
+                if let Some(l) = &latents {
+                    sink(PipelineMessage::Latents(l.clone()));
+                }
                 if out.done {
                     reports.push(tally.finish(seed, &out, &sim.stats()));
                     offset += sim.time() + dt;
@@ -120,11 +199,14 @@ mod tests {
         let mut msgs = Vec::new();
         let reports = run_lockstep(SimConfig { seed: 3, ..Default::default() }, 2, 0.1, |m| msgs.push(m)).unwrap();
         assert_eq!(reports.len(), 2);
-        let substeps: u32 = reports.iter().map(|r| r.steps * 15).sum();
+        let spp = SimConfig::default().substeps_per_step() as u32;
+        let substeps: u32 = reports.iter().map(|r| r.steps * spp).sum();
         let count = |t: &str| msgs.iter().filter(|m| m.topic() == t).count() as u32;
         assert_eq!(count("/clock"), substeps);
         assert_eq!(count("/planner/control"), substeps);
         assert_eq!(count("/simulator/step"), reports.iter().map(|r| r.steps).sum::<u32>());
+        // Windows at each episode's start and after every step.
+        assert_eq!(count("/simulator/hv_trajectories"), count("/simulator/step") + 2);
         // Each sub-step: clock, states, control, action, all with one stamp.
         for w in msgs.windows(4).filter(|w| matches!(w[0], PipelineMessage::Clock(_))) {
             assert!(matches!(w[1], PipelineMessage::VehicleStates(_)));

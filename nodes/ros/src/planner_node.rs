@@ -1,7 +1,15 @@
-//! The rule-based planner node: a thin adapter that runs `RuleBasedPlanner::plan(&states, dt)`
-//! on every `VehicleStateArray` it receives — exactly what `socialdrive_planner::PlannerDriver`
-//! does in-process — and publishes `~/control` (stamped with the states' stamp) and
-//! `~/action`.
+//! The planner node: a thin adapter that runs, on every `VehicleStateArray` it receives, either
+//! `RuleBasedPlanner::plan(&states, dt)` (`node.policy: rule`) or the learned policy's
+//! `LearnedPlanner::step(&states, latents, trajectories, dt)` (`node.policy: WEIGHTS`) — exactly
+//! what the in-process pipeline (`socialdrive_planner::lockstep`) does — and publishes
+//! `~/control` (stamped with the states' stamp) and `~/action`.
+//!
+//! The learned policy reads the DPL node's latents (`node.latents_topic`) and the simulator's
+//! windows (`node.trajectories_topic`). At a decision stamped k it waits up to
+//! `node.prior_wait` for the latents stamped k (in synchronous mode they are on their way);
+//! without them it decides with zero latents and the flag set (logged once per episode). It
+//! checks the weights file every `node.reload_period` and loads a new version between two
+//! decisions; a file that fails to load is logged and the old policy keeps driving.
 //!
 //! - When the planner sees no AV (or a non-finite one) it commands full braking with straight
 //!   wheels, as `PlannerDriver` does.
@@ -20,10 +28,16 @@ use crate::params::{NodeParams, load_node_params};
 use crate::qos;
 use crate::shutdown::Shutdown;
 use serde::{Deserialize, Serialize};
-use socialdrive_msgs::msg::{ControlCommand, HighLevelAction, StepOutcome, VehicleState, VehicleStateArray};
+use socialdrive_msgs::msg::{
+    ControlCommand, DrivingPriorArray, HighLevelAction, HvTrajectoryArray, StepOutcome, VehicleState, VehicleStateArray,
+};
 use socialdrive_params::{Validate, Validator};
+use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner, learned_messages};
+use socialdrive_planner::policy::PolicyFile;
 use socialdrive_planner::RuleBasedPlanner;
 use socialdrive_planner::rule_based::command_messages;
+use std::path::PathBuf;
+use std::time::{Instant, SystemTime};
 use socialdrive_sim::SimConfig;
 use socialdrive_sim::convert::nanos_from_time;
 use std::time::Duration;
@@ -46,6 +60,22 @@ pub struct PlannerNodeConfig {
     pub cruise_acceleration_band: f64,
     /// With `use_sim_time`: warn when states lag `/clock` by more than this [s].
     pub max_state_lag: f64,
+    /// `rule` for the rule-based AV, or the path of learned policy weights (safetensors).
+    pub policy: String,
+    /// The DPL node's `DrivingPriorArray` topic (learned policy).
+    pub latents_topic: String,
+    /// The simulator's `HvTrajectoryArray` topic (learned policy with hand-made features).
+    pub trajectories_topic: String,
+    /// At a decision, wait at most this long for the priors of its stamp [s] (0: never wait).
+    pub prior_wait: f64,
+    /// Priors older than this, relative to the states, count as missing [s].
+    pub max_prior_age: f64,
+    /// `greedy` (most probable action) or `sample` (draws, for training rollouts).
+    pub action_selection: ActionSelection,
+    /// Seed of the action sampler [-].
+    pub seed: u64,
+    /// How often the weights file is checked for a new version [s] (wall clock).
+    pub reload_period: f64,
 }
 
 impl Default for PlannerNodeConfig {
@@ -56,6 +86,14 @@ impl Default for PlannerNodeConfig {
             reset_jump_distance: 10.0,
             cruise_acceleration_band: socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND,
             max_state_lag: 1.0,
+            policy: "rule".to_owned(),
+            latents_topic: "/dpl/latents".to_owned(),
+            trajectories_topic: "/simulator/hv_trajectories".to_owned(),
+            prior_wait: 1.0,
+            max_prior_age: LearnedConfig::default().max_prior_age,
+            action_selection: ActionSelection::Greedy,
+            seed: 0,
+            reload_period: 0.5,
         }
     }
 }
@@ -67,6 +105,12 @@ impl Validate for PlannerNodeConfig {
         v.positive("reset_jump_distance", self.reset_jump_distance, "m");
         v.non_negative("cruise_acceleration_band", self.cruise_acceleration_band, "m/s^2");
         v.positive("max_state_lag", self.max_state_lag, "s");
+        v.check("policy", !self.policy.is_empty(), "must be `rule` or a weights file");
+        v.check("latents_topic", !self.latents_topic.is_empty(), "must not be empty");
+        v.check("trajectories_topic", !self.trajectories_topic.is_empty(), "must not be empty");
+        v.non_negative("prior_wait", self.prior_wait, "s");
+        v.non_negative("max_prior_age", self.max_prior_age, "s");
+        v.positive("reload_period", self.reload_period, "s");
     }
 }
 
@@ -81,6 +125,33 @@ pub struct PlannerRunReport {
     pub resets: u64,
     /// Commands that had to be braking because the states held no usable AV.
     pub fallbacks: u64,
+    /// Decisions of the learned policy.
+    pub decisions: u64,
+    /// Decisions taken with some HV's prior missing or stale.
+    pub missing_priors: u64,
+    /// Policy versions loaded after the first.
+    pub reloads: u64,
+}
+
+/// Which planner the node runs.
+enum Brain {
+    Rule(RuleBasedPlanner),
+    Learned { planner: Box<LearnedPlanner>, weights: PathBuf, modified: Option<SystemTime>, checked: Instant },
+}
+
+fn modified(path: &std::path::Path) -> Option<SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+/// Loads policy weights for the node, checked against the scenario's observation.
+pub fn load_policy(path: &std::path::Path, sim: &SimConfig) -> anyhow::Result<PolicyFile> {
+    let policy = PolicyFile::load(path, &candle_core::Device::Cpu)?;
+    policy.check_inputs(path, sim.observation.vehicles_count, None).or_else(|e| match e {
+        // The latent size is checked per message (a mismatching latent counts as missing).
+        socialdrive_planner::policy::PolicyFileError::Mismatch { ref message, .. } if message.contains("no DPL model") => Ok(()),
+        e => Err(e),
+    })?;
+    Ok(policy)
 }
 
 /// The planner node.
@@ -88,10 +159,14 @@ pub struct PlannerNode {
     node: RosNode,
     config: PlannerNodeConfig,
     sim: SimConfig,
-    planner: RuleBasedPlanner,
+    brain: Brain,
     clock: RosClock,
     states: RosSubscription<VehicleStateArray>,
     steps: RosSubscription<StepOutcome>,
+    latents: Option<RosSubscription<DrivingPriorArray>>,
+    trajectories: Option<RosSubscription<HvTrajectoryArray>>,
+    last_latents: Option<DrivingPriorArray>,
+    last_trajectories: Option<HvTrajectoryArray>,
     control: RosPublisher<ControlCommand>,
     action: RosPublisher<HighLevelAction>,
     last_stamp: Option<u64>,
@@ -115,15 +190,45 @@ impl PlannerNode {
         let steps = node.subscription(&config.step_topic, &state)?;
         let control = node.publisher("~/control", &qos::control())?;
         let action = node.publisher("~/action", &state)?;
+        let brain = if config.policy == "rule" {
+            Brain::Rule(RuleBasedPlanner::new(&sim))
+        } else {
+            let weights = PathBuf::from(&config.policy);
+            let policy = load_policy(&weights, &sim)
+                .map_err(|e| anyhow::anyhow!("parameter `node.policy` = {}: {e:#}", config.policy))?;
+            info!(weights = %weights.display(), version = policy.version, kind = ?policy.net.config.kind, priors = policy.net.config.priors.name(), "learned policy loaded");
+            let learned = LearnedConfig {
+                action_selection: config.action_selection,
+                seed: config.seed,
+                max_prior_age: config.max_prior_age,
+            };
+            Brain::Learned {
+                planner: Box::new(LearnedPlanner::new(&sim, policy, learned)),
+                modified: modified(&weights),
+                weights,
+                checked: Instant::now(),
+            }
+        };
+        let (latents, trajectories) = match &brain {
+            Brain::Learned { planner, .. } => (
+                if planner.needs_latents() { Some(node.subscription(&config.latents_topic, &state)?) } else { None },
+                Some(node.subscription(&config.trajectories_topic, &state)?),
+            ),
+            Brain::Rule(_) => (None, None),
+        };
         info!(node = %node.fqn(), states = %states.topic(), control = %control.topic(), "planner node ready");
         Ok(Self {
-            planner: RuleBasedPlanner::new(&sim),
+            brain,
             node,
             config,
             sim,
             clock,
             states,
             steps,
+            latents,
+            trajectories,
+            last_latents: None,
+            last_trajectories: None,
             control,
             action,
             last_stamp: None,
@@ -189,19 +294,101 @@ impl PlannerNode {
             self.reset_pending = true;
         }
         if self.reset_pending {
-            self.planner.reset();
+            match &mut self.brain {
+                Brain::Rule(p) => p.reset(),
+                Brain::Learned { planner, .. } => planner.reset(),
+            }
             self.report.resets += 1;
             self.reset_pending = false;
         }
         self.last_av = av.or(self.last_av);
-        let (control, fallback) = self.planner.control_or_brake(&states, self.sim.dt());
-        self.report.fallbacks += u64::from(fallback);
+        let dt = self.sim.dt();
+        let (cmd, action) = match &self.brain {
+            Brain::Rule(_) => {
+                let Brain::Rule(planner) = &mut self.brain else { unreachable!() };
+                let (control, fallback) = planner.control_or_brake(&states, dt);
+                self.report.fallbacks += u64::from(fallback);
+                let (cmd, action) = command_messages(&states.header, control, self.config.cruise_acceleration_band);
+                (cmd, Some(action))
+            }
+            Brain::Learned { .. } => {
+                self.maybe_reload();
+                self.read_priors(stamp);
+                let Brain::Learned { planner, .. } = &mut self.brain else { unreachable!() };
+                let before = planner.fallbacks;
+                let step = planner.step(&states, self.last_latents.as_ref(), self.last_trajectories.as_ref(), dt);
+                let after = planner.fallbacks;
+                self.report.fallbacks += after.missing_states - before.missing_states;
+                self.report.missing_priors += after.missing_priors - before.missing_priors;
+                self.report.decisions += u64::from(step.decision.is_some());
+                learned_messages(&states.header, &step)
+            }
+        };
         self.report.planned += 1;
-        let (cmd, action) = command_messages(&states.header, control, self.config.cruise_acceleration_band);
         self.control.publish(cmd.clone())?;
-        self.action.publish(action)?;
+        if let Some(action) = action {
+            self.action.publish(action)?;
+        }
         self.last_stamp = Some(stamp);
         self.last_command = Some(cmd);
         Ok(())
+    }
+
+    /// Takes every prior received so far; at a decision, waits (bounded) for those of `stamp`.
+    fn read_priors(&mut self, stamp: u64) {
+        let Brain::Learned { planner, .. } = &self.brain else { return };
+        let due = planner.decision_due(stamp);
+        let need_latents = planner.needs_latents();
+        let drain = |this: &mut Self| {
+            if let Some(sub) = &this.latents {
+                while let Some(m) = sub.try_recv() {
+                    this.last_latents = Some(m);
+                }
+            }
+            if let Some(sub) = &this.trajectories {
+                while let Some(m) = sub.try_recv() {
+                    this.last_trajectories = Some(m);
+                }
+            }
+        };
+        drain(self);
+        if !due || self.config.prior_wait <= 0.0 {
+            return;
+        }
+        let has = |m: Option<u64>| m == Some(stamp);
+        let deadline = Instant::now() + Duration::from_secs_f64(self.config.prior_wait);
+        loop {
+            let lat_ok = !need_latents || has(self.last_latents.as_ref().map(|m| nanos_from_time(&m.header.stamp)));
+            let traj_ok = has(self.last_trajectories.as_ref().map(|m| nanos_from_time(&m.header.stamp)));
+            if (lat_ok && traj_ok) || Instant::now() >= deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+            drain(self);
+        }
+    }
+
+    /// Loads a new weights file if it changed (checked every `reload_period`).
+    fn maybe_reload(&mut self) {
+        let period = Duration::from_secs_f64(self.config.reload_period);
+        let Brain::Learned { planner, weights, modified: seen, checked } = &mut self.brain else { return };
+        if checked.elapsed() < period {
+            return;
+        }
+        *checked = Instant::now();
+        let now = modified(weights);
+        if now == *seen {
+            return;
+        }
+        *seen = now;
+        match load_policy(weights, &self.sim) {
+            Ok(p) if p.version != planner.version() => {
+                info!(weights = %weights.display(), version = p.version, "new policy version: used from the next decision");
+                planner.replace_policy(p);
+                self.report.reloads += 1;
+            }
+            Ok(_) => debug!("weights file touched, same version"),
+            Err(e) => warn!(error = %format!("{e:#}"), "new weights file refused: the current policy keeps driving"),
+        }
     }
 }

@@ -3,7 +3,8 @@
 //! Per sub-step it publishes `/clock` and `~/vehicle_states` (stamped with the sub-step's sim
 //! time), gets the AV's `ControlCommand` and calls `Simulator::substep(Some(AvCommand { control,
 //! committed: None }))`; every `substeps_per_step()` sub-steps it calls `Simulator::end_step()`
-//! and publishes `~/step`, `~/hv_trajectories` and `~/ground_truth` — the same library calls,
+//! and publishes `~/step`, `~/hv_trajectories` and `~/ground_truth` (the last two also at each
+//! episode's start, for its first decision) — the same library calls,
 //! in the same order, as the in-process loop `Simulator::step`, so a synchronous run is
 //! bit-identical to it.
 //!
@@ -223,6 +224,13 @@ impl SimNode {
             self.last = Control::default();
             let mut substep = 0u64;
             let mut tally = socialdrive_sim::metrics::EpisodeTally::default();
+            // The first decision of an episode needs the HVs' windows too (their warm-up
+            // history): publish them at its stamp, as after every policy step.
+            let begin = time_from_secs(offset);
+            self.io.trajectories.publish(convert::hv_trajectories(&self.sim, begin.clone()))?;
+            if self.config.publish_ground_truth {
+                self.io.ground_truth.publish(convert::ground_truth(&self.sim, begin))?;
+            }
             loop {
                 if shutdown.requested() || options.max_substeps.is_some_and(|m| self.report.substeps >= m) {
                     break 'run;

@@ -43,7 +43,7 @@ impl Default for SimConfig {
         Self {
             seed: 0,
             sim_rate_hz: 15.0,
-            policy_rate_hz: 1.0,
+            policy_rate_hz: 5.0,
             max_episode_time: 20.0,
             layout: LayoutConfig::default(),
             vehicle: VehicleConfig::default(),

@@ -40,3 +40,39 @@ impl Observation {
         self.rows.iter().flatten().copied().collect()
     }
 }
+
+/// One observable vehicle: id, position and velocity in the intersection frame [-, m, m/s].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observed {
+    pub id: u32,
+    pub position: crate::geometry::Vec2,
+    pub velocity: crate::geometry::Vec2,
+}
+
+/// The observation of `av` among `others`: the nearest `vehicles_count − 1` within `range`
+/// (ties by id), the AV row absolute, the others relative. The simulator and every planner
+/// (which see only `VehicleStateArray`s) build it with this one function.
+pub fn observe(config: &ObservationConfig, av: Observed, others: impl IntoIterator<Item = Observed>) -> Observation {
+    let count = config.vehicles_count;
+    let mut obs = Observation { rows: vec![[0.0; FEATURES]; count], ids: vec![None; count] };
+    if count == 0 {
+        return obs;
+    }
+    let (p0, v0) = (av.position, av.velocity);
+    obs.rows[0] = [1.0, p0.x, p0.y, v0.x, v0.y];
+    obs.ids[0] = Some(av.id);
+    let range_sq = config.range.powi(2);
+    let mut near: Vec<(f64, Observed)> = others
+        .into_iter()
+        .map(|o| ((o.position - p0).norm_squared(), o))
+        .filter(|(d, _)| *d <= range_sq)
+        .collect();
+    near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));
+    for (row, (_, o)) in near.iter().take(count - 1).enumerate() {
+        let dp = o.position - p0;
+        let dv = o.velocity - v0;
+        obs.rows[row + 1] = [1.0, dp.x, dp.y, dv.x, dv.y];
+        obs.ids[row + 1] = Some(o.id);
+    }
+    obs
+}

@@ -6,10 +6,9 @@ use crate::behavior::{self, Context};
 use crate::config::SimConfig;
 use crate::conflicts::{ConflictTable, ZoneGeometry};
 use crate::control::{AvController, HighLevelAction, RouteTracker};
-use crate::geometry::Vec2;
 use crate::kinematics::{Control, KinematicState};
 use crate::layout::{Arm, Layout, Route, Turn, route_id};
-use crate::observation::{FEATURES, Observation};
+use crate::observation::{self, FEATURES, Observation, Observed};
 use crate::reward::{HvSample, RewardTerms};
 use crate::style::Style;
 use crate::traffic::{SpawnRequest, TrafficSampler};
@@ -503,27 +502,13 @@ impl Simulator {
 
     /// The AV's observation now (all rows empty without an AV).
     pub fn observation(&self) -> Observation {
-        let count = self.config.observation.vehicles_count;
-        let mut obs = Observation { rows: vec![[0.0; FEATURES]; count], ids: vec![None; count] };
-        let Some(av) = self.av() else { return obs };
-        let p0 = av.state.position;
-        let v0 = av.velocity();
-        obs.rows[0] = [1.0, p0.x, p0.y, v0.x, v0.y];
-        obs.ids[0] = Some(av.id);
-        let range_sq = self.config.observation.range.powi(2);
-        let mut others: Vec<(f64, &Vehicle)> = self.vehicles[1..]
-            .iter()
-            .map(|v| ((v.state.position - p0).norm_squared(), v))
-            .filter(|(d, _)| *d <= range_sq)
-            .collect();
-        others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));
-        for (row, (_, v)) in others.iter().take(count.saturating_sub(1)).enumerate() {
-            let dp: Vec2 = v.state.position - p0;
-            let dv: Vec2 = v.velocity() - v0;
-            obs.rows[row + 1] = [1.0, dp.x, dp.y, dv.x, dv.y];
-            obs.ids[row + 1] = Some(v.id);
-        }
-        obs
+        let config = &self.config.observation;
+        let Some(av) = self.av() else {
+            let count = config.vehicles_count;
+            return Observation { rows: vec![[0.0; FEATURES]; count], ids: vec![None; count] };
+        };
+        let observed = |v: &Vehicle| Observed { id: v.id, position: v.state.position, velocity: v.velocity() };
+        observation::observe(config, observed(av), self.vehicles[1..].iter().map(observed))
     }
 
     /// Style, intention and origin of every HV present.

@@ -1,0 +1,158 @@
+//! The policy's input, built from what a planner node receives: the AV's observation (from a
+//! `VehicleStateArray`) and, per HV, its DPL latent (`DrivingPriorArray`) and hand-made window
+//! features (`HvTrajectoryArray`). The planner, its in-process twin and the trainer (reading
+//! bags) all build it here, so training and deployment see the same numbers.
+
+use super::config::PolicyConfig;
+use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray, VehicleState, VehicleStateArray};
+use socialdrive_sim::geometry::Vec2;
+use socialdrive_sim::observation::{self, Observation, ObservationConfig, Observed};
+use std::collections::HashMap;
+
+/// The observation of the AV in `states` (`None` without a finite AV). HVs with non-finite
+/// values are left out.
+pub fn observation_from_states(config: &ObservationConfig, states: &VehicleStateArray) -> Option<Observation> {
+    let finite = |v: &VehicleState| [v.x, v.y, v.vx, v.vy].iter().all(|x| x.is_finite());
+    let observed = |v: &VehicleState| Observed { id: v.id, position: Vec2::new(v.x, v.y), velocity: Vec2::new(v.vx, v.vy) };
+    let av = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV)?;
+    if !finite(av) {
+        return None;
+    }
+    let hvs = states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV && finite(v)).map(observed);
+    Some(observation::observe(config, observed(av), hvs))
+}
+
+/// Per-HV priors at one instant, by vehicle id.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Priors {
+    /// DPL latent μ per HV id.
+    pub latents: HashMap<u32, Vec<f32>>,
+    /// Hand-made window features per HV id [m/s, m/s², m, rad].
+    pub features: HashMap<u32, [f32; 4]>,
+}
+
+impl Priors {
+    /// From the DPL node's latents and/or the simulator's trajectories (either may be absent).
+    pub fn from_messages(latents: Option<&DrivingPriorArray>, trajectories: Option<&HvTrajectoryArray>) -> Self {
+        let latents = latents
+            .map(|m| m.priors.iter().map(|p| (p.id, p.mu.clone())).collect())
+            .unwrap_or_default();
+        let features = trajectories
+            .map(|m| {
+                (0..m.trajectories.len())
+                    .map(|i| (m.trajectories[i].id, socialdrive_dpl::features::window_features(m, i)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        Priors { latents, features }
+    }
+}
+
+/// One decision's input: `rows × row_width` features (row-major) and a presence mask.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyInput {
+    pub features: Vec<f32>,
+    /// 1 for a present row, 0 for padding.
+    pub mask: Vec<f32>,
+    /// HV rows that needed a prior and had none (missing latent or window).
+    pub rows_without_prior: usize,
+}
+
+/// The input for `obs` with `priors` (an HV without one gets zeros and the flag).
+pub fn build_input(config: &PolicyConfig, obs: &Observation, priors: &Priors) -> PolicyInput {
+    let width = config.row_width();
+    let prior_width = config.prior_width();
+    let mut features = vec![0.0f32; config.rows * width];
+    let mut mask = vec![0.0f32; config.rows];
+    let mut rows_without_prior = 0;
+    let (ps, vs) = (config.position_scale, config.velocity_scale);
+    for (r, (row, id)) in obs.rows.iter().zip(&obs.ids).take(config.rows).enumerate() {
+        if row[0] == 0.0 {
+            continue;
+        }
+        mask[r] = 1.0;
+        let out = &mut features[r * width..(r + 1) * width];
+        out[0] = (row[1] / ps) as f32;
+        out[1] = (row[2] / ps) as f32;
+        out[2] = (row[3] / vs) as f32;
+        out[3] = (row[4] / vs) as f32;
+        if prior_width == 0 {
+            continue;
+        }
+        let mut have = r > 0; // the AV row carries no prior
+        let mut k = 4;
+        if have && config.priors.uses_latent() {
+            match id.and_then(|id| priors.latents.get(&id)).filter(|mu| mu.len() == config.latent_size) {
+                Some(mu) => out[k..k + mu.len()].copy_from_slice(mu),
+                None => have = false,
+            }
+        }
+        if config.priors.uses_latent() {
+            k += config.latent_size;
+        }
+        if have && config.priors.uses_features() {
+            match id.and_then(|id| priors.features.get(&id)) {
+                Some(f) => {
+                    for (j, x) in f.iter().enumerate() {
+                        out[k + j] = (f64::from(*x) / config.feature_scales[j]) as f32;
+                    }
+                }
+                None => have = false,
+            }
+        }
+        if !have {
+            // Partial priors are not mixed in: the row is flagged and its prior zeroed.
+            out[4..4 + prior_width].fill(0.0);
+            out[4 + prior_width] = 1.0;
+            if r > 0 {
+                rows_without_prior += 1;
+            }
+        }
+        if !out.iter().all(|x| x.is_finite()) {
+            out.fill(0.0);
+            mask[r] = 0.0;
+        }
+    }
+    PolicyInput { features, mask, rows_without_prior }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::config::PriorsKind;
+
+    fn obs() -> Observation {
+        Observation {
+            rows: vec![[1.0, 0.0, -30.0, 0.0, 9.0], [1.0, 10.0, 20.0, -8.0, -9.0], [0.0; 5]],
+            ids: vec![Some(0), Some(7), None],
+        }
+    }
+
+    #[test]
+    fn rows_are_scaled_and_priors_placed_with_a_flag() {
+        let cfg = PolicyConfig { rows: 3, latent_size: 2, priors: PriorsKind::Latent, ..Default::default() };
+        let mut p = Priors::default();
+        p.latents.insert(7, vec![0.5, -0.25]);
+        let inp = build_input(&cfg, &obs(), &p);
+        assert_eq!(cfg.row_width(), 7);
+        assert_eq!(&inp.features[0..7], &[0.0, -0.3, 0.0, 0.45, 0.0, 0.0, 1.0], "the AV row: absolute, flagged");
+        assert_eq!(&inp.features[7..14], &[0.1, 0.2, -0.4, -0.45, 0.5, -0.25, 0.0]);
+        assert_eq!(inp.mask, vec![1.0, 1.0, 0.0]);
+        assert_eq!(inp.rows_without_prior, 0);
+        let none = build_input(&cfg, &obs(), &Priors::default());
+        assert_eq!(&none.features[7..14], &[0.1, 0.2, -0.4, -0.45, 0.0, 0.0, 1.0], "missing latent → zeros, flag");
+        assert_eq!(none.rows_without_prior, 1);
+    }
+
+    #[test]
+    fn features_prior_is_scaled_and_none_has_no_flag() {
+        let cfg = PolicyConfig { rows: 3, priors: PriorsKind::Features, ..Default::default() };
+        let mut p = Priors::default();
+        p.features.insert(7, [5.0, 1.0, 25.0, 0.0]);
+        let inp = build_input(&cfg, &obs(), &p);
+        assert_eq!(&inp.features[9..18], &[0.1, 0.2, -0.4, -0.45, 0.5, 0.2, 0.5, 0.0, 0.0]);
+        let plain = PolicyConfig { rows: 3, priors: PriorsKind::None, ..Default::default() };
+        assert_eq!(plain.row_width(), 4);
+        assert_eq!(build_input(&plain, &obs(), &p).features.len(), 12);
+    }
+}

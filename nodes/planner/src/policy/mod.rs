@@ -1,0 +1,12 @@
+//! The learned AV's policy (candle, no ROS): configuration, inputs from messages, the
+//! ego-attention and MLP networks, and the weights file.
+
+pub mod config;
+pub mod file;
+pub mod input;
+pub mod net;
+
+pub use config::{PolicyConfig, PolicyKind, PriorsKind};
+pub use file::{PolicyFile, PolicyFileError};
+pub use input::{PolicyInput, Priors, build_input, observation_from_states};
+pub use net::{ACTIONS, PolicyBatch, PolicyNet, PolicyOutput};

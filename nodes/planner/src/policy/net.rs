@@ -1,0 +1,254 @@
+//! The policy network in candle (paper §V-C): a row encoder shared by every vehicle, multi-head
+//! ego-attention (one query, from the AV's row), a linear layer combining the heads, and two
+//! decoders: action logits over {SLOW_DOWN, CRUISE, SPEED_UP} and the state value. The `mlp`
+//! kind replaces encoder and attention by an MLP over the flattened rows.
+//!
+//! Written with plain tensor ops on contiguous inputs (candle's `Linear` gives wrong numbers on
+//! non-contiguous 3-D input, and `softmax_last_dim` carries no gradient: `ops::softmax` does).
+
+use super::config::{PolicyConfig, PolicyKind};
+use candle_core::{D, Device, Result, Tensor, Var};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::BTreeMap;
+
+/// Number of high-level actions.
+pub const ACTIONS: usize = 3;
+
+/// A batch of decisions.
+#[derive(Debug, Clone)]
+pub struct PolicyBatch {
+    /// (B, rows, row_width).
+    pub rows: Tensor,
+    /// (B, rows): 1 present, 0 padding.
+    pub mask: Tensor,
+}
+
+impl PolicyBatch {
+    pub fn new(config: &PolicyConfig, inputs: &[&super::input::PolicyInput], device: &Device) -> Result<Self> {
+        let (n, w) = (config.rows, config.row_width());
+        let mut rows = Vec::with_capacity(inputs.len() * n * w);
+        let mut mask = Vec::with_capacity(inputs.len() * n);
+        for i in inputs {
+            rows.extend_from_slice(&i.features);
+            mask.extend_from_slice(&i.mask);
+        }
+        Ok(Self {
+            rows: Tensor::from_vec(rows, (inputs.len(), n, w), device)?,
+            mask: Tensor::from_vec(mask, (inputs.len(), n), device)?,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.rows.dims()[0]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// What the network gives for a batch.
+#[derive(Debug, Clone)]
+pub struct PolicyOutput {
+    /// (B, 3) action logits.
+    pub logits: Tensor,
+    /// (B,) state values.
+    pub value: Tensor,
+    /// (B, heads, rows) attention of the AV's query over the rows (attention kind only).
+    pub attention: Option<Tensor>,
+}
+
+/// Every parameter of a network of `config`, with its shape, in a fixed order.
+pub fn parameter_shapes(config: &PolicyConfig) -> Vec<(String, Vec<usize>)> {
+    let h = config.hidden_size;
+    let mut out = Vec::new();
+    let mut linear = |name: &str, o: usize, i: usize, bias: bool| {
+        out.push((format!("{name}.weight"), vec![o, i]));
+        if bias {
+            out.push((format!("{name}.bias"), vec![o]));
+        }
+    };
+    let input = match config.kind {
+        PolicyKind::Attention => {
+            let a = config.attention_size;
+            linear("enc.l0", h, config.row_width(), true);
+            linear("enc.l1", h, h, true);
+            linear("att.query", a, h, false);
+            linear("att.key", a, h, false);
+            linear("att.value", a, h, false);
+            linear("att.combine", h, a, true);
+            h
+        }
+        // The flat observation: every row's features plus its presence.
+        PolicyKind::Mlp | PolicyKind::Rule => config.rows * (config.row_width() + 1),
+    };
+    for head in ["pi", "v"] {
+        linear(&format!("{head}.l0"), h, input, true);
+        linear(&format!("{head}.l1"), h, h, true);
+        linear(&format!("{head}.out"), if head == "pi" { ACTIONS } else { 1 }, h, true);
+    }
+    out
+}
+
+/// The network.
+#[derive(Clone)]
+pub struct PolicyNet {
+    pub config: PolicyConfig,
+    pub vars: BTreeMap<String, Var>,
+}
+
+impl std::fmt::Debug for PolicyNet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PolicyNet").field("config", &self.config).field("parameters", &self.vars.len()).finish()
+    }
+}
+
+impl PolicyNet {
+    /// PyTorch's default initialisation (uniform in ±1/√fan_in) from a seeded ChaCha8 stream
+    /// (candle's CPU generator cannot be seeded); the action head is scaled by 0.01 so that
+    /// the first policy is near uniform, and the value head by 1 (as CleanRL's PPO does with
+    /// orthogonal init).
+    pub fn init(config: &PolicyConfig, seed: u64, device: &Device) -> Result<Self> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut vars = BTreeMap::new();
+        let shapes = parameter_shapes(config);
+        let fan_in_of = |name: &str| -> usize {
+            let layer = name.rsplit_once('.').map_or(name, |(l, _)| l);
+            shapes.iter().find(|(n, _)| n == &format!("{layer}.weight")).map_or(1, |(_, s)| s[1])
+        };
+        for (name, shape) in shapes.clone() {
+            let fan_in = fan_in_of(&name);
+            let mut bound = 1.0 / (fan_in as f64).sqrt();
+            if name.starts_with("pi.out") {
+                bound *= 0.01;
+            }
+            let n: usize = shape.iter().product();
+            let data: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound) as f32).collect();
+            vars.insert(name, Var::from_tensor(&Tensor::from_vec(data, shape, device)?)?);
+        }
+        Ok(Self { config: config.clone(), vars })
+    }
+
+    /// Trainable parameters in a fixed order.
+    pub fn parameters(&self) -> Vec<Var> {
+        self.vars.values().cloned().collect()
+    }
+
+    fn var(&self, name: &str) -> Result<&Tensor> {
+        self.vars
+            .get(name)
+            .map(|v| v.as_tensor())
+            .ok_or_else(|| candle_core::Error::Msg(format!("policy network: no parameter `{name}`")))
+    }
+
+    /// x (M, in) → (M, out).
+    fn linear(&self, name: &str, x: &Tensor) -> Result<Tensor> {
+        let w = self.var(&format!("{name}.weight"))?;
+        let y = x.matmul(&w.t()?)?;
+        match self.vars.get(&format!("{name}.bias")) {
+            Some(b) => y.broadcast_add(b.as_tensor()),
+            None => Ok(y),
+        }
+    }
+
+    fn mlp_head(&self, head: &str, x: &Tensor) -> Result<Tensor> {
+        let h = self.linear(&format!("{head}.l0"), x)?.relu()?;
+        let h = self.linear(&format!("{head}.l1"), &h)?.relu()?;
+        self.linear(&format!("{head}.out"), &h)
+    }
+
+    /// Logits, values and attention for a batch.
+    pub fn forward(&self, batch: &PolicyBatch) -> Result<PolicyOutput> {
+        let (b, n, w) = batch.rows.dims3()?;
+        let (features, attention) = match self.config.kind {
+            PolicyKind::Attention => {
+                let hsz = self.config.hidden_size;
+                let heads = self.config.attention_heads;
+                let dk = self.config.attention_size / heads;
+                let x = batch.rows.reshape((b * n, w))?;
+                let e = self.linear("enc.l0", &x)?.relu()?;
+                let e = self.linear("enc.l1", &e)?.relu()?; // (B·N, H)
+                let ego = e.reshape((b, n, hsz))?.narrow(1, 0, 1)?.reshape((b, hsz))?;
+                let q = self.linear("att.query", &ego)?.reshape((b, heads, 1, dk))?;
+                let split = |t: Tensor| -> Result<Tensor> { t.reshape((b, n, heads, dk))?.transpose(1, 2)?.contiguous() };
+                let k = split(self.linear("att.key", &e)?)?; // (B, heads, N, dk)
+                let v = split(self.linear("att.value", &e)?)?;
+                let scores = (q.matmul(&k.t()?.contiguous()?)? / (dk as f64).sqrt())?; // (B, heads, 1, N)
+                // Absent rows get −1e9 before the softmax: their weight is exactly 0.
+                let bias = ((batch.mask.ones_like()? - &batch.mask)? * -1e9)?.reshape((b, 1, 1, n))?;
+                let att = candle_nn::ops::softmax(&scores.broadcast_add(&bias)?, D::Minus1)?;
+                let out = att.matmul(&v)?.reshape((b, heads * dk))?;
+                let z = (self.linear("att.combine", &out)? + ego)?;
+                (z, Some(att.reshape((b, heads, n))?))
+            }
+            PolicyKind::Mlp | PolicyKind::Rule => {
+                let presence = batch.mask.unsqueeze(2)?;
+                let flat = Tensor::cat(&[&presence, &batch.rows], 2)?.reshape((b, n * (w + 1)))?;
+                (flat, None)
+            }
+        };
+        let logits = self.mlp_head("pi", &features)?;
+        let value = self.mlp_head("v", &features)?.squeeze(1)?;
+        Ok(PolicyOutput { logits, value, attention })
+    }
+
+    /// Log-probabilities of `actions` (B,) u32, the entropy of each distribution and the values.
+    pub fn evaluate(&self, batch: &PolicyBatch, actions: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
+        let out = self.forward(batch)?;
+        let logp = candle_nn::ops::log_softmax(&out.logits, D::Minus1)?;
+        let chosen = logp.gather(&actions.unsqueeze(1)?, 1)?.squeeze(1)?;
+        let entropy = (logp.exp()? * &logp)?.sum(1)?.neg()?;
+        Ok((chosen, entropy, out.value))
+    }
+
+    /// The number of scalars in the network.
+    pub fn parameter_count(&self) -> usize {
+        self.vars.values().map(|v| v.elem_count()).sum()
+    }
+
+    /// A detached copy (for target networks and behaviour snapshots).
+    pub fn detached_copy(&self) -> Result<Self> {
+        let mut vars = BTreeMap::new();
+        for (k, v) in &self.vars {
+            vars.insert(k.clone(), Var::from_tensor(&v.as_tensor().copy()?.detach())?);
+        }
+        Ok(Self { config: self.config.clone(), vars })
+    }
+}
+
+/// Softmax probabilities of one row of logits, in f64 for sampling.
+pub fn probabilities(logits: &[f32]) -> [f64; ACTIONS] {
+    let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let e: Vec<f64> = logits.iter().map(|l| f64::from(l - m).exp()).collect();
+    let s: f64 = e.iter().sum();
+    let mut p = [0.0; ACTIONS];
+    for (k, x) in e.iter().enumerate().take(ACTIONS) {
+        p[k] = x / s;
+    }
+    p
+}
+
+/// Samples an action index from `p` with one uniform draw.
+pub fn sample(p: &[f64; ACTIONS], rng: &mut impl Rng) -> usize {
+    let u: f64 = rng.random();
+    let mut acc = 0.0;
+    for (k, x) in p.iter().enumerate() {
+        acc += x;
+        if u < acc {
+            return k;
+        }
+    }
+    ACTIONS - 1
+}
+
+/// The most probable action (lowest index on ties).
+pub fn greedy(p: &[f64; ACTIONS]) -> usize {
+    let mut best = 0;
+    for k in 1..ACTIONS {
+        if p[k] > p[best] {
+            best = k;
+        }
+    }
+    best
+}

@@ -1,0 +1,72 @@
+//! `--policy rule|WEIGHTS` and `--dpl-weights`: what drives the AV in `run`, `eval`,
+//! `rollout` and `launch`, and the DPL encoder the policy's latents come from.
+
+use anyhow::Context as _;
+use socialdrive_dpl::DplEncoder;
+use socialdrive_planner::learned::{LearnedConfig, LearnedPlanner};
+use socialdrive_planner::lockstep::AvPlanner;
+use socialdrive_planner::policy::PolicyFile;
+use socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND;
+use socialdrive_sim::SimConfig;
+use std::path::{Path, PathBuf};
+
+/// The DPL weights used when neither `--dpl-weights` nor the policy file names any.
+pub const DEFAULT_DPL_WEIGHTS: &str = "models/dpl/dpl.safetensors";
+
+/// A policy given on the command line.
+pub enum PolicySpec {
+    Rule,
+    Learned { path: PathBuf, policy: PolicyFile },
+}
+
+impl PolicySpec {
+    /// `rule`, or a weights file (loaded and checked against the scenario now).
+    pub fn load(arg: &str, sim: &SimConfig) -> anyhow::Result<Self> {
+        if arg == "rule" {
+            return Ok(PolicySpec::Rule);
+        }
+        let path = PathBuf::from(arg);
+        let policy = PolicyFile::load(&path, &candle_core::Device::Cpu).context("--policy")?;
+        Ok(PolicySpec::Learned { path, policy })
+    }
+
+    /// A short name for reports.
+    pub fn name(&self) -> String {
+        match self {
+            PolicySpec::Rule => "rule".to_owned(),
+            PolicySpec::Learned { path, policy } => format!("{} (v{})", path.display(), policy.version),
+        }
+    }
+
+    pub fn needs_latents(&self) -> bool {
+        matches!(self, PolicySpec::Learned { policy, .. } if policy.net.config.priors.uses_latent())
+    }
+
+    /// The DPL encoder the policy needs (none for the rule-based AV or a policy without
+    /// latents): `dpl_weights`, else the one recorded in the policy file, else the default.
+    pub fn dpl(&self, dpl_weights: Option<&Path>) -> anyhow::Result<Option<DplEncoder>> {
+        let PolicySpec::Learned { path, policy } = self else { return Ok(None) };
+        if !self.needs_latents() {
+            return Ok(None);
+        }
+        let weights = dpl_weights
+            .map(Path::to_path_buf)
+            .or_else(|| policy.dpl_weights.as_ref().map(PathBuf::from))
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_DPL_WEIGHTS));
+        let enc = DplEncoder::from_checkpoint(&weights)
+            .with_context(|| format!("loading the DPL weights {} for {}", weights.display(), path.display()))?;
+        policy.check_inputs(path, policy.net.config.rows, Some(enc.model().config.latent_size))?;
+        Ok(Some(enc))
+    }
+
+    /// The pipeline's planner for `sim`.
+    pub fn planner(&self, sim: &SimConfig, learned: LearnedConfig) -> anyhow::Result<AvPlanner> {
+        Ok(match self {
+            PolicySpec::Rule => AvPlanner::rule(sim, DEFAULT_CRUISE_BAND),
+            PolicySpec::Learned { path, policy } => {
+                policy.check_inputs(path, sim.observation.vehicles_count, policy.net.config.priors.uses_latent().then_some(policy.net.config.latent_size))?;
+                AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy.clone(), learned)))
+            }
+        })
+    }
+}

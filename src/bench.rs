@@ -1,6 +1,8 @@
 //! `socialdrive bench sim`: simulator throughput, one thread, random AV actions.
 //!
-//! One policy step is one second simulated at the default rates (15 physics sub-steps). Each
+//! One policy step is 0.2 s simulated at the default rates (5 Hz decisions, 3 physics
+//! sub-steps at 15 Hz); the table gives physics sub-steps per second too, the figure that stays
+//! comparable when the decision rate changes (goal ≥ 375,000 sub-steps/s, one thread). Each
 //! traffic density runs `repeats` times; the table gives the median and the spread.
 
 use serde::Serialize;
@@ -17,6 +19,10 @@ pub struct SimBenchRow {
     pub steps_per_s_median: f64,
     pub steps_per_s_min: f64,
     pub steps_per_s_max: f64,
+    /// Median physics sub-steps per second over the repeats.
+    pub substeps_per_s_median: f64,
+    /// Physics sub-steps per policy step.
+    pub substeps_per_step: usize,
     /// Policy steps per repeat.
     pub steps: u64,
     pub repeats: usize,
@@ -63,7 +69,10 @@ pub fn bench_sim(densities: &[f64], steps: u64, repeats: usize) -> Vec<SimBenchR
                 mean_vehicles = veh;
             }
             rates.sort_by(f64::total_cmp);
+            let spp = config.substeps_per_step();
             SimBenchRow {
+                substeps_per_s_median: median(&rates) * spp as f64,
+                substeps_per_step: spp,
                 density,
                 mean_vehicles,
                 steps_per_s_median: median(&rates),
@@ -82,11 +91,20 @@ fn median(sorted: &[f64]) -> f64 {
 }
 
 pub fn format_table(rows: &[SimBenchRow]) -> String {
-    let mut s = String::from("density  vehicles  policy steps/s (median)  min       max       (steps × repeats)\n");
+    let mut s = String::from(
+        "density  vehicles  policy steps/s (median)  min       max       sub-steps/s (median)  (steps × repeats)\n",
+    );
     for r in rows {
         s += &format!(
-            "{:>6.0}×  {:>8.1}  {:>23.0}  {:>8.0}  {:>8.0}  ({} × {})\n",
-            r.density, r.mean_vehicles, r.steps_per_s_median, r.steps_per_s_min, r.steps_per_s_max, r.steps, r.repeats
+            "{:>6.0}×  {:>8.1}  {:>23.0}  {:>8.0}  {:>8.0}  {:>20.0}  ({} × {})\n",
+            r.density,
+            r.mean_vehicles,
+            r.steps_per_s_median,
+            r.steps_per_s_min,
+            r.steps_per_s_max,
+            r.substeps_per_s_median,
+            r.steps,
+            r.repeats
         );
     }
     s

@@ -1,8 +1,11 @@
 //! The `socialdrive` command line: one binary with a subcommand per job.
 pub mod bench;
+pub mod bench_planner;
 pub mod dpl_node;
+pub mod eval;
 pub mod launch;
 pub mod params_args;
+pub mod policy_spec;
 pub mod render;
 pub mod rollout;
 pub mod run;

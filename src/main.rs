@@ -1,6 +1,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use socialdrive::params_args::ParamsArgs;
+use socialdrive::policy_spec::PolicySpec;
 use socialdrive::{bench, render, run};
 use socialdrive_sim::SimConfig;
 use std::io::Write;
@@ -17,6 +18,13 @@ struct Cli {
 enum Command {
     /// Run episodes of the AV among human drivers and print each outcome.
     Run {
+        /// `rule` (the rule-based AV) or learned policy weights.
+        #[arg(long, default_value = "rule")]
+        policy: String,
+        /// DPL weights for a policy with latent priors (default: those its file names, else
+        /// models/dpl/dpl.safetensors).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
         /// Number of episodes; episode k uses seed `seed + k`.
         #[arg(long, default_value_t = 10)]
         episodes: usize,
@@ -29,9 +37,48 @@ enum Command {
         #[command(flatten)]
         params: ParamsArgs,
     },
-    /// Simulator and rule-based planner in lockstep, in-process, written to a bag with the
-    /// topics a `launch` recording has.
+    /// Measure a policy on unseen seeds: returns with 95 % intervals, success / collision /
+    /// time-out rates, travel time, speeds, post-encroachment times.
+    Eval {
+        /// `rule` (the rule-based AV) or learned policy weights.
+        #[arg(long, default_value = "rule")]
+        policy: String,
+        /// DPL weights for a policy with latent priors (default: those its file names, else
+        /// models/dpl/dpl.safetensors).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
+        /// Number of episodes; episode k uses seed `seed + k`.
+        #[arg(long, default_value_t = 100)]
+        episodes: u32,
+        /// First seed; the default is the start of the evaluation range, which training never
+        /// draws from (2^40).
+        #[arg(long, default_value_t = socialdrive_planner::eval::EVAL_SEED_START)]
+        seed: u64,
+        /// Print one JSON object (summary and episodes) instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Print only the summary.
+        #[arg(long)]
+        quiet: bool,
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
+    /// Simulator, DPL and planner in lockstep, in-process, written to a bag with the topics a
+    /// `launch` recording has.
     Rollout {
+        /// `rule` (the rule-based AV) or learned policy weights.
+        #[arg(long, default_value = "rule")]
+        policy: String,
+        /// DPL weights for a policy with latent priors.
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
+        /// Sample the learned policy's actions (seeded by --sample-seed) instead of taking the
+        /// most probable one.
+        #[arg(long)]
+        sample: bool,
+        /// Seed of the action sampler.
+        #[arg(long, default_value_t = 0)]
+        sample_seed: u64,
         /// Number of episodes; episode k uses seed `seed + k`.
         #[arg(long, default_value_t = 1)]
         episodes: u32,
@@ -189,6 +236,19 @@ enum BenchCommand {
     },
     /// DPL encoder inference and training step, one thread (set RAYON_NUM_THREADS=1 to pin it).
     Dpl(socialdrive_dpl::BenchArgs),
+    /// One decision of the learned planner with 15 observed vehicles: policy forward, and DPL
+    /// encoding plus policy (set RAYON_NUM_THREADS=1 to pin one thread).
+    Planner {
+        /// Decisions timed per measurement.
+        #[arg(long, default_value_t = 2000)]
+        iterations: usize,
+        /// DPL weights.
+        #[arg(long, default_value = socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS)]
+        dpl_weights: std::path::PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Synchronous simulator ⇄ planner step round trip over DDS on loopback.
     Dds {
         /// Sub-steps measured.
@@ -276,27 +336,64 @@ fn real_main() -> Result<std::process::ExitCode> {
             let line = if json { serde_json::to_string(&summary)? } else { run::format_summary(&summary) };
             writeln!(out, "{line}")?;
         }
-        Command::Run { episodes, seed, json, params } => {
+        Command::Run { policy, dpl_weights, episodes, seed, json, params } => {
             let mut config: SimConfig = params.load("/simulator")?;
             if let Some(s) = seed {
                 config.seed = s;
             }
-            tracing::info!(episodes, seed = config.seed, "running the rule-based AV");
+            let spec = PolicySpec::load(&policy, &config)?;
+            let dpl = spec.dpl(dpl_weights.as_deref())?;
+            tracing::info!(episodes, seed = config.seed, policy = %spec.name(), "running");
             let bar = indicatif::ProgressBar::new(episodes as u64);
-            let mut out = std::io::stdout().lock();
-            let reports = run::run_rule_based(config, episodes, |r| {
-                let line = if json { serde_json::to_string(r).unwrap_or_default() } else { run::format_report(r) };
-                bar.suspend(|| {
-                    let _ = writeln!(out, "{line}");
-                });
-                bar.inc(1);
+            let mut planner = spec.planner(&config, socialdrive_planner::LearnedConfig::default())?;
+            let reports = socialdrive_planner::lockstep::run_pipeline(config, episodes as u32, &mut planner, dpl.as_ref(), |m| {
+                if let socialdrive_planner::lockstep::PipelineMessage::Step(s) = &m
+                    && s.done
+                {
+                    bar.inc(1);
+                }
             })?;
             bar.finish_and_clear();
+            let mut out = std::io::stdout().lock();
+            for r in &reports {
+                let line = if json { serde_json::to_string(r)? } else { run::format_report(r) };
+                writeln!(out, "{line}")?;
+            }
             let summary = run::summarize(&reports);
             if json {
                 writeln!(out, "{}", serde_json::to_string(&summary)?)?;
             } else {
                 writeln!(out, "{}", run::format_summary(&summary))?;
+            }
+        }
+        Command::Eval { policy, dpl_weights, episodes, seed, json, quiet, params } => {
+            anyhow::ensure!(episodes > 0, "--episodes must be > 0");
+            let mut config: SimConfig = params.load("/simulator")?;
+            config.seed = seed;
+            if seed < socialdrive_planner::eval::EVAL_SEED_START {
+                tracing::warn!(seed, "this seed is in the range training draws from: the policy may have seen these episodes");
+            }
+            let spec = PolicySpec::load(&policy, &config)?;
+            let dpl = spec.dpl(dpl_weights.as_deref())?;
+            let bar = indicatif::ProgressBar::new(u64::from(episodes));
+            let mut out = std::io::stdout().lock();
+            let mut lines = Vec::new();
+            let episodes = socialdrive::eval::evaluate(config, &spec, dpl.as_ref(), episodes, |e| {
+                if !json && !quiet {
+                    lines.push(socialdrive_planner::eval::format_episode(e));
+                }
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            let summary = socialdrive_planner::eval::summarize(&spec.name(), &episodes);
+            if json {
+                let doc = serde_json::json!({ "summary": summary, "episodes": episodes });
+                writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
+            } else {
+                for l in &lines {
+                    writeln!(out, "{l}")?;
+                }
+                write!(out, "{}", socialdrive_planner::eval::format_summary(&summary))?;
             }
         }
         Command::Render { seed, times, columns, out, params } => {
@@ -312,17 +409,29 @@ fn real_main() -> Result<std::process::ExitCode> {
             let config: SimConfig = params.load("/simulator")?;
             print!("{}", socialdrive_params::to_params_yaml(&config)?);
         }
-        Command::Rollout { episodes, seed, out, compression, params } => {
+        Command::Rollout { policy, dpl_weights, sample, sample_seed, episodes, seed, out, compression, params } => {
             let mut config: SimConfig = params.load("/simulator")?;
             if let Some(s) = seed {
                 config.seed = s;
             }
+            let spec = PolicySpec::load(&policy, &config)?;
+            let dpl = spec.dpl(dpl_weights.as_deref())?;
+            let learned = socialdrive_planner::LearnedConfig {
+                action_selection: if sample {
+                    socialdrive_planner::ActionSelection::Sample
+                } else {
+                    socialdrive_planner::ActionSelection::Greedy
+                },
+                seed: sample_seed,
+                ..Default::default()
+            };
+            let mut planner = spec.planner(&config, learned)?;
             let compression = match compression {
                 CompressionArg::Zstd => socialdrive_bags::Compression::Zstd,
                 CompressionArg::None => socialdrive_bags::Compression::None,
             };
             let options = socialdrive_bags::WriterOptions { compression, ..Default::default() };
-            let (reports, bag) = socialdrive::rollout::rollout(config, episodes, &out, options)?;
+            let (reports, bag) = socialdrive::rollout::rollout(config, episodes, &mut planner, dpl.as_ref(), &out, options)?;
             for r in &reports {
                 println!("{}", run::format_report(r));
             }
@@ -333,6 +442,17 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Dpl { what: DplCommand::Eval(a) } => socialdrive_dpl::eval_command(a)?,
         Command::Dpl { what: DplCommand::Node { args } } => socialdrive::dpl_node::run_dpl_node(&args)?,
         Command::Bench { what: BenchCommand::Dpl(a) } => socialdrive_dpl::bench_command(a)?,
+        Command::Bench { what: BenchCommand::Planner { iterations, dpl_weights, json } } => {
+            anyhow::ensure!(iterations > 0, "--iterations must be > 0");
+            let dpl = socialdrive_dpl::DplEncoder::from_checkpoint(&dpl_weights)
+                .with_context(|| format!("loading the DPL weights {}", dpl_weights.display()))?;
+            let report = socialdrive::bench_planner::bench_planner(&dpl, iterations)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", socialdrive::bench_planner::format_table(&report));
+            }
+        }
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;
             print!("{}", reader.info());

@@ -1,6 +1,6 @@
-//! `socialdrive rollout`: the simulator and the rule-based planner in lockstep, in-process,
-//! written to a bag with exactly the topics, types, stamps and QoS a recording of
-//! `socialdrive launch` holds (the log time of each message is its stamp).
+//! `socialdrive rollout`: the simulator, the DPL encoder (for a policy with latents) and the
+//! planner in lockstep, in-process, written to a bag with exactly the topics, types, stamps and
+//! QoS a recording of `socialdrive launch` holds (the log time of each message is its stamp).
 
 use anyhow::Context as _;
 use socialdrive_bags::record::qos_map::socialdrive_bag_qos;
@@ -8,8 +8,8 @@ use socialdrive_bags::{BagSummary, BagWriter, QosProfile, WriterOptions};
 use socialdrive_msgs::RosMessage;
 use socialdrive_msgs::msg;
 use socialdrive_msgs::rosgraph_msgs::Clock;
-use socialdrive_planner::lockstep::{PipelineMessage, run_lockstep};
-use socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND;
+use socialdrive_dpl::DplEncoder;
+use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, run_pipeline};
 use socialdrive_sim::SimConfig;
 use socialdrive_sim::metrics::EpisodeReport;
 use std::path::Path;
@@ -24,6 +24,8 @@ fn add<M: RosMessage>(w: &mut BagWriter, topic: &str) -> anyhow::Result<()> {
 pub fn rollout(
     config: SimConfig,
     episodes: u32,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
     out: &Path,
     options: WriterOptions,
 ) -> anyhow::Result<(Vec<EpisodeReport>, BagSummary)> {
@@ -35,8 +37,11 @@ pub fn rollout(
     add::<msg::StepOutcome>(&mut w, "/simulator/step")?;
     add::<msg::HvTrajectoryArray>(&mut w, "/simulator/hv_trajectories")?;
     add::<msg::GroundTruthArray>(&mut w, "/simulator/ground_truth")?;
+    if dpl.is_some() {
+        add::<msg::DrivingPriorArray>(&mut w, "/dpl/latents")?;
+    }
     let mut error = None;
-    let reports = run_lockstep(config, episodes, DEFAULT_CRUISE_BAND, |m| {
+    let reports = run_pipeline(config, episodes, planner, dpl, |m| {
         if error.is_some() {
             return;
         }
@@ -49,6 +54,7 @@ pub fn rollout(
             PipelineMessage::Step(x) => w.write(topic, t, x),
             PipelineMessage::HvTrajectories(x) => w.write(topic, t, x),
             PipelineMessage::GroundTruth(x) => w.write(topic, t, x),
+            PipelineMessage::Latents(x) => w.write(topic, t, x),
         };
         error = r.err();
     })?;

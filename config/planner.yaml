@@ -1,4 +1,4 @@
-# Parameters of the rule-based planner node (ROS 2 params-file form), keyed by its name. It
+# Parameters of the planner node (rule-based or learned) (ROS 2 params-file form), keyed by its name. It
 # also reads the scenario (sim.yaml) for the geometry and the rates:
 #   socialdrive planner --ros-args --params-file config/sim.yaml --params-file config/planner.yaml
 # Every value here equals the built-in default (a test checks it).
@@ -17,3 +17,19 @@
       cruise_acceleration_band: 0.1
       # With use_sim_time: warn when the states lag /clock by more than this [s].
       max_state_lag: 1.0
+      # `rule` for the rule-based AV, or the path of learned policy weights (safetensors).
+      policy: rule
+      # The DPL node's DrivingPriorArray topic (learned policy).
+      latents_topic: /dpl/latents
+      # The simulator's HvTrajectoryArray topic (learned policy with hand-made features).
+      trajectories_topic: /simulator/hv_trajectories
+      # At a decision, wait at most this long for the priors of its stamp [s] (0: never wait).
+      prior_wait: 1.0
+      # Priors older than this, relative to the states, count as missing [s].
+      max_prior_age: 0.25
+      # `greedy` (most probable action) or `sample` (draws, for training rollouts).
+      action_selection: greedy
+      # Seed of the action sampler [-].
+      seed: 0
+      # How often the weights file is checked for a new version [s] (wall clock).
+      reload_period: 0.5

@@ -4,8 +4,8 @@
 //! first moves the process into a loopback-only network namespace unless told otherwise.
 
 use anyhow::Context as _;
-use socialdrive_bags::{BagSummary, RecordConfig};
-use socialdrive_ros::{RosArgs, Shutdown, SimRunOptions, SimRunReport};
+use socialdrive_bags::BagSummary;
+use socialdrive_ros::{RecordConfig, RosArgs, Shutdown, SimRunOptions, SimRunReport};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -91,7 +91,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
             Some(
                 std::thread::Builder::new()
                     .name("recorder".into())
-                    .spawn(move || socialdrive_bags::record(&config, &stop))?,
+                    .spawn(move || socialdrive_ros::record(&config, &stop))?,
             )
         }
         None => None,

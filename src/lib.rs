@@ -1,6 +1,5 @@
 //! The `socialdrive` command line: one binary with a subcommand per job.
 pub mod bench;
-pub mod dpl_node;
 pub mod launch;
 pub mod params_args;
 pub mod render;

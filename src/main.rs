@@ -241,8 +241,8 @@ fn real_main() -> Result<std::process::ExitCode> {
     }
     match cli.command {
         Command::Simulator { args } => socialdrive_ros::run_simulator_node(&args)?,
-        Command::Record { args } => socialdrive_bags::record_command(&args)?,
-        Command::Play { args } => socialdrive_bags::play_command(&args)?,
+        Command::Record { args } => socialdrive_ros::record_command(&args)?,
+        Command::Play { args } => socialdrive_ros::play_command(&args)?,
         Command::Planner { args } => socialdrive_ros::run_planner_node(&args)?,
         Command::Launch { episodes, seed, no_netns, json, record, no_record, real_time_factor, ros_args } => {
             let (ros, rest) = socialdrive_ros::parse_ros_args(&ros_args)?;
@@ -331,7 +331,7 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Dpl { what: DplCommand::Data(a) } => socialdrive_dpl::data_command(a)?,
         Command::Dpl { what: DplCommand::Train(a) } => socialdrive_dpl::train_command(a)?,
         Command::Dpl { what: DplCommand::Eval(a) } => socialdrive_dpl::eval_command(a)?,
-        Command::Dpl { what: DplCommand::Node { args } } => socialdrive::dpl_node::run_dpl_node(&args)?,
+        Command::Dpl { what: DplCommand::Node { args } } => socialdrive_ros::run_dpl_node(&args)?,
         Command::Bench { what: BenchCommand::Dpl(a) } => socialdrive_dpl::bench_command(a)?,
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;

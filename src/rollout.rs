@@ -3,13 +3,13 @@
 //! `socialdrive launch` holds (the log time of each message is its stamp).
 
 use anyhow::Context as _;
-use socialdrive_bags::record::qos_map::socialdrive_bag_qos;
 use socialdrive_bags::{BagSummary, BagWriter, QosProfile, WriterOptions};
 use socialdrive_msgs::RosMessage;
 use socialdrive_msgs::msg;
 use socialdrive_msgs::rosgraph_msgs::Clock;
 use socialdrive_planner::lockstep::{PipelineMessage, run_lockstep};
 use socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND;
+use socialdrive_ros::recorder::qos_map::socialdrive_bag_qos;
 use socialdrive_sim::SimConfig;
 use socialdrive_sim::metrics::EpisodeReport;
 use std::path::Path;

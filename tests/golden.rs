@@ -1,13 +1,13 @@
 //! Bag regression: the golden bags under `bags/golden/` against a fresh simulation, against a
 //! replay over DDS, and a DDS launch's recording against the in-process pipeline.
 
-use socialdrive_bags::{BagReader, PlayConfig};
+use socialdrive_bags::BagReader;
 use socialdrive_msgs::RosMessage;
 use socialdrive_msgs::msg;
 use socialdrive_planner::lockstep::{PipelineMessage, run_lockstep};
 use socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND;
 use socialdrive_ros::testing::in_loopback_netns;
-use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown};
+use socialdrive_ros::{ContextConfig, PlayConfig, RosArgs, RosNode, Shutdown};
 use socialdrive_sim::SimConfig;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -92,7 +92,7 @@ fn replaying_the_golden_bag_delivers_every_step_to_a_subscriber() {
         node.subscription::<socialdrive_msgs::rosgraph_msgs::Clock>("/clock", &socialdrive_ros::qos::clock()).unwrap();
     let player = std::thread::spawn(move || {
         let config = PlayConfig { bag: bag_path, rate: 0.0, ..Default::default() };
-        socialdrive_bags::play(&config, &Shutdown::new())
+        socialdrive_ros::play(&config, &Shutdown::new())
     });
     let mut got = Vec::new();
     let mut clocks = 0;
@@ -138,7 +138,7 @@ fn a_dds_launch_recording_equals_the_in_process_pipeline() {
     assert_same("/clock", &dedup(topic(&bag, "/clock")), &want.clock);
     // And the QoS the recorder stored is what in-process bags store.
     for t in bag.topics() {
-        let expected = socialdrive_bags::record::qos_map::socialdrive_bag_qos(&t.name, &t.type_name).unwrap();
+        let expected = socialdrive_ros::recorder::qos_map::socialdrive_bag_qos(&t.name, &t.type_name).unwrap();
         assert_eq!(t.qos, vec![expected], "{}", t.name);
     }
 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-/// Why a bag could not be written, read, recorded or played.
+/// Why a bag could not be written or read.
 ///
 /// Every variant names the file it concerns; damage names the byte offset where it was found.
 #[derive(Debug, thiserror::Error)]
@@ -105,9 +105,6 @@ pub enum BagError {
         /// What is wrong.
         reason: String,
     },
-    /// A DDS / ROS 2 operation failed (recorder, player).
-    #[error("DDS: {0}")]
-    Dds(String),
 }
 
 impl BagError {

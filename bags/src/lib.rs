@@ -1,4 +1,6 @@
-//! rosbag2-profile MCAP bags: writer, readers, recovery, recorder and player.
+//! rosbag2-profile MCAP bags, the format alone: writer, readers, recovery, `info`, metadata
+//! and the QoS profiles rosbag2 records. No DDS in here: the recorder and the player are ROS 2
+//! nodes and live with the other node adapters (`socialdrive_ros::recorder`, `::player`).
 //!
 //! Bags follow ROS 2 Jazzy's MCAP storage so that `ros2 bag`, rosbags and Foxglove read them:
 //! a directory with `<dirname>_0.mcap` and `metadata.yaml` (version 9); MCAP profile `ros2`,
@@ -9,25 +11,21 @@
 //! - [`BagWriter`] writes; [`BagReader`] reads a directory bag or a bare `.mcap`;
 //! - reading is linear and damage-tolerant: every intact message comes out, then an error
 //!   naming the file and byte offset; [`recover`] writes those messages to a clean bag;
-//! - [`record()`] records DDS topics of any type into a bag, [`play()`] republishes one
-//!   (see the [`record`] and [`play`] modules).
+//! - [`QosProfile`] is a topic's `offered_qos_profiles` entry as `metadata.yaml` and the MCAP
+//!   channel hold it.
 
 mod error;
 mod metadata;
-pub mod play;
 mod qos;
 mod reader;
-pub mod record;
 mod records;
 mod recover;
 mod walk;
 mod writer;
 
 pub use error::BagError;
-pub use play::{PlayArgs, PlayConfig, PlayReport, play, play_command};
 pub use qos::{Durability, History, Liveliness, QosDuration, QosProfile, Reliability};
 pub use reader::{BagInfo, BagReader, RawMessage, TopicInfo};
-pub use record::{RecordArgs, RecordConfig, record, record_command};
 pub use recover::{RecoverReport, recover};
 pub use writer::{
     BagSummary, BagWriter, Compression, LIBRARY, MESSAGE_ENCODING, PROFILE, QOS_METADATA_KEY, SCHEMA_ENCODING,

@@ -7,15 +7,15 @@
 //! error naming the tensor and both shapes. A message the encoder cannot process is logged and
 //! skipped.
 
+use crate::context::{ContextConfig, RosNode, RosPublisher, RosSubscription};
+use crate::params::NodeParams;
+use crate::qos;
+use crate::shutdown::Shutdown;
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use socialdrive_dpl::encoder::DplEncoder;
 use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray};
 use socialdrive_params::{Validate, Validator};
-use socialdrive_ros::context::{RosNode, RosPublisher, RosSubscription};
-use socialdrive_ros::params::NodeParams;
-use socialdrive_ros::qos;
-use socialdrive_ros::{ContextConfig, Shutdown};
 use std::path::PathBuf;
 use std::time::Duration;
 use tracing::{info, warn};
@@ -105,8 +105,8 @@ impl DplNode {
 
 /// `socialdrive dpl node [--ros-args ...]`: runs the DPL node until SIGINT/SIGTERM.
 pub fn run_dpl_node(args: &[String]) -> anyhow::Result<()> {
-    let ros = socialdrive_ros::launch::node_args(args, "dpl node")?;
-    socialdrive_ros::launch::init_logging(&ros);
+    let ros = crate::launch::node_args(args, "dpl node")?;
+    crate::launch::init_logging(&ros);
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     let context = ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, NODE_NAME, &ros)?;

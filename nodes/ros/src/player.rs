@@ -23,19 +23,19 @@ use std::time::{Duration, Instant};
 use bytes::Bytes;
 use rustdds::no_key::DataWriter;
 use rustdds::{DataWriterStatus, Publisher, QosPolicies, StatusEvented, TopicKind};
+use socialdrive_bags::{BagError, BagReader, QosProfile, TopicInfo};
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::rosgraph_msgs::Clock;
-use socialdrive_ros::{ContextConfig, RosArgs, RosNode, RosPublisher, Shutdown};
 use tracing::{debug, info, warn};
 
 pub use cli::{PlayArgs, play_command};
 
-use crate::error::BagError;
-use crate::qos::QosProfile;
-use crate::reader::{BagReader, TopicInfo};
-use crate::record::names;
-use crate::record::qos_map;
-use crate::record::raw::{CdrBe, CdrLe, Encapsulation, RawPayload, RawSerializer, Representation, split_header};
+use crate::args::RosArgs;
+use crate::bag_node_error::BagNodeError;
+use crate::context::{ContextConfig, RosNode, RosPublisher};
+use crate::recorder::raw::{CdrBe, CdrLe, Encapsulation, RawPayload, RawSerializer, Representation, split_header};
+use crate::recorder::{names, qos_map};
+use crate::shutdown::Shutdown;
 
 /// The topic the clock is published on.
 pub const CLOCK_TOPIC: &str = "/clock";
@@ -214,12 +214,13 @@ fn create_writer<E: Encapsulation>(
 }
 
 /// Plays the bag (again and again with `loop_playback`) until its end or the shutdown flag.
-pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagError> {
+pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagNodeError> {
     config.check()?;
     let reader = BagReader::open(&config.bag)?;
     let selected = select_topics(&reader, &config.topics)?;
-    let dds = |what: &str, e: &dyn std::fmt::Display| BagError::Dds(format!("{what}: {e}"));
-    let (context, mut node) = crate::record::open_node(config.context, &config.node_name, &config.ros_args, "player")?;
+    let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
+    let (context, mut node) =
+        crate::recorder::open_node(config.context, &config.node_name, &config.ros_args, "player")?;
     let participant = context.domain_participant();
     let publisher =
         participant.create_publisher(&QosPolicies::qos_none()).map_err(|e| dds("creating the DDS publisher", &e))?;
@@ -234,7 +235,7 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagE
     let has_clock = selected.iter().any(|t| t.name == CLOCK_TOPIC);
     let mut clock = if config.publish_clock && !has_clock {
         let p = node
-            .publisher::<Clock>(CLOCK_TOPIC, &socialdrive_ros::qos::clock())
+            .publisher::<Clock>(CLOCK_TOPIC, &crate::qos::clock())
             .map_err(|e| dds("creating the /clock publisher", &format!("{e:#}")))?;
         Some(ClockPublisher::new(p, config.clock_rate_hz))
     } else {
@@ -278,7 +279,7 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagE
         "playback finished"
     );
     drop(node);
-    outcome.map(|()| report)
+    outcome.map(|()| report).map_err(BagNodeError::from)
 }
 
 /// The bag's topics to play: all, or the ones named (each must be in the bag).

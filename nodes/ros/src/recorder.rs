@@ -33,15 +33,16 @@ use std::time::{Duration, Instant};
 
 use futures::{FutureExt, StreamExt};
 use rustdds::{DomainParticipant, QosPolicies, Subscriber, Timestamp, TopicKind};
-use socialdrive_ros::clock::RosClock;
-use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown};
+use socialdrive_bags::{BagError, BagSummary, BagWriter, QosProfile, WriterOptions};
 use tracing::{debug, info, warn};
 
 pub use cli::{RecordArgs, record_command};
 
-use crate::error::BagError;
-use crate::qos::QosProfile;
-use crate::writer::{BagSummary, BagWriter, WriterOptions};
+use crate::args::RosArgs;
+use crate::bag_node_error::BagNodeError;
+use crate::clock::RosClock;
+use crate::context::{ContextConfig, RosNode};
+use crate::shutdown::Shutdown;
 use names::DdsTopic;
 use raw::{RawAdapter, RawSample};
 
@@ -159,8 +160,8 @@ pub(crate) fn open_node(
     name: &str,
     ros_args: &RosArgs,
     role: &str,
-) -> Result<(ros2_client::Context, RosNode), BagError> {
-    let dds = |what: &str, e: &dyn std::fmt::Display| BagError::Dds(format!("{what}: {e}"));
+) -> Result<(ros2_client::Context, RosNode), BagNodeError> {
+    let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
     let context_config = match context {
         Some(c) => c,
         None => ContextConfig::from_env().map_err(|e| dds("DDS configuration", &e))?,
@@ -172,9 +173,9 @@ pub(crate) fn open_node(
 }
 
 /// Records until shut down (or `max_duration` / `max_messages`), then finishes the bag.
-pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, BagError> {
+pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, BagNodeError> {
     let wanted = config.check()?;
-    let dds = |what: &str, e: &dyn std::fmt::Display| BagError::Dds(format!("{what}: {e}"));
+    let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
     let (context, mut node) = open_node(config.context, &config.node_name, &config.ros_args, "recorder")?;
     let mut clock =
         RosClock::new(&mut node, config.use_sim_time).map_err(|e| dds("subscribing to /clock", &format!("{e:#}")))?;
@@ -380,7 +381,7 @@ fn subscribe(
     index: usize,
     tx: &mpsc::Sender<Received>,
     stop: &Shutdown,
-) -> Result<Subscribed, BagError> {
+) -> Result<Subscribed, BagNodeError> {
     let schema = match socialdrive_msgs::type_info(&topic.type_name) {
         Some(info) => info.schema_text,
         None => {
@@ -397,7 +398,7 @@ fn subscribe(
     writer.add_raw_topic(&topic.name, &topic.type_name, schema, &stored_qos)?;
 
     let sub_qos = QosPolicies::from(&qos_map::subscription_qos(&topic.offered, config.history_depth));
-    let dds_err = |what: &str, e: &dyn std::fmt::Display| BagError::Dds(format!("{}: {what}: {e}", topic.name));
+    let dds_err = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{}: {what}: {e}", topic.name));
     let dds_topic = participant
         .create_topic(topic.dds_name.clone(), topic.dds_type.clone(), &sub_qos, TopicKind::NoKey)
         .map_err(|e| dds_err("creating the DDS topic", &e))?;
@@ -409,7 +410,7 @@ fn subscribe(
     let thread = std::thread::Builder::new()
         .name(format!("rec{}", topic.name))
         .spawn(move || read_topic(reader, index, &name, &tx, &stop))
-        .map_err(|e| BagError::Dds(format!("{}: starting the reader thread: {e}", topic.name)))?;
+        .map_err(|e| BagNodeError::Dds(format!("{}: starting the reader thread: {e}", topic.name)))?;
     info!(topic = %topic.name, r#type = %topic.type_name, publishers = topic.offered.len(), qos = ?stored_qos.reliability, "recording topic");
     Ok(Subscribed { name: topic.name, thread: Some(thread) })
 }

@@ -5,10 +5,11 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context as _, bail};
 use clap::Parser;
-use socialdrive_ros::{Shutdown, parse_ros_args};
+use socialdrive_bags::{Compression, WriterOptions};
 
 use super::{RecordConfig, record};
-use crate::writer::{Compression, WriterOptions};
+use crate::args::{RosArgs, parse_ros_args};
+use crate::shutdown::Shutdown;
 
 /// Chunk compression on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -59,7 +60,7 @@ pub struct RecordArgs {
 
 impl RecordArgs {
     /// The recorder's configuration (`use_sim_time` from the flag or the ROS parameter).
-    pub fn to_config(&self, ros_args: socialdrive_ros::RosArgs) -> anyhow::Result<RecordConfig> {
+    pub fn to_config(&self, ros_args: RosArgs) -> anyhow::Result<RecordConfig> {
         if !self.all && self.topics.is_empty() {
             bail!("name the topics to record, or pass -a/--all");
         }
@@ -97,7 +98,7 @@ impl RecordArgs {
 }
 
 /// The last `-p name:=value` of a boolean parameter.
-pub(crate) fn param_bool(ros_args: &socialdrive_ros::RosArgs, name: &str) -> anyhow::Result<Option<bool>> {
+pub(crate) fn param_bool(ros_args: &RosArgs, name: &str) -> anyhow::Result<Option<bool>> {
     match ros_args.param_overrides.iter().rev().find(|(k, _)| k == name) {
         None => Ok(None),
         Some((_, v)) => match v.trim().to_ascii_lowercase().as_str() {
@@ -109,7 +110,7 @@ pub(crate) fn param_bool(ros_args: &socialdrive_ros::RosArgs, name: &str) -> any
 }
 
 /// Parses `args` (what follows `socialdrive record`, `--ros-args …` included).
-pub fn parse_record_args(args: &[String]) -> anyhow::Result<Option<(RecordArgs, socialdrive_ros::RosArgs)>> {
+pub fn parse_record_args(args: &[String]) -> anyhow::Result<Option<(RecordArgs, RosArgs)>> {
     let (ros_args, rest) = parse_ros_args(args)?;
     match RecordArgs::try_parse_from(std::iter::once("socialdrive record".to_string()).chain(rest)) {
         Ok(a) => Ok(Some((a, ros_args))),

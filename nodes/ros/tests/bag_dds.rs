@@ -1,7 +1,5 @@
-//! The recorder and the player over DDS, each test in its own loopback-only network namespace
-//! (`socialdrive_ros::testing`), bounded in time and stopping by itself.
-
-mod common;
+//! The bag recorder and player nodes over DDS, each test in its own loopback-only network
+//! namespace (`socialdrive_ros::testing`), bounded in time and stopping by itself.
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -11,17 +9,16 @@ use std::time::{Duration, Instant};
 use ros2_client::QosProfile as RosQos;
 use ros2_client::qos::{History, WhenFull};
 use rustdds::{QosPolicies, RepresentationIdentifier, TopicKind};
-use socialdrive_bags::{
-    BagError, BagReader, BagSummary, BagWriter, Compression, PlayConfig, PlayReport, QosProfile, RecordConfig,
-    WriterOptions, play, record,
-};
+use socialdrive_bags::{BagError, BagReader, BagSummary, BagWriter, Compression, QosProfile, WriterOptions};
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::msg::{ControlCommand, VehicleState, VehicleStateArray};
 use socialdrive_msgs::rosgraph_msgs::Clock;
 use socialdrive_msgs::std_msgs::Header;
 use socialdrive_msgs::{RosMessage, to_cdr};
-use socialdrive_ros::testing::in_loopback_netns;
-use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown};
+use socialdrive_ros::testing::{in_loopback_netns, in_loopback_netns_with_timeout};
+use socialdrive_ros::{
+    BagNodeError, ContextConfig, PlayConfig, PlayReport, RecordConfig, RosArgs, RosNode, Shutdown, play, record,
+};
 
 const STATES: &str = "/simulator/vehicle_states";
 const CONTROL: &str = "/planner/control";
@@ -52,6 +49,15 @@ fn deep_reliable() -> RosQos {
     RosQos::subscription_default().reliability_reliable(WhenFull::Block).history(History::KeepLast { depth: 5000 })
 }
 
+/// A command whose every field depends on `i`.
+fn control(i: u32) -> ControlCommand {
+    ControlCommand {
+        header: Header { stamp: Time { sec: i as i32, nanosec: 500_000_000 }, frame_id: format!("map{i}") },
+        acceleration: f64::from(i) * 0.5 - 2.0,
+        steering: f64::from(i) * -0.125,
+    }
+}
+
 fn states(i: u32, vehicles: u32) -> VehicleStateArray {
     VehicleStateArray {
         header: Header { stamp: Time { sec: i as i32, nanosec: 7 }, frame_id: "intersection".into() },
@@ -72,7 +78,7 @@ fn states(i: u32, vehicles: u32) -> VehicleStateArray {
     }
 }
 
-fn spawn_recorder(config: RecordConfig) -> (Shutdown, JoinHandle<Result<BagSummary, BagError>>) {
+fn spawn_recorder(config: RecordConfig) -> (Shutdown, JoinHandle<Result<BagSummary, BagNodeError>>) {
     let shutdown = Shutdown::new();
     let s = shutdown.clone();
     (shutdown, std::thread::spawn(move || record(&config, &s)))
@@ -123,7 +129,7 @@ fn records_two_topics_byte_for_byte_with_types_schemas_and_qos() {
         "the recorder never subscribed"
     );
     let sent_states: Vec<VehicleStateArray> = (0..N).map(|i| states(i, i % 5)).collect();
-    let sent_control: Vec<ControlCommand> = (0..N).map(common::control).collect();
+    let sent_control: Vec<ControlCommand> = (0..N).map(control).collect();
     for i in 0..N as usize {
         states_pub.publish(sent_states[i].clone()).unwrap();
         control_pub.publish(sent_control[i].clone()).unwrap();
@@ -216,7 +222,7 @@ fn play_config(bag: &Path, rate: f64) -> PlayConfig {
 }
 
 /// Plays `config` to a listener; what it received and the player's result.
-fn play_to_listener(config: PlayConfig) -> (Received, Result<PlayReport, BagError>) {
+fn play_to_listener(config: PlayConfig) -> (Received, Result<PlayReport, BagNodeError>) {
     let stop = Shutdown::new();
     let (got, ready, listener) = spawn_listener(stop.clone());
     assert!(wait_for(Duration::from_secs(10), || *ready.lock().unwrap()));
@@ -242,7 +248,7 @@ fn plays_a_bag_in_order_with_its_timing_and_a_clock() {
     let bag = dir.path().join("bag");
     // 2 s of bag time: control every 25 ms, states every 50 ms (offset 10 ms).
     let t0: u64 = 1_000_000_000_000;
-    let control: Vec<ControlCommand> = (0..81).map(common::control).collect();
+    let control: Vec<ControlCommand> = (0..81).map(control).collect();
     let sent_states: Vec<VehicleStateArray> = (0..40).map(|i| states(i, 3)).collect();
     let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
     w.add_topic::<ControlCommand>(CONTROL, &QosProfile::reliable(10)).unwrap();
@@ -330,7 +336,7 @@ fn malformed_and_big_endian_samples_are_recorded_as_they_came() {
     );
     std::thread::sleep(Duration::from_millis(200));
     let garbage = vec![0xde, 0xad, 0xbe, 0xef, 0x01];
-    let valid = socialdrive_msgs::to_cdr_payload(&common::control(3));
+    let valid = socialdrive_msgs::to_cdr_payload(&control(3));
     le.write(garbage.clone(), None).unwrap();
     std::thread::sleep(Duration::from_millis(20));
     le.write(valid.clone(), None).unwrap();
@@ -345,7 +351,7 @@ fn malformed_and_big_endian_samples_are_recorded_as_they_came() {
     // RustDDS's sender does not flag the padding in the encapsulation options, so the 5 bytes
     // arrive as 8 (what any receiver of this publisher sees).
     assert_eq!(data[0], [&[0, 1, 0, 0][..], &garbage, &[0, 0, 0]].concat(), "garbage stored as it came");
-    assert_eq!(data[1], to_cdr(&common::control(3)));
+    assert_eq!(data[1], to_cdr(&control(3)));
     assert_eq!(data[2], vec![0, 0, 0, 0, 1, 2, 3, 4], "the big-endian header is kept");
     assert!(matches!(reader.messages::<ControlCommand>(CONTROL).next().unwrap(), Err(BagError::Decode { .. })));
 }
@@ -361,7 +367,7 @@ fn a_truncated_bag_plays_its_intact_messages_then_reports_the_damage() {
     let options = WriterOptions { compression: Compression::None, chunk_size: 4096 };
     let mut w = BagWriter::create(&bag, options).unwrap();
     w.add_topic::<ControlCommand>(CONTROL, &QosProfile::reliable(10)).unwrap();
-    let sent: Vec<ControlCommand> = (0..300).map(common::control).collect();
+    let sent: Vec<ControlCommand> = (0..300).map(control).collect();
     for (i, m) in sent.iter().enumerate() {
         w.write(CONTROL, 1_000_000 + i as u64 * 1_000, m).unwrap();
     }
@@ -376,7 +382,7 @@ fn a_truncated_bag_plays_its_intact_messages_then_reports_the_damage() {
 
     let (got, result) = play_to_listener(play_config(&bag, 0.0));
     let err = result.unwrap_err();
-    assert!(matches!(err, BagError::Damaged { .. }), "{err}");
+    assert!(matches!(err.bag(), Some(BagError::Damaged { .. })), "{err}");
     assert!(err.to_string().contains("damaged at byte offset"), "{err}");
     let got: Vec<ControlCommand> = got.control.into_iter().map(|(_, m)| m).collect();
     assert_eq!(got.len(), intact, "every intact message is played");
@@ -433,41 +439,12 @@ fn the_recorder_keeps_up_with_2000_messages_per_second() {
     assert_eq!(recorded, sent, "{} of {sent} messages lost", sent - recorded);
 }
 
-/// `in_loopback_netns_with_timeout` for an ignored test: the re-run needs `--ignored`.
-fn ignored_in_loopback_netns(test_name: &str, timeout: Duration) -> bool {
-    if socialdrive_ros::testing::inside_netns() {
-        return false;
-    }
-    const SETUP: &str =
-        "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec \"$0\" \"$@\"";
-    let mut child = std::process::Command::new("unshare")
-        .args(["--net", "sh", "-c", SETUP])
-        .arg(std::env::current_exe().unwrap())
-        .args(["--exact", test_name, "--ignored", "--nocapture", "--test-threads", "1"])
-        .env(socialdrive_ros::testing::NETNS_ENV, "1")
-        .spawn()
-        .expect("cannot run `unshare` for a loopback-only network namespace");
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if start.elapsed() > timeout {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("`{test_name}` did not finish within {timeout:?} in its network namespace: killed");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    assert!(status.success(), "`{test_name}` failed in its network namespace ({status})");
-    true
-}
-
-/// The 60 s version (`cargo test -p socialdrive_bags --test dds -- --ignored --nocapture`).
+/// The 60 s version (`cargo test -p socialdrive_ros --test bag_dds -- --ignored --nocapture`).
+/// The namespaced run passes `--include-ignored` and must report "1 passed".
 #[test]
 #[ignore = "60 s of recording"]
 fn the_recorder_keeps_up_with_2000_messages_per_second_for_60_s() {
-    if ignored_in_loopback_netns(
+    if in_loopback_netns_with_timeout(
         "the_recorder_keeps_up_with_2000_messages_per_second_for_60_s",
         Duration::from_secs(240),
     ) {

@@ -3,9 +3,10 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use crate::args::{RosArgs, parse_ros_args};
+use crate::shutdown::Shutdown;
 use anyhow::{Context as _, bail};
 use clap::Parser;
-use socialdrive_ros::{Shutdown, parse_ros_args};
 
 use super::{PlayConfig, play};
 
@@ -38,7 +39,7 @@ pub struct PlayArgs {
 
 impl PlayArgs {
     /// The player's configuration.
-    pub fn to_config(&self, ros_args: socialdrive_ros::RosArgs) -> anyhow::Result<PlayConfig> {
+    pub fn to_config(&self, ros_args: RosArgs) -> anyhow::Result<PlayConfig> {
         if !(self.rate.is_finite() && self.rate >= 0.0) {
             bail!("--rate {}: must be ≥ 0 (0: as fast as possible)", self.rate);
         }
@@ -66,7 +67,7 @@ impl PlayArgs {
 
 /// Parses `args` (what follows `socialdrive play`, `--ros-args …` included); `None` when
 /// help was printed.
-pub fn parse_play_args(args: &[String]) -> anyhow::Result<Option<(PlayArgs, socialdrive_ros::RosArgs)>> {
+pub fn parse_play_args(args: &[String]) -> anyhow::Result<Option<(PlayArgs, RosArgs)>> {
     let (ros_args, rest) = parse_ros_args(args)?;
     match PlayArgs::try_parse_from(std::iter::once("socialdrive play".to_string()).chain(rest)) {
         Ok(a) => Ok(Some((a, ros_args))),

@@ -2,9 +2,9 @@
 //! encoder's in-process output, stamped with the message's stamp; and a clear error for bad
 //! weights. DDS tests run in their own loopback-only network namespaces.
 
-use socialdrive::dpl_node::{DplNode, NODE_NAME};
 use socialdrive_dpl::encoder::DplEncoder;
 use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray};
+use socialdrive_ros::dpl_node::{DplNode, NODE_NAME};
 use socialdrive_ros::testing::in_loopback_netns;
 use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown};
 use socialdrive_sim::{NoAv, SimConfig, Simulator};
@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 fn weights() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("models/dpl/dpl.safetensors")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/dpl/dpl.safetensors")
 }
 
 fn args_with_weights(path: &Path) -> RosArgs {

@@ -14,7 +14,7 @@ use std::time::Duration;
 use ros2_client::qos as rq;
 use rustdds::discovery::PublicationBuiltinTopicData;
 
-use crate::qos::{Durability, History, Liveliness, QosDuration, QosProfile, Reliability};
+use socialdrive_bags::{Durability, History, Liveliness, QosDuration, QosProfile, Reliability};
 
 /// A ros2-client profile as rosbag2 stores it.
 pub fn bag_qos(q: &rq::QosProfile) -> QosProfile {
@@ -66,10 +66,10 @@ pub fn offered_qos(writer: &PublicationBuiltinTopicData) -> QosProfile {
 
 /// The profile the socialdrive nodes publish `topic` of type `type_name` with, if it is one of
 /// theirs (`/clock`, or a `socialdrive_msgs` type on a topic whose last segment is one of
-/// `socialdrive_ros::qos::profiles()`'s `~/name`s).
+/// `crate::qos::profiles()`'s `~/name`s).
 pub fn socialdrive_profile(topic: &str, type_name: &str) -> Option<rq::QosProfile> {
     let last = topic.rsplit('/').next().unwrap_or(topic);
-    socialdrive_ros::qos::profiles().into_iter().find_map(|(name, profile)| {
+    crate::qos::profiles().into_iter().find_map(|(name, profile)| {
         let matches = match name.strip_prefix("~/") {
             Some(rel) => rel == last && type_name.starts_with("socialdrive_msgs/"),
             None => name == topic && type_name == "rosgraph_msgs/msg/Clock",
@@ -142,20 +142,20 @@ mod tests {
 
     #[test]
     fn socialdrive_state_profile_is_stored_as_reliable_keep_last_10() {
-        let q = bag_qos(&socialdrive_ros::qos::state());
+        let q = bag_qos(&crate::qos::state());
         assert_eq!(q, QosProfile::reliable(10));
-        assert_eq!(bag_qos(&socialdrive_ros::qos::clock()), QosProfile::clock());
+        assert_eq!(bag_qos(&crate::qos::clock()), QosProfile::clock());
     }
 
     #[test]
     fn known_topics_are_found_by_last_segment_and_package() {
-        let state = socialdrive_ros::qos::state();
+        let state = crate::qos::state();
         assert_eq!(
             socialdrive_profile("/simulator/vehicle_states", "socialdrive_msgs/msg/VehicleStateArray"),
             Some(state.clone())
         );
         assert_eq!(socialdrive_profile("/x/vehicle_states", "other_msgs/msg/VehicleStateArray"), None);
-        assert_eq!(socialdrive_profile("/clock", "rosgraph_msgs/msg/Clock"), Some(socialdrive_ros::qos::clock()));
+        assert_eq!(socialdrive_profile("/clock", "rosgraph_msgs/msg/Clock"), Some(crate::qos::clock()));
         assert_eq!(socialdrive_profile("/sim/clock", "rosgraph_msgs/msg/Clock"), None);
     }
 

@@ -1,7 +1,6 @@
 //! The `socialdrive` command line: one binary with a subcommand per job.
 pub mod bench;
 pub mod bench_planner;
-pub mod dpl_node;
 pub mod eval;
 pub mod launch;
 pub mod params_args;

@@ -27,6 +27,14 @@ impl PolicySpec {
         }
         let path = PathBuf::from(arg);
         let policy = PolicyFile::load(&path, &candle_core::Device::Cpu).context("--policy")?;
+        let c = &policy.net.config;
+        anyhow::ensure!(
+            c.rows == sim.observation.vehicles_count,
+            "--policy {}: the policy reads {} rows, the scenario observes {} (observation.vehicles_count)",
+            path.display(),
+            c.rows,
+            sim.observation.vehicles_count
+        );
         Ok(PolicySpec::Learned { path, policy })
     }
 

@@ -2,8 +2,8 @@
 //! pipeline's messages alone (so the in-process loop and a DDS recording give the same numbers),
 //! and their summary with 95 % confidence intervals.
 //!
-//! Post-encroachment time (PET) for the AV and each HV whose route crosses or merges with the
-//! AV's: the time between the first of the two leaving their shared conflict zone and the
+//! Post-encroachment time (PET) for the AV and each HV whose path crosses the AV's (merging
+//! paths are left out: after the merge the two follow each other in one lane): the time between the first of the two leaving their shared conflict zone and the
 //! second entering it (0 when both were in it at once). Zones are the simulator's conflict
 //! zones (arc-length stretches of both routes where bodies inflated by a margin would touch);
 //! positions are projected on each vehicle's route, the HVs' routes taken from the ground-truth
@@ -89,7 +89,10 @@ pub struct Evaluator {
 impl Evaluator {
     pub fn new(config: &SimConfig, expects_latents: bool) -> Self {
         let layout = Layout::new(config.layout.clone());
-        let table = ConflictTable::new(&layout, ZoneGeometry::for_body(config.vehicle.length, config.vehicle.width));
+        // The conflict area proper: where the two bodies' swept paths overlap, without the
+        // clearance margin the drivers keep.
+        let geometry = ZoneGeometry { margin: 0.0, ..ZoneGeometry::for_body(config.vehicle.length, config.vehicle.width) };
+        let table = ConflictTable::new(&layout, geometry);
         Self {
             layout,
             table,
@@ -140,7 +143,11 @@ impl Evaluator {
             };
             let route = route_id(Arm::from_index(usize::from(v.origin_arm)), turn);
             self.routes.insert(v.id, route);
-            if let Relation::Conflict(zone) = self.table.relation(self.av_route, route) {
+            // Crossing zones only: after a merge zone the two follow each other down the same
+            // lane, and "leaving the zone" has no meaning there.
+            if let Relation::Conflict(zone) = self.table.relation(self.av_route, route)
+                && !zone.merge
+            {
                 self.zones.entry(v.id).or_insert_with(|| (zone, ZoneTimes::default(), ZoneTimes::default()));
             }
         }
@@ -262,15 +269,13 @@ fn mark(times: &mut ZoneTimes, s: f64, s_in: f64, s_out: f64, t: f64) {
     }
 }
 
-/// PET of two passages of one zone; `None` unless both entered and the first one left.
+/// PET of two passages of one zone (0 when the second entered before the first left); `None`
+/// unless both entered and the first was seen leaving.
 fn pet(a: &ZoneTimes, b: &ZoneTimes) -> Option<f64> {
     let (ae, be) = (a.enter?, b.enter?);
     let (first_exit, second_enter) = if ae <= be { (a.exit, be) } else { (b.exit, ae) };
-    match first_exit {
-        Some(x) => Some((second_enter - x).max(0.0)),
-        // The first was still inside when the second entered.
-        None => Some(0.0),
-    }
+    // Unmeasured when the first was never seen leaving (the episode ended first).
+    first_exit.map(|x| (second_enter - x).max(0.0))
 }
 
 /// PET figures over many episodes.

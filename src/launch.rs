@@ -1,6 +1,7 @@
-//! `socialdrive launch`: the simulator and the rule-based planner as ROS 2 nodes (threads of
-//! this process, each its own participant) in synchronous mode for N episodes, with a recorder
-//! writing every socialdrive topic to a bag, then printing each episode's outcome. The CLI
+//! `socialdrive launch`: the simulator, the planner (rule-based or a learned policy) and, for a
+//! policy with latent priors, the DPL node as ROS 2 nodes (threads of this process, each its
+//! own participant) in synchronous mode for N episodes, with a recorder writing every
+//! socialdrive topic to a bag, then printing each episode's outcome. The CLI
 //! first moves the process into a loopback-only network namespace unless told otherwise.
 
 use anyhow::Context as _;
@@ -46,9 +47,18 @@ pub struct LaunchOptions {
     pub real_time_factor: f64,
     /// Bag directory to record into; `None` records nothing.
     pub record: Option<PathBuf>,
-    /// `--ros-args` for both nodes (params files, `-p` overrides, remaps).
+    /// `--ros-args` for every node (params files, `-p` overrides, remaps).
     pub ros: RosArgs,
+    /// `rule` or learned policy weights (the planner's `node.policy`).
+    pub policy: String,
+    /// DPL weights: when set, the DPL node runs and `/dpl/latents` is recorded.
+    pub dpl_weights: Option<PathBuf>,
+    /// Planner settings for this launch only (e.g. `node.action_selection`), as `-p` pairs.
+    pub planner_overrides: Vec<(String, String)>,
 }
+
+/// How long the DPL node's reader gets to match the simulator's writer before the first step.
+const DPL_SETTLE: Duration = Duration::from_millis(500);
 
 /// What a launch did.
 #[derive(Debug)]
@@ -72,7 +82,35 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
     if let Some(seed) = options.seed {
         sim_args.param_overrides.push(("seed".into(), seed.to_string()));
     }
+    let mut planner_args = options.ros.clone();
+    planner_args.param_overrides.push(("node.policy".into(), options.policy.clone()));
+    planner_args.param_overrides.extend(options.planner_overrides.iter().cloned());
+    let mut topics: Vec<String> = RECORDED_TOPICS.iter().map(|t| t.to_string()).collect();
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
+    // The DPL node first: its reader must hear the windows of the first decision.
+    let dpl_stop = Shutdown::new();
+    let dpl = match &options.dpl_weights {
+        Some(weights) => {
+            topics.push("/dpl/latents".into());
+            let mut args = options.ros.clone();
+            args.param_overrides.push(("node.weights".into(), weights.display().to_string()));
+            let (tx, rx) = std::sync::mpsc::channel();
+            let stop = dpl_stop.clone();
+            let handle = std::thread::Builder::new().name("dpl".into()).spawn(move || {
+                socialdrive_ros::dpl_node::dpl_in_thread(&args, &stop, move || {
+                    let _ = tx.send(());
+                })
+            })?;
+            if rx.recv_timeout(Duration::from_secs(30)).is_err() {
+                dpl_stop.request();
+                let err = handle.join().map_err(|_| anyhow::anyhow!("the DPL thread panicked"))?;
+                return Err(err.err().unwrap_or_else(|| anyhow::anyhow!("the DPL node did not start")));
+            }
+            std::thread::sleep(DPL_SETTLE);
+            Some(handle)
+        }
+        None => None,
+    };
     let recorder_stop = Shutdown::new();
     let subscribed = Arc::new(AtomicUsize::new(0));
     let ready = Arc::new(AtomicBool::new(options.record.is_none()));
@@ -83,7 +121,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
             }
             let config = RecordConfig {
                 output: dir.clone(),
-                topics: RECORDED_TOPICS.iter().map(|t| t.to_string()).collect(),
+                topics: topics.clone(),
                 subscribed_topics: Some(subscribed.clone()),
                 ..Default::default()
             };
@@ -100,8 +138,9 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
     // node is up), and the recorder's readers have had a moment to match their writers.
     let gate = recorder.is_some().then(|| {
         let (subscribed, ready, stop) = (subscribed.clone(), ready.clone(), shutdown.clone());
+        let wanted = topics.len();
         std::thread::spawn(move || {
-            while subscribed.load(Ordering::SeqCst) < RECORDED_TOPICS.len() && !stop.requested() {
+            while subscribed.load(Ordering::SeqCst) < wanted && !stop.requested() {
                 if ready.load(Ordering::SeqCst) {
                     return;
                 }
@@ -117,7 +156,12 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
         ready: Some(ready.clone()),
         ..Default::default()
     };
-    let result = socialdrive_ros::run_in_threads(&sim_args, &options.ros, &shutdown, &options_run);
+    let result = socialdrive_ros::run_in_threads(&sim_args, &planner_args, &shutdown, &options_run);
+    dpl_stop.request();
+    let dpl_report = match dpl {
+        Some(h) => Some(h.join().map_err(|_| anyhow::anyhow!("the DPL thread panicked"))?),
+        None => None,
+    };
     if recorder.is_some() {
         std::thread::sleep(RECORD_LINGER);
     }
@@ -134,6 +178,17 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
         None => None,
     };
     let (sim, planner) = result?;
+    if let Some(r) = dpl_report {
+        let r = r.context("the DPL node")?;
+        tracing::info!(messages = r.messages, priors = r.priors, failures = r.failures, "DPL node done");
+    }
+    tracing::info!(
+        decisions = planner.decisions,
+        missing_priors = planner.missing_priors,
+        fallbacks = planner.fallbacks,
+        reloads = planner.reloads,
+        "planner done"
+    );
     tracing::info!(
         episodes = sim.episodes,
         policy_steps = sim.policy_steps,

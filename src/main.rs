@@ -94,8 +94,16 @@ enum Command {
         #[command(flatten)]
         params: ParamsArgs,
     },
-    /// Simulator and rule-based planner as ROS 2 nodes (synchronous mode), printing each episode.
+    /// Simulator, planner (and DPL node for a policy with latents) as ROS 2 nodes
+    /// (synchronous mode), recording every topic, printing each episode.
     Launch {
+        /// `rule` (the rule-based AV) or learned policy weights.
+        #[arg(long, default_value = "rule")]
+        policy: String,
+        /// DPL weights for a policy with latent priors (default: those its file names, else
+        /// models/dpl/dpl.safetensors).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
         /// Number of episodes.
         #[arg(long, default_value_t = 3)]
         episodes: u32,
@@ -171,6 +179,11 @@ enum Command {
         #[command(subcommand)]
         what: DplCommand,
     },
+    /// Policy weights: create an untrained one, or show what a file holds.
+    Policy {
+        #[command(subcommand)]
+        what: PolicyCommand,
+    },
     /// Inspect and repair bags (rosbag2 MCAP).
     Bag {
         #[command(subcommand)]
@@ -195,6 +208,32 @@ enum DplCommand {
     Node {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum PolicyCommand {
+    /// Write freshly initialised (untrained) policy weights, version 0.
+    Init {
+        /// Network: attention or mlp.
+        #[arg(long, default_value = "attention")]
+        kind: String,
+        /// Per-HV priors: none, latent, features or latent+features.
+        #[arg(long, default_value = "latent")]
+        priors: String,
+        /// Initialisation seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// DPL weights whose latent size the policy reads (recorded in the file).
+        #[arg(long, default_value = socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS)]
+        dpl_weights: std::path::PathBuf,
+        /// Output weights file.
+        #[arg(long, short = 'o')]
+        out: std::path::PathBuf,
+    },
+    /// The network, priors, version and parameter count of a weights file.
+    Info {
+        weights: std::path::PathBuf,
     },
 }
 
@@ -304,7 +343,7 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Record { args } => socialdrive_ros::record_command(&args)?,
         Command::Play { args } => socialdrive_ros::play_command(&args)?,
         Command::Planner { args } => socialdrive_ros::run_planner_node(&args)?,
-        Command::Launch { episodes, seed, no_netns, json, record, no_record, real_time_factor, ros_args } => {
+        Command::Launch { policy, dpl_weights, episodes, seed, no_netns, json, record, no_record, real_time_factor, ros_args } => {
             let (ros, rest) = socialdrive_ros::parse_ros_args(&ros_args)?;
             anyhow::ensure!(
                 rest.is_empty(),
@@ -316,12 +355,19 @@ fn real_main() -> Result<std::process::ExitCode> {
             }
             let record =
                 if no_record { None } else { Some(record.unwrap_or_else(socialdrive::launch::default_bag_dir)) };
+            let sim_config: SimConfig = socialdrive_params::load(&ros.params_files, &ros.param_overrides, "/simulator")
+                .map(|p: socialdrive_ros::params::ScenarioParams| p.0)?;
+            let spec = PolicySpec::load(&policy, &sim_config)?;
+            let dpl_weights = spec.dpl_weights_path(dpl_weights.as_deref());
             let report = socialdrive::launch::launch(&socialdrive::launch::LaunchOptions {
                 episodes,
                 seed,
                 real_time_factor,
                 record,
                 ros,
+                policy,
+                dpl_weights,
+                planner_overrides: Vec::new(),
             })?;
             if let Some(bag) = &report.bag {
                 tracing::info!(bag = %bag.dir.display(), messages = bag.message_count, "recorded");
@@ -452,6 +498,36 @@ fn real_main() -> Result<std::process::ExitCode> {
             } else {
                 print!("{}", socialdrive::bench_planner::format_table(&report));
             }
+        }
+        Command::Policy { what: PolicyCommand::Init { kind, priors, seed, dpl_weights, out } } => {
+            fn parse<T: serde::de::DeserializeOwned>(what: &str, v: &str) -> Result<T> {
+                serde_json::from_value(serde_json::Value::String(v.to_owned()))
+                    .map_err(|_| anyhow::anyhow!("{what} `{v}` is not one of the accepted values (see --help)"))
+            }
+            let kind: socialdrive_planner::policy::PolicyKind = parse("--kind", &kind)?;
+            anyhow::ensure!(kind != socialdrive_planner::policy::PolicyKind::Rule, "--kind rule has no weights");
+            let priors: socialdrive_planner::policy::PriorsKind = parse("--priors", &priors)?;
+            let mut config = socialdrive_planner::policy::PolicyConfig { kind, priors, ..Default::default() };
+            let mut dpl = None;
+            if priors.uses_latent() {
+                let side = socialdrive_dpl::checkpoint::Sidecar::load(&dpl_weights)
+                    .with_context(|| format!("reading the DPL sidecar of {}", dpl_weights.display()))?;
+                config.latent_size = side.model.latent_size;
+                dpl = Some(dpl_weights.display().to_string());
+            }
+            let net = socialdrive_planner::policy::PolicyNet::init(&config, seed, &candle_core::Device::Cpu)?;
+            let file = socialdrive_planner::policy::PolicyFile { net, version: 0, dpl_weights: dpl };
+            file.save(&out)?;
+            println!("wrote an untrained {kind:?} policy ({} priors, {} parameters) to {}", priors.name(), file.net.parameter_count(), out.display());
+        }
+        Command::Policy { what: PolicyCommand::Info { weights } } => {
+            let f = socialdrive_planner::policy::PolicyFile::load(&weights, &candle_core::Device::Cpu)?;
+            println!("{}", serde_json::to_string_pretty(&serde_json::json!({
+                "version": f.version,
+                "dpl_weights": f.dpl_weights,
+                "parameters": f.net.parameter_count(),
+                "config": f.net.config,
+            }))?);
         }
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;

@@ -50,17 +50,26 @@ impl PolicySpec {
         matches!(self, PolicySpec::Learned { policy, .. } if policy.net.config.priors.uses_latent())
     }
 
+    /// The DPL weights the policy needs (none for the rule-based AV or a policy without
+    /// latents): `dpl_weights`, else the ones recorded in the policy file, else the default.
+    pub fn dpl_weights_path(&self, dpl_weights: Option<&Path>) -> Option<PathBuf> {
+        let PolicySpec::Learned { policy, .. } = self else { return None };
+        if !self.needs_latents() {
+            return None;
+        }
+        Some(
+            dpl_weights
+                .map(Path::to_path_buf)
+                .or_else(|| policy.dpl_weights.as_ref().map(PathBuf::from))
+                .unwrap_or_else(|| PathBuf::from(DEFAULT_DPL_WEIGHTS)),
+        )
+    }
+
     /// The DPL encoder the policy needs (none for the rule-based AV or a policy without
     /// latents): `dpl_weights`, else the one recorded in the policy file, else the default.
     pub fn dpl(&self, dpl_weights: Option<&Path>) -> anyhow::Result<Option<DplEncoder>> {
         let PolicySpec::Learned { path, policy } = self else { return Ok(None) };
-        if !self.needs_latents() {
-            return Ok(None);
-        }
-        let weights = dpl_weights
-            .map(Path::to_path_buf)
-            .or_else(|| policy.dpl_weights.as_ref().map(PathBuf::from))
-            .unwrap_or_else(|| PathBuf::from(DEFAULT_DPL_WEIGHTS));
+        let Some(weights) = self.dpl_weights_path(dpl_weights) else { return Ok(None) };
         let enc = DplEncoder::from_checkpoint(&weights)
             .with_context(|| format!("loading the DPL weights {} for {}", weights.display(), path.display()))?;
         policy.check_inputs(path, policy.net.config.rows, Some(enc.model().config.latent_size))?;

@@ -12,6 +12,7 @@ use crate::params::NodeParams;
 use crate::qos;
 use crate::shutdown::Shutdown;
 use anyhow::Context as _;
+use crate::args::RosArgs;
 use serde::{Deserialize, Serialize};
 use socialdrive_dpl::encoder::DplEncoder;
 use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray};
@@ -101,6 +102,16 @@ impl DplNode {
         }
         Ok(report)
     }
+}
+
+/// Runs the DPL node on `ros` in this thread until `shutdown`, calling `started` once its topics
+/// exist (for launchers that must not step the simulator before it listens).
+pub fn dpl_in_thread(ros: &RosArgs, shutdown: &Shutdown, started: impl FnOnce()) -> anyhow::Result<DplRunReport> {
+    let context = ContextConfig::from_env()?.create()?;
+    let node = RosNode::new(&context, NODE_NAME, ros)?;
+    let dpl = DplNode::new(node)?;
+    started();
+    dpl.run(shutdown)
 }
 
 /// `socialdrive dpl node [--ros-args ...]`: runs the DPL node until SIGINT/SIGTERM.

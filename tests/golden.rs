@@ -43,6 +43,7 @@ fn lockstep(seed: u64, episodes: u32) -> Streams {
         PipelineMessage::Step(x) => s.step.push(x),
         PipelineMessage::HvTrajectories(x) => s.trajectories.push(x),
         PipelineMessage::GroundTruth(x) => s.ground_truth.push(x),
+        PipelineMessage::Latents(_) => unreachable!("the rule-based pipeline runs no DPL encoder"),
     })
     .unwrap();
     s
@@ -75,7 +76,7 @@ fn golden_bag_equals_a_fresh_simulation_of_its_seed() {
     assert_same("/simulator/ground_truth", &topic(&bag, "/simulator/ground_truth"), &want.ground_truth);
     // The episode itself, as the README of the golden bags states it.
     let last = want.step.last().unwrap();
-    assert!(last.done && last.arrived && last.step == 13, "{last:?}");
+    assert!(last.done && last.arrived && last.step == 64, "{last:?}");
 }
 
 #[test]
@@ -106,7 +107,7 @@ fn replaying_the_golden_bag_delivers_every_step_to_a_subscriber() {
         }
     }
     let report = player.join().unwrap().expect("the golden bag plays");
-    assert!(report.published >= 13 * 15, "{report:?}");
+    assert!(report.published >= 64 * 3, "{report:?}");
     assert_same("/simulator/step replayed", &got, &want);
     assert!(clocks > 0, "the player publishes /clock");
 }
@@ -124,6 +125,9 @@ fn a_dds_launch_recording_equals_the_in_process_pipeline() {
         real_time_factor: 0.0,
         record: Some(bag_dir.clone()),
         ros: RosArgs::default(),
+        policy: "rule".into(),
+        dpl_weights: None,
+        planner_overrides: Vec::new(),
     };
     let report = socialdrive::launch::launch(&options).unwrap();
     assert_eq!(report.sim.timeouts, 0);

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 13000000000
+    nanoseconds: 12800000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 819
+  message_count: 962
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 195
+    message_count: 192
   - topic_metadata:
       name: /simulator/vehicle_states
       type: socialdrive_msgs/msg/VehicleStateArray
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 195
+    message_count: 192
   - topic_metadata:
       name: /planner/control
       type: socialdrive_msgs/msg/ControlCommand
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 195
+    message_count: 192
   - topic_metadata:
       name: /planner/action
       type: socialdrive_msgs/msg/HighLevelAction
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 195
+    message_count: 192
   - topic_metadata:
       name: /simulator/step
       type: socialdrive_msgs/msg/StepOutcome
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 13
+    message_count: 64
   - topic_metadata:
       name: /simulator/hv_trajectories
       type: socialdrive_msgs/msg/HvTrajectoryArray
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 13
+    message_count: 65
   - topic_metadata:
       name: /simulator/ground_truth
       type: socialdrive_msgs/msg/GroundTruthArray
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 13
+    message_count: 65
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -170,7 +170,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 13000000000
-    message_count: 819
+      nanoseconds: 12800000000
+    message_count: 962
   custom_data: {}
   ros_distro: jazzy

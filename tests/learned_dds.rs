@@ -1,0 +1,131 @@
+//! The learned planner over DDS (each test in its own loopback-only network namespace): a
+//! launch with the DPL node and the learned policy records exactly the in-process pipeline's
+//! messages, and the planner node picks up a new weights version between decisions.
+
+use candle_core::Device;
+use socialdrive_bags::BagReader;
+use socialdrive_dpl::DplEncoder;
+use socialdrive_msgs::RosMessage;
+use socialdrive_msgs::msg;
+use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
+use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, run_pipeline};
+use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyNet, PriorsKind};
+use socialdrive_ros::RosArgs;
+use socialdrive_ros::testing::in_loopback_netns;
+use socialdrive_sim::SimConfig;
+use std::path::{Path, PathBuf};
+
+fn dpl_weights() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("models/dpl/dpl.safetensors")
+}
+
+fn policy_file(dir: &Path, version: u32, seed: u64) -> PathBuf {
+    let latent_size = DplEncoder::from_checkpoint(&dpl_weights()).unwrap().model().config.latent_size;
+    let cfg = PolicyConfig { priors: PriorsKind::Latent, latent_size, ..Default::default() };
+    let file = PolicyFile { net: PolicyNet::init(&cfg, seed, &Device::Cpu).unwrap(), version, dpl_weights: None };
+    let path = dir.join("policy.safetensors");
+    file.save(&path).unwrap();
+    path
+}
+
+fn topic<M: RosMessage>(bag: &BagReader, name: &str) -> Vec<M> {
+    bag.messages::<M>(name).map(|r| r.expect("intact bag").1).collect()
+}
+
+fn dedup<M: PartialEq>(mut v: Vec<M>) -> Vec<M> {
+    v.dedup();
+    v
+}
+
+fn assert_same<M: PartialEq + std::fmt::Debug>(what: &str, got: &[M], want: &[M]) {
+    assert_eq!(got.len(), want.len(), "{what}: message counts differ");
+    if let Some(k) = got.iter().zip(want).position(|(a, b)| a != b) {
+        panic!("{what}: message {k} differs:\n got  {:?}\n want {:?}", got[k], want[k]);
+    }
+}
+
+fn launch(bag_dir: &Path, weights: &Path, episodes: u32, seed: u64, rtf: f64) -> socialdrive::launch::LaunchReport {
+    let options = socialdrive::launch::LaunchOptions {
+        episodes,
+        seed: Some(seed),
+        real_time_factor: rtf,
+        record: Some(bag_dir.to_path_buf()),
+        ros: RosArgs::default(),
+        policy: weights.display().to_string(),
+        dpl_weights: Some(dpl_weights()),
+        planner_overrides: vec![
+            ("node.action_selection".into(), "sample".into()),
+            ("node.seed".into(), "5".into()),
+            ("node.reload_period".into(), "0.1".into()),
+        ],
+    };
+    socialdrive::launch::launch(&options).unwrap()
+}
+
+#[test]
+fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
+    if in_loopback_netns("a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let weights = policy_file(dir.path(), 3, 11);
+    let bag_dir = dir.path().join("launch");
+    let report = launch(&bag_dir, &weights, 2, 4, 0.0);
+    assert_eq!(report.sim.timeouts, 0, "synchronous mode never timed out");
+
+    let config = SimConfig { seed: 4, ..Default::default() };
+    let policy = PolicyFile::load(&weights, &Device::Cpu).unwrap();
+    let learned = LearnedConfig { action_selection: ActionSelection::Sample, seed: 5, ..Default::default() };
+    let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy, learned)));
+    let dpl = DplEncoder::from_checkpoint(&dpl_weights()).unwrap();
+    let (mut actions, mut latents, mut steps, mut control) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    run_pipeline(config, 2, &mut planner, Some(&dpl), |m| match m {
+        PipelineMessage::Action(a) => actions.push(a),
+        PipelineMessage::Latents(l) => latents.push(l),
+        PipelineMessage::Step(s) => steps.push(s),
+        PipelineMessage::Control(c) => control.push(c),
+        _ => {}
+    })
+    .unwrap();
+
+    let bag = BagReader::open(&bag_dir).unwrap();
+    let got_actions: Vec<msg::HighLevelAction> = topic(&bag, "/planner/action");
+    assert!(!got_actions.is_empty() && got_actions.iter().all(|a| a.policy_version == 3));
+    assert_same("/planner/action", &got_actions, &actions);
+    assert_same("/dpl/latents", &topic(&bag, "/dpl/latents"), &latents);
+    assert_same("/simulator/step", &topic(&bag, "/simulator/step"), &steps);
+    assert_same("/planner/control", &dedup(topic(&bag, "/planner/control")), &control);
+}
+
+#[test]
+fn the_planner_node_loads_a_new_weights_version_between_decisions() {
+    if in_loopback_netns("the_planner_node_loads_a_new_weights_version_between_decisions") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let weights = policy_file(dir.path(), 1, 21);
+    let bag_dir = dir.path().join("launch");
+    // The untrained policy dawdles into 20 s time-outs: two episodes at 10× real time give the
+    // writer below about 4 s of wall time.
+    let writer = {
+        let weights = weights.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(1500));
+            let mut next = PolicyFile::load(&weights, &Device::Cpu).unwrap();
+            next.version = 2;
+            next.net = PolicyNet::init(&next.net.config, 22, &Device::Cpu).unwrap();
+            next.save(&weights).unwrap();
+        })
+    };
+    let report = launch(&bag_dir, &weights, 2, 8, 10.0);
+    writer.join().unwrap();
+    assert_eq!(report.sim.timeouts, 0);
+    let versions: Vec<u32> = topic::<msg::HighLevelAction>(&BagReader::open(&bag_dir).unwrap(), "/planner/action")
+        .iter()
+        .map(|a| a.policy_version)
+        .collect();
+    let first_v2 = versions.iter().position(|v| *v == 2).expect("the new version drives after the reload");
+    assert!(first_v2 > 0, "version 1 drove first: {versions:?}");
+    assert!(versions[first_v2..].iter().all(|v| *v == 2), "no return to the old weights: {versions:?}");
+    assert!(versions[..first_v2].iter().all(|v| *v == 1));
+}

@@ -27,8 +27,11 @@
       prior_wait: 1.0
       # Priors older than this, relative to the states, count as missing [s].
       max_prior_age: 0.25
-      # `greedy` (most probable action) or `sample` (draws, for training rollouts).
+      # `greedy` (most probable action), `sample` (draws, for training rollouts) or
+      # `epsilon_greedy` (DQN's exploration).
       action_selection: greedy
+      # Probability of a random action with `epsilon_greedy` [-].
+      epsilon: 0.05
       # Seed of the action sampler [-].
       seed: 0
       # How often the weights file is checked for a new version [s] (wall clock).

@@ -29,6 +29,9 @@ pub enum ActionSelection {
     Greedy,
     /// A draw from the distribution with the planner's seeded generator (training rollouts).
     Sample,
+    /// DQN's exploration: a uniform random action with probability `epsilon`, else the
+    /// network's best (its logits are Q-values).
+    EpsilonGreedy,
 }
 
 /// Settings of the learned planner.
@@ -41,17 +44,20 @@ pub struct LearnedConfig {
     pub seed: u64,
     /// Latents or windows older than this, relative to the states, count as missing [s].
     pub max_prior_age: f64,
+    /// Probability of a random action with `epsilon_greedy` selection [-].
+    pub epsilon: f64,
 }
 
 impl Default for LearnedConfig {
     fn default() -> Self {
-        Self { action_selection: ActionSelection::Greedy, seed: 0, max_prior_age: 0.25 }
+        Self { action_selection: ActionSelection::Greedy, seed: 0, max_prior_age: 0.25, epsilon: 0.05 }
     }
 }
 
 impl Validate for LearnedConfig {
     fn validate(&self, v: &mut Validator) {
         v.non_negative("max_prior_age", self.max_prior_age, "s");
+        v.in_range("epsilon", self.epsilon, 0.0, 1.0, "");
     }
 }
 
@@ -158,6 +164,11 @@ impl LearnedPlanner {
     /// Whether the policy reads the HVs' windows (hand-made features).
     pub fn needs_trajectories(&self) -> bool {
         self.policy.net.config.priors.uses_features()
+    }
+
+    /// Sets the exploration rate of `epsilon_greedy` selection (DQN's schedule) [-].
+    pub fn set_epsilon(&mut self, epsilon: f64) {
+        self.config.epsilon = epsilon.clamp(0.0, 1.0);
     }
 
     /// Replaces the policy at the next decision (never in the middle of one).
@@ -302,6 +313,12 @@ impl LearnedPlanner {
         let action = match self.config.action_selection {
             ActionSelection::Greedy => net::greedy(&p),
             ActionSelection::Sample => net::sample(&p, &mut self.rng),
+            ActionSelection::EpsilonGreedy => {
+                use rand::Rng;
+                let q: Vec<f64> = logits.iter().map(|x| f64::from(*x)).collect();
+                let best = (0..q.len()).fold(0, |b, k| if q[k] > q[b] { k } else { b });
+                if self.rng.random::<f64>() < self.config.epsilon { self.rng.random_range(0..net::ACTIONS) } else { best }
+            }
         };
         let attention = match &out.attention {
             Some(a) => a.squeeze(0)?.to_vec2()?,

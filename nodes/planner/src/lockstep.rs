@@ -116,20 +116,38 @@ pub fn run_pipeline(
     episodes: u32,
     planner: &mut AvPlanner,
     dpl: Option<&DplEncoder>,
-    mut sink: impl FnMut(PipelineMessage),
+    sink: impl FnMut(PipelineMessage),
 ) -> Result<Vec<EpisodeReport>, ParamsErrors> {
-    let base_seed = config.seed;
-    let mut sim = Simulator::new(config)?;
+    let base = config.seed;
+    let mut seeds = (0..u64::from(episodes)).map(|k| base.wrapping_add(k));
+    run_episodes(config, &mut seeds, planner, dpl, sink, |_| true)
+}
+
+/// Runs one episode per seed of `seeds` until they run out or `keep_going` (called with each
+/// finished episode's report) says stop; sim time keeps rising across episodes, as in one
+/// simulator node's run. Training draws its seeds this way (see `eval::training_seed`).
+pub fn run_episodes(
+    config: SimConfig,
+    seeds: &mut dyn Iterator<Item = u64>,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
+    mut sink: impl FnMut(PipelineMessage),
+    mut keep_going: impl FnMut(&EpisodeReport) -> bool,
+) -> Result<Vec<EpisodeReport>, ParamsErrors> {
+    let Some(first) = seeds.next() else { return Ok(Vec::new()) };
+    let mut sim = Simulator::new(SimConfig { seed: first, ..config })?;
     let spp = sim.config().substeps_per_step() as u64;
     let dt = sim.config().dt();
     let phi = sim.config().reward.phi;
     let mut offset = 0.0; // sim time at the start of the current episode [s]
     let mut reports = Vec::new();
-    for episode in 0..episodes {
-        let seed = base_seed.wrapping_add(u64::from(episode));
+    let mut next = Some(first);
+    let mut episode = 0u32;
+    while let Some(seed) = next.take() {
         if episode > 0 {
             sim.reset(seed);
         }
+        episode += 1;
         planner.reset();
         let mut tally = EpisodeTally::default();
         let mut substep = 0u64;
@@ -180,8 +198,13 @@ pub fn run_pipeline(
                     sink(PipelineMessage::Latents(l.clone()));
                 }
                 if out.done {
-                    reports.push(tally.finish(seed, &out, &sim.stats()));
+                    let report = tally.finish(seed, &out, &sim.stats());
+                    let more = keep_going(&report);
+                    reports.push(report);
                     offset += sim.time() + dt;
+                    if more {
+                        next = seeds.next();
+                    }
                     break;
                 }
             }

@@ -70,8 +70,11 @@ pub struct PlannerNodeConfig {
     pub prior_wait: f64,
     /// Priors older than this, relative to the states, count as missing [s].
     pub max_prior_age: f64,
-    /// `greedy` (most probable action) or `sample` (draws, for training rollouts).
+    /// `greedy` (most probable action), `sample` (draws, for training rollouts) or
+    /// `epsilon_greedy` (DQN's exploration).
     pub action_selection: ActionSelection,
+    /// Probability of a random action with `epsilon_greedy` [-].
+    pub epsilon: f64,
     /// Seed of the action sampler [-].
     pub seed: u64,
     /// How often the weights file is checked for a new version [s] (wall clock).
@@ -92,6 +95,7 @@ impl Default for PlannerNodeConfig {
             prior_wait: 1.0,
             max_prior_age: LearnedConfig::default().max_prior_age,
             action_selection: ActionSelection::Greedy,
+            epsilon: LearnedConfig::default().epsilon,
             seed: 0,
             reload_period: 0.5,
         }
@@ -111,6 +115,7 @@ impl Validate for PlannerNodeConfig {
         v.non_negative("prior_wait", self.prior_wait, "s");
         v.non_negative("max_prior_age", self.max_prior_age, "s");
         v.positive("reload_period", self.reload_period, "s");
+        v.in_range("epsilon", self.epsilon, 0.0, 1.0, "");
     }
 }
 
@@ -201,6 +206,7 @@ impl PlannerNode {
                 action_selection: config.action_selection,
                 seed: config.seed,
                 max_prior_age: config.max_prior_age,
+                epsilon: config.epsilon,
             };
             Brain::Learned {
                 planner: Box::new(LearnedPlanner::new(&sim, policy, learned)),

@@ -1,0 +1,47 @@
+//! A2C: one gradient step over the whole rollout of the current version on
+//! −mean(ln π(a|s) · A) + c_v · MSE(V, targets) − c_e · entropy, with GAE(λ) advantages (λ = 1:
+//! n-step returns to the episode's end); no ratio, no clipping, no minibatches.
+
+use crate::config::A2cConfig;
+use crate::episode::Episode;
+use crate::error::TrainerError;
+use crate::metrics::{UpdateMetrics, explained_variance};
+use crate::optim::Adam;
+use crate::rollout::{batch_of, gather_f32, normalised, prepare};
+use candle_core::{Device, Tensor};
+use socialdrive_planner::policy::PolicyNet;
+
+/// One A2C update of `net` on `episodes` (all of the version that `net` is).
+pub fn a2c_update(
+    net: &PolicyNet,
+    adam: &mut Adam,
+    config: &A2cConfig,
+    episodes: &[&Episode],
+) -> Result<UpdateMetrics, TrainerError> {
+    let r = prepare(net, episodes, config.gamma, config.gae_lambda)?;
+    let idx: Vec<usize> = (0..r.len()).collect();
+    let b = batch_of(net, &r.inputs, &idx)?;
+    let actions = Tensor::from_vec(r.actions.clone(), r.len(), &Device::Cpu)?;
+    let (logp, entropy, value) = net.evaluate(&b, &actions)?;
+    let adv = if config.normalize_advantages {
+        gather_f32(&normalised(&r.advantages, &idx), &idx)?
+    } else {
+        gather_f32(&r.advantages, &idx)?
+    };
+    let policy_loss = (logp * adv)?.mean_all()?.neg()?;
+    let value_loss = (value - gather_f32(&r.returns, &idx)?)?.sqr()?.mean_all()?;
+    let entropy = entropy.mean_all()?;
+    let loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
+    let grad_norm = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
+    Ok(UpdateMetrics {
+        decisions: r.len(),
+        episodes: episodes.len(),
+        gradient_steps: 1,
+        policy_loss: Some(f64::from(policy_loss.to_scalar::<f32>()?)),
+        value_loss: Some(f64::from(value_loss.to_scalar::<f32>()?)),
+        entropy: Some(f64::from(entropy.to_scalar::<f32>()?)),
+        explained_variance: Some(explained_variance(&r.values, &r.returns)),
+        grad_norm: Some(grad_norm),
+        ..Default::default()
+    })
+}

@@ -1,0 +1,284 @@
+//! The update rules learn problems with a known optimum, and a run resumed from a saved state
+//! continues bit for bit.
+//!
+//! - a contextual bandit for PPO and A2C: one HV row whose x decides the best action;
+//! - a 5-state chain for DQN: moving right reaches the goal, time-outs are truncations.
+
+use candle_core::Device;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use socialdrive_planner::policy::net::{greedy, probabilities, sample};
+use socialdrive_planner::policy::{
+    PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyKind, PolicyNet, PriorsKind,
+};
+use socialdrive_trainer::{Algorithm, Episode, EpisodeEnd, Trainer, TrainerConfig, TrainerState, Transition};
+
+fn small(kind: PolicyKind, rows: usize) -> PolicyConfig {
+    PolicyConfig { kind, priors: PriorsKind::None, rows, hidden_size: 32, attention_size: 32, ..Default::default() }
+}
+
+fn policy(config: &PolicyConfig, seed: u64) -> PolicyFile {
+    PolicyFile { net: PolicyNet::init(config, seed, &Device::Cpu).unwrap(), version: 0, dpl_weights: None }
+}
+
+/// Logits and values of `inputs`, as the planner computes them.
+fn forward(net: &PolicyNet, inputs: &[PolicyInput]) -> (Vec<Vec<f32>>, Vec<f32>) {
+    let refs: Vec<&PolicyInput> = inputs.iter().collect();
+    let out = net.forward(&PolicyBatch::new(&net.config, &refs, &Device::Cpu).unwrap()).unwrap();
+    (out.logits.to_vec2().unwrap(), out.value.to_vec1().unwrap())
+}
+
+fn transition(input: PolicyInput, action: usize, logits: &[f32], value: f32, version: u32, reward: f64) -> Transition {
+    let p = probabilities(logits);
+    Transition {
+        stamp_ns: 0,
+        input,
+        action: action as u32,
+        probabilities: p.map(|x| x as f32),
+        log_prob: p[action].max(f64::MIN_POSITIVE).ln() as f32,
+        value,
+        policy_version: version,
+        reward,
+        r_ego: reward,
+        r_coord: 0.0,
+    }
+}
+
+// ---- the contextual bandit -------------------------------------------------------------------
+
+/// Three rows (AV, one HV, padding); the HV's x in [−1, 1] picks the best action:
+/// SLOW_DOWN below −1/3, CRUISE in between, SPEED_UP above 1/3.
+fn bandit_input(x: f32) -> PolicyInput {
+    let mut features = vec![0.0; 3 * 4];
+    features[2] = 0.5; // the AV's vx
+    features[4] = x;
+    features[5] = 0.3;
+    PolicyInput { features, mask: vec![1.0, 1.0, 0.0], rows_without_prior: 0 }
+}
+
+fn best_action(x: f32) -> usize {
+    if x < -1.0 / 3.0 {
+        0
+    } else if x > 1.0 / 3.0 {
+        2
+    } else {
+        1
+    }
+}
+
+/// One rollout of `n` one-decision episodes, acting by sampling from the trainer's policy.
+fn bandit_rollout(trainer: &Trainer, n: usize, seed: u64) -> Vec<Episode> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let xs: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let inputs: Vec<PolicyInput> = xs.iter().map(|&x| bandit_input(x)).collect();
+    let (logits, values) = forward(trainer.net(), &inputs);
+    inputs
+        .into_iter()
+        .enumerate()
+        .map(|(k, input)| {
+            let a = sample(&probabilities(&logits[k]), &mut rng);
+            let reward = f64::from(u8::from(a == best_action(xs[k])));
+            Episode {
+                index: k as u32,
+                transitions: vec![transition(input, a, &logits[k], values[k], trainer.version(), reward)],
+                end: EpisodeEnd::Terminal,
+                collided: false,
+                arrived: reward > 0.0,
+            }
+        })
+        .collect()
+}
+
+/// Share of 600 evenly spaced contexts (off the boundaries) where the greedy action is best.
+fn greedy_accuracy(net: &PolicyNet) -> f64 {
+    let xs: Vec<f32> =
+        (0..600).map(|k| -0.999 + 1.998 * k as f32 / 599.0).filter(|x| (x.abs() - 1.0 / 3.0).abs() > 0.02).collect();
+    let inputs: Vec<PolicyInput> = xs.iter().map(|&x| bandit_input(x)).collect();
+    let (logits, _) = forward(net, &inputs);
+    let right = xs.iter().zip(&logits).filter(|(x, l)| greedy(&probabilities(l)) == best_action(**x)).count();
+    right as f64 / xs.len() as f64
+}
+
+fn bandit_config(algorithm: Algorithm) -> TrainerConfig {
+    let mut c = TrainerConfig { algorithm, seed: 5, ..Default::default() };
+    // A larger step than the paper's 1e-4 keeps the test short; everything else is the default.
+    c.ppo.learning_rate = 1e-3;
+    c.a2c.learning_rate = 3e-3;
+    c
+}
+
+#[test]
+fn ppo_learns_a_contextual_bandit() {
+    let config = bandit_config(Algorithm::Ppo);
+    let mut trainer = Trainer::new(config, &policy(&small(PolicyKind::Attention, 3), 1)).unwrap();
+    let before = greedy_accuracy(trainer.net());
+    let mut last = None;
+    for u in 0..40 {
+        let episodes = bandit_rollout(&trainer, 256, 100 + u);
+        last = Some(trainer.update(&episodes).unwrap());
+    }
+    let after = greedy_accuracy(trainer.net());
+    let m = last.unwrap();
+    eprintln!("PPO bandit: greedy accuracy {before:.3} → {after:.3}; last update {m:?}");
+    assert!(before < 0.7, "the untrained policy is not already optimal ({before})");
+    assert!(after > 0.95, "greedy action optimal in {after:.3} of contexts");
+    assert_eq!(trainer.version(), 40);
+    assert!(m.approx_kl.unwrap() >= 0.0 && m.clipfrac.unwrap() >= 0.0);
+}
+
+#[test]
+fn a2c_learns_a_contextual_bandit() {
+    let mut trainer = Trainer::new(bandit_config(Algorithm::A2c), &policy(&small(PolicyKind::Mlp, 3), 2)).unwrap();
+    for u in 0..150 {
+        let episodes = bandit_rollout(&trainer, 128, 500 + u);
+        trainer.update(&episodes).unwrap();
+    }
+    let after = greedy_accuracy(trainer.net());
+    eprintln!("A2C bandit: greedy accuracy {after:.3}");
+    assert!(after > 0.9, "greedy action optimal in {after:.3} of contexts");
+}
+
+#[test]
+fn on_policy_updates_leave_out_other_versions() {
+    let mut trainer = Trainer::new(bandit_config(Algorithm::Ppo), &policy(&small(PolicyKind::Mlp, 3), 3)).unwrap();
+    let mut episodes = bandit_rollout(&trainer, 64, 1);
+    for e in episodes.iter_mut().take(10) {
+        e.transitions[0].policy_version = 7;
+    }
+    let m = trainer.update(&episodes).unwrap();
+    assert_eq!((m.decisions, m.stale_decisions), (54, 10));
+    // Now every episode is of version 0, the trainer's is 1: refused, nothing changes.
+    let err = trainer.update(&episodes[10..]).unwrap_err();
+    assert!(err.to_string().contains("current policy version 1"), "{err}");
+    assert_eq!(trainer.version(), 1);
+}
+
+// ---- the chain -------------------------------------------------------------------------------
+
+/// States 0..=3 one-hot in the AV row; state 4 is the goal (terminal, reward 1).
+fn chain_input(s: usize) -> PolicyInput {
+    let mut features = vec![0.0; 2 * 4];
+    features[s] = 1.0;
+    PolicyInput { features, mask: vec![1.0, 0.0], rows_without_prior: 0 }
+}
+
+/// Episodes from random starts, ε-greedy on Q = logits, 8 decisions at most (then a time-out).
+fn chain_rollout(trainer: &Trainer, decisions: usize, seed: u64) -> Vec<Episode> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let eps = trainer.epsilon().unwrap();
+    let mut episodes = Vec::new();
+    let mut n = 0;
+    while n < decisions {
+        let mut s = rng.random_range(0..4usize);
+        let mut transitions = Vec::new();
+        let end = loop {
+            let (logits, values) = forward(trainer.net(), &[chain_input(s)]);
+            let a = if rng.random::<f64>() < eps {
+                rng.random_range(0..3usize)
+            } else {
+                greedy(&probabilities(&logits[0]))
+            };
+            let next = match a {
+                0 => s.saturating_sub(1),
+                1 => s,
+                _ => s + 1,
+            };
+            let reward = f64::from(u8::from(next == 4));
+            transitions.push(transition(chain_input(s), a, &logits[0], values[0], trainer.version(), reward));
+            s = next;
+            if s == 4 {
+                break EpisodeEnd::Terminal;
+            }
+            if transitions.len() == 8 {
+                break EpisodeEnd::Truncated;
+            }
+        };
+        n += transitions.len();
+        let arrived = end == EpisodeEnd::Terminal;
+        episodes.push(Episode { index: episodes.len() as u32, transitions, end, collided: false, arrived });
+    }
+    episodes
+}
+
+fn chain_config() -> TrainerConfig {
+    let mut c = TrainerConfig { algorithm: Algorithm::Dqn, seed: 9, ..Default::default() };
+    c.dqn.learning_rate = 1e-3;
+    c.dqn.learning_starts = 100;
+    c.dqn.epsilon_decay_decisions = 1500;
+    c.dqn.epsilon_end = 0.1;
+    c
+}
+
+#[test]
+fn dqn_learns_a_five_state_chain() {
+    let mut trainer = Trainer::new(chain_config(), &policy(&small(PolicyKind::Mlp, 2), 4)).unwrap();
+    for u in 0..50 {
+        let episodes = chain_rollout(&trainer, 64, 1000 + u);
+        trainer.update(&episodes).unwrap();
+    }
+    let inputs: Vec<PolicyInput> = (0..4).map(chain_input).collect();
+    let (q, _) = forward(trainer.net(), &inputs);
+    eprintln!("DQN chain Q: {q:?}");
+    for (s, row) in q.iter().enumerate() {
+        assert_eq!(greedy(&probabilities(row)), 2, "state {s}: Q {row:?}");
+        let optimum = 0.95f32.powi(3 - s as i32);
+        assert!((row[2] - optimum).abs() < 0.1, "state {s}: Q(right) {} vs {optimum}", row[2]);
+    }
+}
+
+// ---- resume ----------------------------------------------------------------------------------
+
+fn weights(net: &PolicyNet) -> Vec<Vec<f32>> {
+    net.vars.values().map(|v| v.as_tensor().flatten_all().unwrap().to_vec1().unwrap()).collect()
+}
+
+/// `updates` updates of `trainer`, each on a rollout drawn by `rollout(trainer, update index)`.
+fn run(trainer: &mut Trainer, from: u64, to: u64, rollout: &dyn Fn(&Trainer, u64) -> Vec<Episode>) -> Vec<String> {
+    (from..to).map(|u| serde_json::to_string(&trainer.update(&rollout(trainer, u)).unwrap()).unwrap()).collect()
+}
+
+fn resume_equals_uninterrupted(
+    config: TrainerConfig,
+    policy: PolicyFile,
+    rollout: &dyn Fn(&Trainer, u64) -> Vec<Episode>,
+) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut straight = Trainer::new(config.clone(), &policy).unwrap();
+    let metrics = run(&mut straight, 0, 6, rollout);
+
+    let mut first = Trainer::new(config, &policy).unwrap();
+    let mut resumed_metrics = run(&mut first, 0, 3, rollout);
+    let path = dir.path().join("state.safetensors");
+    first.state.save(&path).unwrap();
+    drop(first);
+    let mut resumed = Trainer::from_state(TrainerState::load(&path).unwrap());
+    resumed_metrics.extend(run(&mut resumed, 3, 6, rollout));
+
+    assert_eq!(metrics, resumed_metrics);
+    assert_eq!(weights(straight.net()), weights(resumed.net()), "weights bit for bit");
+    assert_eq!(straight.state.adam.steps, resumed.state.adam.steps);
+    assert_eq!(straight.state.rng, resumed.state.rng);
+}
+
+#[test]
+fn a_resumed_ppo_run_equals_an_uninterrupted_one() {
+    let cfg = bandit_config(Algorithm::Ppo);
+    resume_equals_uninterrupted(cfg, policy(&small(PolicyKind::Attention, 3), 7), &|t, u| bandit_rollout(t, 200, u));
+}
+
+#[test]
+fn a_resumed_dqn_run_equals_an_uninterrupted_one() {
+    let mut cfg = chain_config();
+    cfg.dqn.learning_starts = 50;
+    cfg.dqn.gradient_steps_per_decision = 0.3; // a fractional carry crosses the save
+    resume_equals_uninterrupted(cfg, policy(&small(PolicyKind::Mlp, 2), 8), &|t, u| chain_rollout(t, 40, u));
+}
+
+#[test]
+fn a_damaged_state_file_is_refused_with_its_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("state.safetensors");
+    std::fs::write(&path, b"not a state").unwrap();
+    let e = TrainerState::load(&path).unwrap_err().to_string();
+    assert!(e.contains("state.safetensors") && e.contains("not a safetensors file"), "{e}");
+}

@@ -1,0 +1,265 @@
+//! Bags → episodes: a bag written by the in-process pipeline with the learned planner gives
+//! back exactly the decisions the planner published and the rewards of the steps; bags with
+//! missing topics, wrong types or schemas, or inconsistent rewards are refused, naming them.
+
+use candle_core::{Device, Tensor};
+use socialdrive_bags::{BagWriter, QosProfile, WriterOptions};
+use socialdrive_dpl::DplEncoder;
+use socialdrive_msgs::RosMessage;
+use socialdrive_msgs::msg;
+use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
+use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, run_pipeline};
+use socialdrive_planner::policy::{PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyNet};
+use socialdrive_sim::SimConfig;
+use socialdrive_sim::metrics::EpisodeReport;
+use socialdrive_trainer::{EpisodeEnd, TrainerError, TransitionConfig, read_bag};
+use std::path::{Path, PathBuf};
+
+fn repo(path: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..").join(path)
+}
+
+fn add<M: RosMessage>(w: &mut BagWriter, topic: &str) {
+    w.add_topic::<M>(topic, &QosProfile::reliable(10)).unwrap();
+}
+
+/// What the pipeline published besides the bag.
+struct Published {
+    actions: Vec<msg::HighLevelAction>,
+    steps: Vec<msg::StepOutcome>,
+    reports: Vec<EpisodeReport>,
+}
+
+/// Runs `episodes` episodes with a sampling learned planner (PA-PPO's network, untrained) and
+/// the shipped DPL encoder, writing the trainer's topics; `keep` may alter or drop a message.
+fn pipeline_bag(
+    dir: &Path,
+    sim: &SimConfig,
+    episodes: u32,
+    mut keep: impl FnMut(&mut PipelineMessage) -> bool,
+) -> Published {
+    let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
+    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
+    let policy = PolicyFile { net: PolicyNet::init(&config, 3, &Device::Cpu).unwrap(), version: 4, dpl_weights: None };
+    let learned = LearnedConfig { action_selection: ActionSelection::Sample, seed: 17, ..Default::default() };
+    let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy, learned)));
+    let mut w = BagWriter::create(dir, WriterOptions::default()).unwrap();
+    add::<msg::VehicleStateArray>(&mut w, "/simulator/vehicle_states");
+    add::<msg::HighLevelAction>(&mut w, "/planner/action");
+    add::<msg::StepOutcome>(&mut w, "/simulator/step");
+    add::<msg::HvTrajectoryArray>(&mut w, "/simulator/hv_trajectories");
+    add::<msg::DrivingPriorArray>(&mut w, "/dpl/latents");
+    let mut published = Published { actions: Vec::new(), steps: Vec::new(), reports: Vec::new() };
+    published.reports = run_pipeline(sim.clone(), episodes, &mut planner, Some(&dpl), |mut m| {
+        match &m {
+            PipelineMessage::Action(a) => published.actions.push(a.clone()),
+            PipelineMessage::Step(s) => published.steps.push(s.clone()),
+            _ => {}
+        }
+        if !keep(&mut m) {
+            return;
+        }
+        let (topic, t) = (m.topic(), m.stamp_ns());
+        match &m {
+            PipelineMessage::VehicleStates(x) => w.write(topic, t, x).unwrap(),
+            PipelineMessage::Action(x) => w.write(topic, t, x).unwrap(),
+            PipelineMessage::Step(x) => w.write(topic, t, x).unwrap(),
+            PipelineMessage::HvTrajectories(x) => w.write(topic, t, x).unwrap(),
+            PipelineMessage::Latents(x) => w.write(topic, t, x).unwrap(),
+            _ => {}
+        }
+    })
+    .unwrap();
+    w.finish().unwrap();
+    published
+}
+
+fn sim() -> SimConfig {
+    SimConfig { seed: 21, ..Default::default() }
+}
+
+fn transition_config(sim: &SimConfig, phi: f64) -> TransitionConfig {
+    let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
+    let policy = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
+    TransitionConfig { phi, observation: sim.observation, policy, reward_tolerance: 1e-9 }
+}
+
+#[test]
+fn a_pipeline_bag_gives_the_planners_decisions_and_the_steps_rewards() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    let published = pipeline_bag(&bag, &sim, 3, |_| true);
+    let read = read_bag(&bag, &transition_config(&sim, sim.reward.phi)).unwrap();
+    assert_eq!((read.incomplete_episodes, read.fallback_episodes), (0, 0));
+    assert_eq!(read.episodes.len(), published.reports.len());
+    let transitions: Vec<_> = read.episodes.iter().flat_map(|e| &e.transitions).collect();
+    assert_eq!(transitions.len(), published.actions.len(), "one transition per published decision");
+    assert_eq!(transitions.len(), published.steps.len(), "one step outcome per decision");
+    for ((t, a), s) in transitions.iter().zip(&published.actions).zip(&published.steps) {
+        assert_eq!(t.action, u32::from(a.action));
+        assert_eq!((t.log_prob, t.value, t.probabilities, t.policy_version), (a.log_prob, a.value, a.probabilities, 4));
+        assert_eq!(t.reward, s.r_global, "φ agrees: the recomputed reward is the stored one");
+        assert_eq!((t.r_ego, t.r_coord), (s.r_ego, s.r_coord));
+    }
+    for (e, r) in read.episodes.iter().zip(&published.reports) {
+        assert_eq!(e.len() as u32, r.steps);
+        let terminal = e.collided || e.arrived;
+        assert_eq!(e.end == EpisodeEnd::Terminal, terminal);
+    }
+    // The rebuilt inputs are what the planner saw: the same network gives the published
+    // values and log-probabilities, and the latents were found by stamp.
+    let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
+    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
+    let net = PolicyNet::init(&config, 3, &Device::Cpu).unwrap();
+    let inputs: Vec<&PolicyInput> = transitions.iter().map(|t| &t.input).collect();
+    let batch = PolicyBatch::new(&config, &inputs, &Device::Cpu).unwrap();
+    let actions =
+        Tensor::from_vec(transitions.iter().map(|t| t.action).collect::<Vec<u32>>(), inputs.len(), &Device::Cpu)
+            .unwrap();
+    let (logp, _, value) = net.evaluate(&batch, &actions).unwrap();
+    let (logp, value): (Vec<f32>, Vec<f32>) = (logp.to_vec1().unwrap(), value.to_vec1().unwrap());
+    for (k, t) in transitions.iter().enumerate() {
+        assert!((logp[k] - t.log_prob).abs() < 1e-5, "decision {k}: log-prob {} vs published {}", logp[k], t.log_prob);
+        assert!((value[k] - t.value).abs() < 1e-5, "decision {k}: value {} vs published {}", value[k], t.value);
+    }
+    let with_latents = transitions.iter().filter(|t| t.input.rows_without_prior == 0).count();
+    assert!(
+        with_latents * 10 >= transitions.len() * 9,
+        "{with_latents} of {} decisions had every latent",
+        transitions.len()
+    );
+    eprintln!(
+        "pipeline bag: {} episodes, {} decisions, ends {:?}",
+        read.episodes.len(),
+        transitions.len(),
+        read.episodes.iter().map(|e| e.end).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn another_phi_recomputes_the_reward_from_its_terms() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    pipeline_bag(&bag, &sim, 1, |_| true);
+    let phi = std::f64::consts::FRAC_PI_4;
+    let read = read_bag(&bag, &transition_config(&sim, phi)).unwrap();
+    let t = &read.episodes[0].transitions;
+    assert!(t.iter().all(|t| t.reward == phi.cos() * t.r_ego + phi.sin() * t.r_coord));
+    assert!(t.iter().any(|t| t.r_coord != 0.0), "the check needs some coordination reward");
+}
+
+#[test]
+fn a_stored_reward_that_disagrees_is_refused_naming_its_stamp() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    let mut n = 0;
+    let mut stamp = 0;
+    pipeline_bag(&bag, &sim, 1, |m| {
+        if let PipelineMessage::Step(s) = m {
+            n += 1;
+            if n == 3 {
+                s.r_global += 0.5;
+                stamp = socialdrive_sim::convert::nanos_from_time(&s.header.stamp);
+            }
+        }
+        true
+    });
+    let e = read_bag(&bag, &transition_config(&sim, sim.reward.phi)).unwrap_err();
+    assert!(matches!(e, TrainerError::RewardMismatch { stamp_ns, .. } if stamp_ns == stamp), "{e}");
+    assert!(e.to_string().contains(&stamp.to_string()), "{e}");
+}
+
+#[test]
+fn an_episode_cut_off_by_the_bags_end_is_dropped_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    let mut episodes_done = 0;
+    let mut steps_after = 0;
+    let published = pipeline_bag(&bag, &sim, 2, |m| {
+        // Keep the first episode whole and three steps of the second.
+        if episodes_done >= 1 {
+            if let PipelineMessage::Step(_) = m {
+                steps_after += 1;
+            }
+            return steps_after <= 3;
+        }
+        if let PipelineMessage::Step(s) = m {
+            episodes_done += u32::from(s.done);
+        }
+        true
+    });
+    let read = read_bag(&bag, &transition_config(&sim, sim.reward.phi)).unwrap();
+    assert_eq!(published.reports.len(), 2);
+    assert_eq!((read.episodes.len(), read.incomplete_episodes), (1, 1));
+    assert_eq!(read.episodes[0].len() as u32, published.reports[0].steps);
+}
+
+/// A bag with the trainer's topics as `topics` says: (topic, type name, schema text).
+fn bag_with(dir: &Path, topics: &[(&str, &str, &str)]) -> PathBuf {
+    let bag = dir.join("bag");
+    let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
+    for (topic, type_name, schema) in topics {
+        w.add_raw_topic(topic, type_name, schema, &QosProfile::reliable(10)).unwrap();
+    }
+    w.finish().unwrap();
+    bag
+}
+
+fn good<M: RosMessage>(topic: &'static str) -> (&'static str, &'static str, &'static str) {
+    (topic, M::TYPE_NAME, M::schema_text())
+}
+
+#[test]
+fn bags_with_missing_topics_wrong_types_or_schemas_are_refused_naming_them() {
+    let sim = sim();
+    let config = transition_config(&sim, 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    // No action, no latents.
+    let bag = bag_with(
+        dir.path(),
+        &[good::<msg::VehicleStateArray>("/simulator/vehicle_states"), good::<msg::StepOutcome>("/simulator/step")],
+    );
+    let e = read_bag(&bag, &config).unwrap_err().to_string();
+    assert!(e.contains("`/planner/action` (type `socialdrive_msgs/msg/HighLevelAction`) is missing"), "{e}");
+    assert!(e.contains("`/dpl/latents`"), "{e}");
+    assert!(!e.contains("`/simulator/step`"), "a good topic is not named: {e}");
+
+    // A step topic of another type, and states with another definition.
+    let dir = tempfile::tempdir().unwrap();
+    let bag = bag_with(
+        dir.path(),
+        &[
+            ("/simulator/vehicle_states", msg::VehicleStateArray::TYPE_NAME, "float64 x\n"),
+            good::<msg::HighLevelAction>("/planner/action"),
+            ("/simulator/step", msg::HighLevelAction::TYPE_NAME, msg::HighLevelAction::schema_text()),
+            good::<msg::DrivingPriorArray>("/dpl/latents"),
+        ],
+    );
+    let e = read_bag(&bag, &config).unwrap_err().to_string();
+    assert!(
+        e.contains("`/simulator/step` holds `socialdrive_msgs/msg/HighLevelAction`, the trainer reads `socialdrive_msgs/msg/StepOutcome`"),
+        "{e}"
+    );
+    assert!(e.contains("`/simulator/vehicle_states` (type `socialdrive_msgs/msg/VehicleStateArray`) was recorded with another message definition"), "{e}");
+
+    // Trajectories are needed only by a policy that reads hand-made features.
+    let features = TransitionConfig {
+        policy: PolicyConfig { priors: socialdrive_planner::policy::PriorsKind::Features, ..config.policy.clone() },
+        ..config.clone()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let bag = bag_with(
+        dir.path(),
+        &[
+            good::<msg::VehicleStateArray>("/simulator/vehicle_states"),
+            good::<msg::HighLevelAction>("/planner/action"),
+            good::<msg::StepOutcome>("/simulator/step"),
+        ],
+    );
+    let e = read_bag(&bag, &features).unwrap_err().to_string();
+    assert!(e.contains("`/simulator/hv_trajectories`") && !e.contains("/dpl/latents"), "{e}");
+}

@@ -8,3 +8,5 @@ pub mod policy_spec;
 pub mod render;
 pub mod rollout;
 pub mod run;
+pub mod train;
+pub mod train_plot;

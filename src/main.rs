@@ -179,6 +179,53 @@ enum Command {
         #[command(subcommand)]
         what: DplCommand,
     },
+    /// Train a policy: rollouts to bags, updates from the bags, new weights, again.
+    Train {
+        /// The algorithm: pa-ppo (the paper's), ppo (MLP, no priors), a2c, dqn.
+        #[arg(long, value_enum, default_value = "pa-ppo")]
+        algo: socialdrive::train::Algo,
+        /// Coordination tendency φ [rad] (default: the trainer config's, π/12).
+        #[arg(long)]
+        phi: Option<f64>,
+        /// Train without DPL latents (the ablation).
+        #[arg(long, conflicts_with = "priors")]
+        no_priors: bool,
+        /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
+        #[arg(long)]
+        priors: Option<String>,
+        /// Decision budget (default: the trainer config's, 10^5).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Rollout workers (threads, each its own seed stream).
+        #[arg(long, default_value_t = 2)]
+        workers: u32,
+        /// Seed of the run (initial weights, rollouts, minibatches).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output directory (weights, state, metrics, curves, bags).
+        #[arg(long, short = 'o')]
+        out: std::path::PathBuf,
+        /// Continue the run in --out where it stopped.
+        #[arg(long)]
+        resume: bool,
+        /// DPL weights the latents come from.
+        #[arg(long, default_value = socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS)]
+        dpl_weights: std::path::PathBuf,
+        /// Keep the bags of this many most recent updates (older ones are deleted).
+        #[arg(long, default_value_t = 2)]
+        keep_bags: usize,
+        /// Trainer params file (default: built-in defaults, as config/trainer.yaml).
+        #[arg(long = "trainer-params", value_name = "FILE")]
+        trainer_params: Vec<std::path::PathBuf>,
+        /// Override one trainer parameter, e.g. `-t ppo.epochs:=4`.
+        #[arg(short = 't', long = "trainer-param", value_name = "NAME:=VALUE")]
+        trainer_overrides: Vec<String>,
+        /// Print each update's metrics as JSON lines.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
     /// Policy weights: create an untrained one, or show what a file holds.
     Policy {
         #[command(subcommand)]
@@ -497,6 +544,78 @@ fn real_main() -> Result<std::process::ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{}", socialdrive::bench_planner::format_table(&report));
+            }
+        }
+        Command::Train {
+            algo,
+            phi,
+            no_priors,
+            priors,
+            steps,
+            workers,
+            seed,
+            out,
+            resume,
+            dpl_weights,
+            keep_bags,
+            trainer_params,
+            trainer_overrides,
+            json,
+            params,
+        } => {
+            let sim: SimConfig = params.load("/simulator")?;
+            let overrides = trainer_overrides
+                .iter()
+                .map(|o| {
+                    o.split_once(":=")
+                        .map(|(k, v)| (k.to_owned(), v.to_owned()))
+                        .ok_or_else(|| anyhow::anyhow!("-t `{o}`: expected NAME:=VALUE"))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let base = socialdrive_trainer::TrainerConfig::load(&trainer_params, &overrides)?;
+            let priors = if no_priors {
+                Some(socialdrive_planner::policy::PriorsKind::None)
+            } else {
+                priors
+                    .map(|p| {
+                        serde_json::from_value(serde_json::Value::String(p.clone()))
+                            .map_err(|_| anyhow::anyhow!("--priors `{p}`: one of none, latent, features, latent+features"))
+                    })
+                    .transpose()?
+            };
+            if let Some(p) = phi {
+                anyhow::ensure!((0.0..=std::f64::consts::FRAC_PI_2).contains(&p), "--phi {p}: must be in [0, π/2] [rad]");
+            }
+            let options = socialdrive::train::TrainOptions { algo, priors, phi, steps, workers, seed, out, dpl_weights, keep_bags };
+            let report = socialdrive::train::train(&options, sim, base, resume, |row| {
+                if json {
+                    println!("{}", serde_json::to_string(row).unwrap_or_default());
+                }
+            })?;
+            let t = &report.time;
+            println!(
+                "trained {} decisions in {} updates, {:.1} s wall (rollout {:.1} s, DPL {:.1} s, bag write {:.1} s — worker-seconds; bag read {:.1} s, update {:.1} s); weights v{} in {}",
+                report.decisions,
+                report.updates,
+                report.wall_s,
+                t.rollout,
+                t.dpl,
+                t.bag_write,
+                t.bag_read,
+                t.update,
+                report.final_version,
+                options.out.join(socialdrive::train::POLICY_FILE).display()
+            );
+            if let Some(l) = &report.last {
+                println!(
+                    "last rollout: {} episodes, return {:.2} (R_E {:.2}, R_C {:.2}), success {:.1} %, collisions {:.1} %",
+                    l.episodes,
+                    l.return_global,
+                    l.return_ego,
+                    l.return_coord,
+                    100.0 * l.success_rate,
+                    100.0 * l.collision_rate
+                );
             }
         }
         Command::Policy { what: PolicyCommand::Init { kind, priors, seed, dpl_weights, out } } => {

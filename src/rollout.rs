@@ -20,6 +20,36 @@ fn add<M: RosMessage>(w: &mut BagWriter, topic: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Adds the topics of a recording (`/dpl/latents` too when a DPL encoder runs).
+pub fn add_topics(w: &mut BagWriter, with_latents: bool) -> anyhow::Result<()> {
+    add::<Clock>(w, "/clock")?;
+    add::<msg::VehicleStateArray>(w, "/simulator/vehicle_states")?;
+    add::<msg::ControlCommand>(w, "/planner/control")?;
+    add::<msg::HighLevelAction>(w, "/planner/action")?;
+    add::<msg::StepOutcome>(w, "/simulator/step")?;
+    add::<msg::HvTrajectoryArray>(w, "/simulator/hv_trajectories")?;
+    add::<msg::GroundTruthArray>(w, "/simulator/ground_truth")?;
+    if with_latents {
+        add::<msg::DrivingPriorArray>(w, "/dpl/latents")?;
+    }
+    Ok(())
+}
+
+/// Writes one pipeline message on its topic, log time = stamp.
+pub fn write_message(w: &mut BagWriter, m: &PipelineMessage) -> Result<(), socialdrive_bags::BagError> {
+    let (topic, t) = (m.topic(), m.stamp_ns());
+    match m {
+        PipelineMessage::Clock(x) => w.write(topic, t, x),
+        PipelineMessage::VehicleStates(x) => w.write(topic, t, x),
+        PipelineMessage::Control(x) => w.write(topic, t, x),
+        PipelineMessage::Action(x) => w.write(topic, t, x),
+        PipelineMessage::Step(x) => w.write(topic, t, x),
+        PipelineMessage::HvTrajectories(x) => w.write(topic, t, x),
+        PipelineMessage::GroundTruth(x) => w.write(topic, t, x),
+        PipelineMessage::Latents(x) => w.write(topic, t, x),
+    }
+}
+
 /// Runs `episodes` episodes from `config.seed` and writes them to the bag directory `out`.
 pub fn rollout(
     config: SimConfig,
@@ -30,33 +60,12 @@ pub fn rollout(
     options: WriterOptions,
 ) -> anyhow::Result<(Vec<EpisodeReport>, BagSummary)> {
     let mut w = BagWriter::create(out, options).with_context(|| format!("creating the bag {}", out.display()))?;
-    add::<Clock>(&mut w, "/clock")?;
-    add::<msg::VehicleStateArray>(&mut w, "/simulator/vehicle_states")?;
-    add::<msg::ControlCommand>(&mut w, "/planner/control")?;
-    add::<msg::HighLevelAction>(&mut w, "/planner/action")?;
-    add::<msg::StepOutcome>(&mut w, "/simulator/step")?;
-    add::<msg::HvTrajectoryArray>(&mut w, "/simulator/hv_trajectories")?;
-    add::<msg::GroundTruthArray>(&mut w, "/simulator/ground_truth")?;
-    if dpl.is_some() {
-        add::<msg::DrivingPriorArray>(&mut w, "/dpl/latents")?;
-    }
+    add_topics(&mut w, dpl.is_some())?;
     let mut error = None;
     let reports = run_pipeline(config, episodes, planner, dpl, |m| {
-        if error.is_some() {
-            return;
+        if error.is_none() {
+            error = write_message(&mut w, &m).err();
         }
-        let (topic, t) = (m.topic(), m.stamp_ns());
-        let r = match &m {
-            PipelineMessage::Clock(x) => w.write(topic, t, x),
-            PipelineMessage::VehicleStates(x) => w.write(topic, t, x),
-            PipelineMessage::Control(x) => w.write(topic, t, x),
-            PipelineMessage::Action(x) => w.write(topic, t, x),
-            PipelineMessage::Step(x) => w.write(topic, t, x),
-            PipelineMessage::HvTrajectories(x) => w.write(topic, t, x),
-            PipelineMessage::GroundTruth(x) => w.write(topic, t, x),
-            PipelineMessage::Latents(x) => w.write(topic, t, x),
-        };
-        error = r.err();
     })?;
     if let Some(e) = error {
         return Err(e).context("writing the bag");

@@ -42,7 +42,8 @@ fn glyph(c: char) -> Option<[u8; 5]> {
     })
 }
 
-fn text(pm: &mut Pixmap, s: &str, x: f32, y: f32, px: f32) {
+/// Draws `s` (digits, `.`, `-`, `e`) with the built-in font, `px` pixels per font dot.
+pub fn text(pm: &mut Pixmap, s: &str, x: f32, y: f32, px: f32) {
     let p = paint([40, 40, 40], 255);
     for (i, c) in s.chars().enumerate() {
         let Some(rows) = glyph(c) else { continue };
@@ -59,7 +60,8 @@ fn text(pm: &mut Pixmap, s: &str, x: f32, y: f32, px: f32) {
     }
 }
 
-fn label(v: f64) -> String {
+/// A tick label: 3 decimals, or scientific for very small or large values.
+pub fn label(v: f64) -> String {
     if v != 0.0 && (v.abs() < 0.01 || v.abs() >= 1e4) { format!("{v:.1e}") } else { format!("{v:.3}") }
 }
 

@@ -95,11 +95,23 @@ pub fn run_lockstep(
     run_pipeline(config, episodes, &mut planner, None, sink)
 }
 
+/// Time spent in DPL inference by every pipeline of this process [ns] (for time splits).
+static DPL_NANOS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Seconds spent in DPL inference by every pipeline of this process so far (summed over
+/// threads): take the difference around a run.
+pub fn dpl_seconds() -> f64 {
+    DPL_NANOS.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+}
+
 /// The DPL node's work in-process: latents for a trajectories message (an encoder failure,
 /// which only a broken model can cause, gives no latents: the planner then falls back).
 fn latents_of(dpl: Option<&DplEncoder>, traj: &msg::HvTrajectoryArray) -> Option<msg::DrivingPriorArray> {
     let enc = dpl?;
-    match enc.latents(traj) {
+    let start = std::time::Instant::now();
+    let out = enc.latents(traj);
+    DPL_NANOS.fetch_add(start.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+    match out {
         Ok(l) => Some(l),
         Err(e) => {
             tracing::warn!(error = %e, "DPL encoder failed: no latents for this step");

@@ -1,0 +1,434 @@
+//! `socialdrive train`: collect → train → collect. K rollout workers (threads, each with its
+//! own seed stream) run the in-process pipeline with the current policy and write bags; the
+//! trainer reads the new bags, updates, and writes the next weights atomically; the workers
+//! collect again with them. Training data are bags, the very bags a DDS recording holds.
+//!
+//! Layout of `--out DIR`: `policy.safetensors` (the current weights, replaced atomically after
+//! every update), `trainer_state.bin` (everything `--resume` needs to continue bit for bit),
+//! `metrics.csv` and `curves.png` (one row / point per update), `bags/uNNNNN_wK/` (the rollouts;
+//! only the last `--keep-bags` updates' are kept), `run.json` (the command's settings).
+
+use crate::policy_spec::DEFAULT_DPL_WEIGHTS;
+use anyhow::Context as _;
+use serde::{Deserialize, Serialize};
+use socialdrive_bags::{BagWriter, WriterOptions};
+use socialdrive_dpl::DplEncoder;
+use socialdrive_msgs::msg;
+use socialdrive_planner::eval::training_seed;
+use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
+use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, dpl_seconds, run_episodes};
+use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyKind, PolicyNet, PriorsKind};
+use socialdrive_sim::SimConfig;
+use socialdrive_trainer::{Algorithm, RolloutStats, Trainer, TrainerConfig, TrainerState, TransitionConfig, UpdateMetrics};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The paper's algorithms and baselines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// PPO with the ego-attention network and DPL latents (the paper's method).
+    PaPpo,
+    /// PPO with the MLP over the flat observation and no priors (the paper's PPO baseline).
+    Ppo,
+    /// A2C on PA-PPO's network and inputs.
+    A2c,
+    /// DQN on PA-PPO's network and inputs (its logits are Q-values).
+    Dqn,
+}
+
+impl Algo {
+    pub fn algorithm(self) -> Algorithm {
+        match self {
+            Algo::PaPpo | Algo::Ppo => Algorithm::Ppo,
+            Algo::A2c => Algorithm::A2c,
+            Algo::Dqn => Algorithm::Dqn,
+        }
+    }
+
+    fn network(self) -> (PolicyKind, PriorsKind) {
+        match self {
+            Algo::Ppo => (PolicyKind::Mlp, PriorsKind::None),
+            _ => (PolicyKind::Attention, PriorsKind::Latent),
+        }
+    }
+}
+
+/// What `train` runs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TrainOptions {
+    pub algo: Algo,
+    /// Per-HV priors, overriding the algorithm's (`--no-priors` is `none`).
+    pub priors: Option<PriorsKind>,
+    /// Coordination tendency φ [rad]; `None` keeps the trainer config's.
+    pub phi: Option<f64>,
+    /// Decision budget; `None` keeps the trainer config's.
+    pub steps: Option<u64>,
+    pub workers: u32,
+    pub seed: u64,
+    pub out: PathBuf,
+    pub dpl_weights: PathBuf,
+    /// Updates whose bags are kept (older ones are deleted) [-].
+    pub keep_bags: usize,
+}
+
+/// Wall time spent per part of the loop [s] (worker parts summed over workers, so they can
+/// exceed the wall time with several workers).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimeSplit {
+    /// Rollouts: simulator and planner (the DPL and bag parts excluded), worker-seconds.
+    pub rollout: f64,
+    /// DPL encoder inference, worker-seconds.
+    pub dpl: f64,
+    /// Encoding and writing the bags, worker-seconds.
+    pub bag_write: f64,
+    /// Reading the bags back into transitions.
+    pub bag_read: f64,
+    /// The update itself.
+    pub update: f64,
+    /// Wall time of the whole update cycle.
+    pub wall: f64,
+}
+
+/// One row of `metrics.csv`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub update: u64,
+    pub policy_version: u32,
+    pub decisions_total: u64,
+    #[serde(flatten)]
+    pub rollout: RolloutStats,
+    #[serde(flatten)]
+    pub metrics: UpdateMetrics,
+    #[serde(rename = "charts/SPS")]
+    pub decisions_per_s: f64,
+    #[serde(rename = "time/rollout")]
+    pub t_rollout: f64,
+    #[serde(rename = "time/dpl")]
+    pub t_dpl: f64,
+    #[serde(rename = "time/bag_write")]
+    pub t_bag_write: f64,
+    #[serde(rename = "time/bag_read")]
+    pub t_bag_read: f64,
+    #[serde(rename = "time/update")]
+    pub t_update: f64,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainReport {
+    pub updates: u64,
+    pub decisions: u64,
+    pub wall_s: f64,
+    pub time: TimeSplit,
+    pub final_version: u32,
+    pub last: Option<RolloutStats>,
+}
+
+pub const POLICY_FILE: &str = "policy.safetensors";
+pub const STATE_FILE: &str = "trainer_state.bin";
+
+fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConfig {
+    let (kind, mut priors) = options.algo.network();
+    if let Some(p) = options.priors {
+        priors = p;
+    }
+    let latent_size = dpl.map_or(PolicyConfig::default().latent_size, |d| d.model().config.latent_size);
+    PolicyConfig { kind, priors, latent_size, ..Default::default() }
+}
+
+/// One worker's rollout of at least `quota` decisions into the bag `dir`.
+#[allow(clippy::too_many_arguments)]
+fn collect(
+    sim: &SimConfig,
+    policy: &PolicyFile,
+    dpl: Option<&DplEncoder>,
+    selection: ActionSelection,
+    epsilon: f64,
+    run_seed: u64,
+    worker: u32,
+    update: u64,
+    quota: usize,
+    dir: &Path,
+) -> anyhow::Result<TimeSplit> {
+    let start = Instant::now();
+    let dpl_before = dpl_seconds();
+    let learned = LearnedConfig {
+        action_selection: selection,
+        seed: run_seed ^ (update << 16) ^ u64::from(worker),
+        epsilon,
+        ..Default::default()
+    };
+    let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy.clone(), learned)));
+    let mut w = BagWriter::create(dir, WriterOptions::default()).with_context(|| format!("creating {}", dir.display()))?;
+    crate::rollout::add_topics(&mut w, dpl.is_some())?;
+    // Episode seeds: this run's, this worker's, numbered from the update (below the
+    // evaluation range by construction).
+    let mut seeds = (0u64..).map(|j| training_seed(run_seed, worker, (update << 10) | (j & 0x3FF)));
+    let decisions = std::cell::Cell::new(0usize);
+    let mut write_s = 0.0;
+    let mut error = None;
+    run_episodes(
+        sim.clone(),
+        &mut seeds,
+        &mut planner,
+        dpl,
+        |m| {
+            if error.is_some() {
+                return;
+            }
+            if matches!(m, PipelineMessage::Action(_)) {
+                decisions.set(decisions.get() + 1);
+            }
+            let t = Instant::now();
+            if let Err(e) = crate::rollout::write_message(&mut w, &m) {
+                error = Some(e);
+            }
+            write_s += t.elapsed().as_secs_f64();
+        },
+        |_| decisions.get() < quota,
+    )?;
+    if let Some(e) = error {
+        return Err(e).context("writing a rollout bag");
+    }
+    let t = Instant::now();
+    w.finish()?;
+    write_s += t.elapsed().as_secs_f64();
+    let dpl_s = dpl_seconds() - dpl_before;
+    let total = start.elapsed().as_secs_f64();
+    Ok(TimeSplit { rollout: (total - write_s - dpl_s).max(0.0), dpl: dpl_s, bag_write: write_s, ..Default::default() })
+}
+
+/// The trainer config with the command line's φ, budget and seed applied.
+pub fn trainer_config(base: TrainerConfig, options: &TrainOptions) -> TrainerConfig {
+    let mut c = base;
+    c.algorithm = options.algo.algorithm();
+    if let Some(phi) = options.phi {
+        c.phi = phi;
+    }
+    if let Some(steps) = options.steps {
+        c.total_decisions = steps;
+    }
+    c.seed = options.seed;
+    c
+}
+
+/// Runs (or, with `resume`, continues) a training run; `on_update` sees every row.
+pub fn train(
+    options: &TrainOptions,
+    sim: SimConfig,
+    base: TrainerConfig,
+    resume: bool,
+    mut on_update: impl FnMut(&Row),
+) -> anyhow::Result<TrainReport> {
+    anyhow::ensure!(options.workers > 0, "--workers must be > 0");
+    std::fs::create_dir_all(options.out.join("bags"))
+        .with_context(|| format!("creating the output directory {}", options.out.display()))?;
+    let state_path = options.out.join(STATE_FILE);
+    let policy_path = options.out.join(POLICY_FILE);
+    let mut trainer = if resume {
+        let state = TrainerState::load(&state_path)
+            .with_context(|| format!("--resume: reading {}", state_path.display()))?;
+        Trainer::from_state(state)
+    } else {
+        anyhow::ensure!(
+            !state_path.exists(),
+            "{} holds a run already: pass --resume to continue it, or choose another --out",
+            options.out.display()
+        );
+        let config = trainer_config(base, options);
+        let probe = if policy_config(options, None).priors.uses_latent() {
+            Some(DplEncoder::from_checkpoint(&options.dpl_weights).with_context(|| format!("loading the DPL weights {}", options.dpl_weights.display()))?)
+        } else {
+            None
+        };
+        let pc = policy_config(options, probe.as_ref());
+        let net = PolicyNet::init(&pc, options.seed, &candle_core::Device::Cpu)?;
+        let trainer = Trainer::new(config, &PolicyFile { net, version: 0, dpl_weights: None })?;
+        std::fs::write(options.out.join("run.json"), serde_json::to_string_pretty(options)?)?;
+        trainer
+    };
+    let pc = trainer.net().config.clone();
+    let uses_latents = pc.priors.uses_latent();
+    let dpl_name = uses_latents.then(|| options.dpl_weights.display().to_string());
+    let load_dpl = || -> anyhow::Result<Option<DplEncoder>> {
+        Ok(if uses_latents {
+            Some(DplEncoder::from_checkpoint(&options.dpl_weights).with_context(|| format!("loading the DPL weights {}", options.dpl_weights.display()))?)
+        } else {
+            None
+        })
+    };
+    // The stored R_global then equals the trainer's.
+    let mut sim = sim;
+    sim.reward.phi = trainer.config().phi;
+    let transitions = TransitionConfig::new(trainer.config(), &pc, &sim);
+    let selection = match trainer.config().algorithm {
+        Algorithm::Dqn => ActionSelection::EpsilonGreedy,
+        _ => ActionSelection::Sample,
+    };
+    let dpls: Vec<Option<DplEncoder>> = (0..options.workers).map(|_| load_dpl()).collect::<anyhow::Result<_>>()?;
+    let csv_path = options.out.join("metrics.csv");
+    let mut rows: Vec<serde_json::Value> = read_rows(&csv_path);
+    let run_start = Instant::now();
+    let mut total = TimeSplit::default();
+    let mut last = None;
+    let budget = trainer.config().total_decisions;
+    let bar = indicatif::ProgressBar::new(budget);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} decisions  {per_sec}  ETA {eta}  {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_position(trainer.state.decisions);
+    while !trainer.finished() {
+        let cycle = Instant::now();
+        let update = trainer.state.updates;
+        let policy = trainer.policy_file(dpl_name.clone())?;
+        policy.save(&policy_path)?;
+        let quota = trainer.config().rollout_decisions().div_ceil(options.workers as usize);
+        let epsilon = trainer.epsilon().unwrap_or(0.0);
+        let dirs: Vec<PathBuf> =
+            (0..options.workers).map(|k| options.out.join("bags").join(format!("u{update:05}_w{k}"))).collect();
+        for d in &dirs {
+            if d.exists() {
+                std::fs::remove_dir_all(d)?; // a resumed run redoes the interrupted rollout
+            }
+        }
+        let splits: Vec<anyhow::Result<TimeSplit>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..options.workers)
+                .map(|k| {
+                    let (sim, policy, dpl, dir) = (&sim, &policy, dpls[k as usize].as_ref(), &dirs[k as usize]);
+                    s.spawn(move || collect(sim, policy, dpl, selection, epsilon, options.seed, k, update, quota, dir))
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a rollout worker panicked")))).collect()
+        });
+        let mut split = TimeSplit::default();
+        for s in splits {
+            let s = s?;
+            split.rollout += s.rollout;
+            split.dpl += s.dpl;
+            split.bag_write += s.bag_write;
+        }
+        let t = Instant::now();
+        let mut episodes = Vec::new();
+        for d in &dirs {
+            let got = socialdrive_trainer::read_bag(d, &transitions).with_context(|| format!("reading {}", d.display()))?;
+            episodes.extend(got.episodes);
+        }
+        split.bag_read = t.elapsed().as_secs_f64();
+        let stats = RolloutStats::of(&episodes);
+        let t = Instant::now();
+        let metrics = trainer.update(&episodes)?;
+        split.update = t.elapsed().as_secs_f64();
+        trainer.policy_file(dpl_name.clone())?.save(&policy_path)?;
+        trainer.state.save(&state_path)?;
+        split.wall = cycle.elapsed().as_secs_f64();
+        for (k, v) in [(&mut total.rollout, split.rollout), (&mut total.dpl, split.dpl), (&mut total.bag_write, split.bag_write), (&mut total.bag_read, split.bag_read), (&mut total.update, split.update), (&mut total.wall, split.wall)] {
+            *k += v;
+        }
+        let row = Row {
+            update: trainer.state.updates,
+            policy_version: trainer.version(),
+            decisions_total: trainer.state.decisions,
+            decisions_per_s: metrics.decisions as f64 / split.wall.max(1e-9),
+            rollout: stats.clone(),
+            metrics,
+            t_rollout: split.rollout,
+            t_dpl: split.dpl,
+            t_bag_write: split.bag_write,
+            t_bag_read: split.bag_read,
+            t_update: split.update,
+        };
+        rows.push(serde_json::to_value(&row)?);
+        write_rows(&csv_path, &rows)?;
+        crate::train_plot::plot_curves(&rows, &options.out.join("curves.png"))?;
+        prune_bags(&options.out.join("bags"), options.keep_bags, trainer.state.updates)?;
+        bar.set_position(trainer.state.decisions.min(budget));
+        bar.set_message(format!("R {:.2}  success {:.0} %", stats.return_global, 100.0 * stats.success_rate));
+        on_update(&row);
+        last = Some(stats);
+    }
+    bar.finish_and_clear();
+    Ok(TrainReport {
+        updates: trainer.state.updates,
+        decisions: trainer.state.decisions,
+        wall_s: run_start.elapsed().as_secs_f64(),
+        time: total,
+        final_version: trainer.version(),
+        last,
+    })
+}
+
+/// Deletes the bag folders of updates older than the last `keep`.
+fn prune_bags(dir: &Path, keep: usize, updates: u64) -> anyhow::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if let Some(u) = name.strip_prefix('u').and_then(|s| s.split('_').next()).and_then(|s| s.parse::<u64>().ok())
+            && u + (keep as u64) < updates
+        {
+            std::fs::remove_dir_all(entry.path())?;
+        }
+    }
+    Ok(())
+}
+
+/// The flat columns of the rows, in first-seen order.
+fn columns(rows: &[serde_json::Value]) -> Vec<String> {
+    let mut cols: Vec<String> = Vec::new();
+    for r in rows {
+        if let Some(o) = r.as_object() {
+            for k in o.keys() {
+                if !cols.contains(k) {
+                    cols.push(k.clone());
+                }
+            }
+        }
+    }
+    cols
+}
+
+fn write_rows(path: &Path, rows: &[serde_json::Value]) -> anyhow::Result<()> {
+    let cols = columns(rows);
+    let mut s = cols.join(",") + "\n";
+    for r in rows {
+        let line: Vec<String> = cols
+            .iter()
+            .map(|c| match r.get(c) {
+                Some(serde_json::Value::Null) | None => String::new(),
+                Some(v) => v.to_string(),
+            })
+            .collect();
+        s += &(line.join(",") + "\n");
+    }
+    let tmp = path.with_extension("csv.tmp");
+    std::fs::write(&tmp, s)?;
+    std::fs::rename(&tmp, path)?;
+    Ok(())
+}
+
+/// Rows of an existing `metrics.csv` (for a resumed run), as JSON values.
+pub fn read_rows(path: &Path) -> Vec<serde_json::Value> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Vec::new() };
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else { return Vec::new() };
+    let cols: Vec<&str> = header.split(',').collect();
+    lines
+        .map(|l| {
+            let mut o = serde_json::Map::new();
+            for (c, v) in cols.iter().zip(l.split(',')) {
+                let value = if v.is_empty() { serde_json::Value::Null } else { serde_json::from_str(v).unwrap_or(serde_json::Value::Null) };
+                o.insert((*c).to_owned(), value);
+            }
+            serde_json::Value::Object(o)
+        })
+        .collect()
+}
+
+/// Default DPL weights for `train`.
+pub fn default_dpl_weights() -> PathBuf {
+    PathBuf::from(DEFAULT_DPL_WEIGHTS)
+}
+
+/// The topics a training bag needs for `msg` types (re-exported for tests).
+pub type Action = msg::HighLevelAction;

@@ -1,0 +1,87 @@
+//! `curves.png` of a training run: one panel per figure (return R_global, R_E and R_C; success
+//! and collision rate; approx-KL; entropy; explained variance; decisions/s) against the
+//! decisions trained on, drawn with tiny-skia. Each panel's y-range is printed at its left
+//! edge (bottom and top); the numbers themselves are in `metrics.csv`.
+
+use socialdrive_dpl::plot::{label, text};
+use std::path::Path;
+use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Stroke, Transform};
+
+const PANEL_W: f32 = 420.0;
+const PANEL_H: f32 = 220.0;
+const COLS: usize = 2;
+const PAD: f32 = 50.0;
+
+/// Panels: title-less groups of (column, colour) drawn together.
+const PANELS: &[&[(&str, [u8; 3])]] = &[
+    &[("charts/return_global", [31, 119, 180]), ("charts/return_ego", [44, 160, 44]), ("charts/return_coord", [255, 127, 14])],
+    &[("charts/success_rate", [44, 160, 44]), ("charts/collision_rate", [214, 39, 40])],
+    &[("losses/approx_kl", [148, 103, 189])],
+    &[("losses/entropy", [140, 86, 75])],
+    &[("losses/explained_variance", [23, 190, 207])],
+    &[("charts/SPS", [127, 127, 127])],
+];
+
+fn paint(rgb: [u8; 3]) -> Paint<'static> {
+    let mut p = Paint::default();
+    p.set_color(Color::from_rgba8(rgb[0], rgb[1], rgb[2], 255));
+    p.anti_alias = true;
+    p
+}
+
+/// Writes the curves of `rows` (the rows of `metrics.csv`) to `path`.
+pub fn plot_curves(rows: &[serde_json::Value], path: &Path) -> anyhow::Result<()> {
+    let rows_n = PANELS.len().div_ceil(COLS);
+    let (w, h) = ((PANEL_W + PAD) * COLS as f32 + PAD, (PANEL_H + PAD) * rows_n as f32 + PAD);
+    let mut pm = Pixmap::new(w as u32, h as u32).ok_or_else(|| anyhow::anyhow!("cannot allocate the plot"))?;
+    pm.fill(Color::WHITE);
+    let x: Vec<f64> = rows.iter().map(|r| r.get("decisions_total").and_then(|v| v.as_f64()).unwrap_or(0.0)).collect();
+    let (x0, x1) = (0.0, x.iter().copied().fold(1.0, f64::max));
+    for (i, panel) in PANELS.iter().enumerate() {
+        let (ox, oy) = (PAD + (i % COLS) as f32 * (PANEL_W + PAD), PAD / 2.0 + (i / COLS) as f32 * (PANEL_H + PAD));
+        let series: Vec<(Vec<Option<f64>>, [u8; 3])> = panel
+            .iter()
+            .map(|(col, rgb)| (rows.iter().map(|r| r.get(*col).and_then(|v| v.as_f64()).filter(|v| v.is_finite())).collect(), *rgb))
+            .collect();
+        let all: Vec<f64> = series.iter().flat_map(|(s, _)| s.iter().flatten().copied()).collect();
+        let (mut y0, mut y1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+        if !y0.is_finite() {
+            (y0, y1) = (0.0, 1.0);
+        }
+        if (y1 - y0).abs() < 1e-12 {
+            y1 = y0 + 1.0;
+        }
+        let map = |xv: f64, yv: f64| {
+            (ox + ((xv - x0) / (x1 - x0)) as f32 * PANEL_W, oy + PANEL_H - ((yv - y0) / (y1 - y0)) as f32 * PANEL_H)
+        };
+        let mut frame = PathBuilder::new();
+        frame.move_to(ox, oy);
+        frame.line_to(ox, oy + PANEL_H);
+        frame.line_to(ox + PANEL_W, oy + PANEL_H);
+        if let Some(p) = frame.finish() {
+            pm.stroke_path(&p, &paint([0, 0, 0]), &Stroke::default(), Transform::identity(), None);
+        }
+        text(&mut pm, &label(y1), ox - PAD + 2.0, oy, 2.0);
+        text(&mut pm, &label(y0), ox - PAD + 2.0, oy + PANEL_H - 10.0, 2.0);
+        text(&mut pm, &label(x1), ox + PANEL_W - 40.0, oy + PANEL_H + 6.0, 2.0);
+        for (s, rgb) in &series {
+            let mut pb = PathBuilder::new();
+            let mut started = false;
+            for (xv, yv) in x.iter().zip(s) {
+                let Some(yv) = yv else { continue };
+                let (px, py) = map(*xv, *yv);
+                if started {
+                    pb.line_to(px, py);
+                } else {
+                    pb.move_to(px, py);
+                    started = true;
+                }
+            }
+            if let Some(p) = pb.finish() {
+                let stroke = Stroke { width: 2.0, ..Default::default() };
+                pm.stroke_path(&p, &paint(*rgb), &stroke, Transform::identity(), None);
+            }
+        }
+    }
+    pm.save_png(path).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+}

@@ -316,7 +316,8 @@ pub fn read_bag(bag_dir: &Path, config: &TransitionConfig) -> Result<BagEpisodes
             }
         }
     }
-    if current.is_some() {
+    // An episode still open, or one whose first decisions came before any of its steps.
+    if current.is_some() || actions.peek().is_some() {
         out.incomplete_episodes += 1;
     }
     Ok(out)

@@ -90,7 +90,10 @@ fn a_pipeline_bag_gives_the_planners_decisions_and_the_steps_rewards() {
     let bag = dir.path().join("bag");
     let sim = sim();
     let published = pipeline_bag(&bag, &sim, 3, |_| true);
-    let read = read_bag(&bag, &transition_config(&sim, sim.reward.phi)).unwrap();
+    let tc = transition_config(&sim, sim.reward.phi);
+    let started = std::time::Instant::now();
+    let read = read_bag(&bag, &tc).unwrap();
+    let read_s = started.elapsed().as_secs_f64();
     assert_eq!((read.incomplete_episodes, read.fallback_episodes), (0, 0));
     assert_eq!(read.episodes.len(), published.reports.len());
     let transitions: Vec<_> = read.episodes.iter().flat_map(|e| &e.transitions).collect();
@@ -130,7 +133,7 @@ fn a_pipeline_bag_gives_the_planners_decisions_and_the_steps_rewards() {
         transitions.len()
     );
     eprintln!(
-        "pipeline bag: {} episodes, {} decisions, ends {:?}",
+        "pipeline bag: {} episodes, {} decisions read in {read_s:.3} s, ends {:?}",
         read.episodes.len(),
         transitions.len(),
         read.episodes.iter().map(|e| e.end).collect::<Vec<_>>()
@@ -262,4 +265,36 @@ fn bags_with_missing_topics_wrong_types_or_schemas_are_refused_naming_them() {
     );
     let e = read_bag(&bag, &features).unwrap_err().to_string();
     assert!(e.contains("`/simulator/hv_trajectories`") && !e.contains("/dpl/latents"), "{e}");
+}
+
+#[test]
+fn a_ppo_update_from_a_pipeline_bag_makes_the_next_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    pipeline_bag(&bag, &sim, 2, |_| true);
+    let tc = transition_config(&sim, std::f64::consts::PI / 12.0);
+    let episodes = socialdrive_trainer::bags_to_episodes(&bag, &tc).unwrap();
+    // The policy the bag was collected with (version 4).
+    let policy =
+        PolicyFile { net: PolicyNet::init(&tc.policy, 3, &Device::Cpu).unwrap(), version: 4, dpl_weights: None };
+    let mut trainer =
+        socialdrive_trainer::Trainer::new(socialdrive_trainer::TrainerConfig::default(), &policy).unwrap();
+    let m = trainer.update(&episodes).unwrap();
+    assert_eq!((m.policy_version, m.stale_decisions), (5, 0));
+    assert_eq!(m.decisions, episodes.iter().map(|e| e.len()).sum::<usize>());
+    for x in [m.policy_loss, m.value_loss, m.entropy, m.approx_kl, m.clipfrac, m.explained_variance, m.grad_norm] {
+        assert!(x.unwrap().is_finite(), "{m:?}");
+    }
+    // The new weights are a policy file of version 5 that differs from the behaviour policy.
+    let path = dir.path().join("policy.safetensors");
+    trainer.policy_file(None).unwrap().save(&path).unwrap();
+    let next = PolicyFile::load(&path, &Device::Cpu).unwrap();
+    assert_eq!(next.version, 5);
+    let w = |n: &PolicyNet| n.vars["pi.out.weight"].as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    assert_ne!(w(&next.net), w(&policy.net), "training changed the weights");
+    // The behaviour policy's own weights were not touched by training.
+    assert_eq!(w(&policy.net), w(&PolicyNet::init(&tc.policy, 3, &Device::Cpu).unwrap()));
+    // Its data are now stale for the trainer.
+    assert!(matches!(trainer.update(&episodes), Err(TrainerError::NoCurrentData { version: 5, .. })));
 }

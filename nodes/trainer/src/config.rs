@@ -45,7 +45,8 @@ impl Algorithm {
 /// `rollout_decisions` = 1024 decisions (whole episodes, so in practice a little more), close
 /// to 30 episodes of the typical length, split into minibatches of 64 for 4 epochs: 64 Adam
 /// steps per update, ~98 updates and ~6 250 steps in a 10⁵-decision run. Minibatches of 64 cost
-/// the least per sample in candle on this CPU (see the project's candle notes).
+/// the least per sample in candle on this 2-core CPU (the project's candle measurements: a
+/// PPO minibatch step takes ~6 ms at 64 and ~37 ms at 256, i.e. ~40 % less per sample at 64).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PpoConfig {

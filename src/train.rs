@@ -227,8 +227,12 @@ pub fn train(
     let state_path = options.out.join(STATE_FILE);
     let policy_path = options.out.join(POLICY_FILE);
     let mut trainer = if resume {
-        let state = TrainerState::load(&state_path)
+        let mut state = TrainerState::load(&state_path)
             .with_context(|| format!("--resume: reading {}", state_path.display()))?;
+        // The budget is the one setting a resumed run may change (to extend it).
+        if let Some(steps) = options.steps {
+            state.config.total_decisions = steps;
+        }
         Trainer::from_state(state)
     } else {
         anyhow::ensure!(
@@ -269,6 +273,7 @@ pub fn train(
     let dpls: Vec<Option<DplEncoder>> = (0..options.workers).map(|_| load_dpl()).collect::<anyhow::Result<_>>()?;
     let csv_path = options.out.join("metrics.csv");
     let mut rows: Vec<serde_json::Value> = read_rows(&csv_path);
+    let mut csv = CsvLog::open(&csv_path, resume)?;
     let run_start = Instant::now();
     let mut total = TimeSplit::default();
     let mut last = None;
@@ -339,8 +344,9 @@ pub fn train(
             t_bag_read: split.bag_read,
             t_update: split.update,
         };
-        rows.push(serde_json::to_value(&row)?);
-        write_rows(&csv_path, &rows)?;
+        let value = serde_json::to_value(&row)?;
+        csv.append(&value)?;
+        rows.push(value);
         crate::train_plot::plot_curves(&rows, &options.out.join("curves.png"))?;
         prune_bags(&options.out.join("bags"), options.keep_bags, trainer.state.updates)?;
         bar.set_position(trainer.state.decisions.min(budget));
@@ -373,38 +379,51 @@ fn prune_bags(dir: &Path, keep: usize, updates: u64) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The flat columns of the rows, in first-seen order.
-fn columns(rows: &[serde_json::Value]) -> Vec<String> {
-    let mut cols: Vec<String> = Vec::new();
-    for r in rows {
-        if let Some(o) = r.as_object() {
-            for k in o.keys() {
-                if !cols.contains(k) {
-                    cols.push(k.clone());
-                }
-            }
-        }
-    }
-    cols
+/// `metrics.csv`, appended one row per update (a resumed run keeps the rows already written,
+/// byte for byte).
+struct CsvLog {
+    file: std::fs::File,
+    columns: Option<Vec<String>>,
 }
 
-fn write_rows(path: &Path, rows: &[serde_json::Value]) -> anyhow::Result<()> {
-    let cols = columns(rows);
-    let mut s = cols.join(",") + "\n";
-    for r in rows {
+impl CsvLog {
+    fn open(path: &Path, resume: bool) -> anyhow::Result<Self> {
+        let existing = if resume { std::fs::read_to_string(path).ok() } else { None };
+        let columns = existing
+            .as_deref()
+            .and_then(|t| t.lines().next())
+            .filter(|h| !h.is_empty())
+            .map(|h| h.split(',').map(str::to_owned).collect());
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(resume)
+            .write(true)
+            .truncate(!resume)
+            .open(path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        Ok(CsvLog { file, columns })
+    }
+
+    fn append(&mut self, row: &serde_json::Value) -> anyhow::Result<()> {
+        use std::io::Write as _;
+        let object = row.as_object().ok_or_else(|| anyhow::anyhow!("a metrics row is not an object"))?;
+        if self.columns.is_none() {
+            let cols: Vec<String> = object.keys().cloned().collect();
+            writeln!(self.file, "{}", cols.join(","))?;
+            self.columns = Some(cols);
+        }
+        let cols = self.columns.as_ref().expect("set above");
         let line: Vec<String> = cols
             .iter()
-            .map(|c| match r.get(c) {
+            .map(|c| match object.get(c) {
                 Some(serde_json::Value::Null) | None => String::new(),
                 Some(v) => v.to_string(),
             })
             .collect();
-        s += &(line.join(",") + "\n");
+        writeln!(self.file, "{}", line.join(","))?;
+        self.file.flush()?;
+        Ok(())
     }
-    let tmp = path.with_extension("csv.tmp");
-    std::fs::write(&tmp, s)?;
-    std::fs::rename(&tmp, path)?;
-    Ok(())
 }
 
 /// Rows of an existing `metrics.csv` (for a resumed run), as JSON values.

@@ -95,13 +95,15 @@ pub fn run_lockstep(
     run_pipeline(config, episodes, &mut planner, None, sink)
 }
 
-/// Time spent in DPL inference by every pipeline of this process [ns] (for time splits).
-static DPL_NANOS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+thread_local! {
+    /// Time this thread's pipelines spent in DPL inference [ns] (for time splits).
+    static DPL_NANOS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
 
-/// Seconds spent in DPL inference by every pipeline of this process so far (summed over
-/// threads): take the difference around a run.
+/// Seconds this thread's pipelines have spent in DPL inference so far: take the difference
+/// around a run.
 pub fn dpl_seconds() -> f64 {
-    DPL_NANOS.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+    DPL_NANOS.with(|n| n.get()) as f64 * 1e-9
 }
 
 /// The DPL node's work in-process: latents for a trajectories message (an encoder failure,
@@ -110,7 +112,7 @@ fn latents_of(dpl: Option<&DplEncoder>, traj: &msg::HvTrajectoryArray) -> Option
     let enc = dpl?;
     let start = std::time::Instant::now();
     let out = enc.latents(traj);
-    DPL_NANOS.fetch_add(start.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+    DPL_NANOS.with(|n| n.set(n.get() + start.elapsed().as_nanos() as u64));
     match out {
         Ok(l) => Some(l),
         Err(e) => {

@@ -1,0 +1,82 @@
+//! `socialdrive train` as a user runs it: a short run writes weights, state, metrics and curves;
+//! a run stopped and resumed ends bit for bit where an uninterrupted one does; bad flags are
+//! refused by name.
+
+use std::path::Path;
+use std::process::Command;
+
+fn train(out: &Path, steps: u64, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_socialdrive"))
+        .args(["train", "--algo", "pa-ppo", "--workers", "1", "--seed", "3", "--steps", &steps.to_string()])
+        .args(["-t", "ppo.rollout_decisions:=150", "-t", "ppo.epochs:=2", "-o"])
+        .arg(out)
+        .args(extra)
+        .env("RAYON_NUM_THREADS", "1")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+/// metrics.csv without the wall-time columns.
+fn metrics(out: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> =
+        (0..header.len()).filter(|&i| !header[i].starts_with("time/") && header[i] != "charts/SPS").collect();
+    lines.map(|l| { let f: Vec<&str> = l.split(',').collect(); keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",") }).collect()
+}
+
+#[test]
+fn a_resumed_run_equals_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    let out = train(&whole, 300, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let first = train(&parts, 150, &[]);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    // Without --resume the run directory is not overwritten.
+    let again = train(&parts, 300, &[]);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"), "{}", String::from_utf8_lossy(&again.stderr));
+    let rest = train(&parts, 300, &["--resume"]);
+    assert!(rest.status.success(), "{}", String::from_utf8_lossy(&rest.stderr));
+    let load = |d: &Path| socialdrive_planner::policy::PolicyFile::load(&d.join("policy.safetensors"), &candle_core::Device::Cpu).unwrap();
+    let (pa, pb) = (load(&whole), load(&parts));
+    let values = |p: &socialdrive_planner::policy::PolicyFile| -> Vec<(String, Vec<u32>)> {
+        p.net.vars.iter().map(|(k, v)| (k.clone(), v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().map(|x| x.to_bits()).collect())).collect()
+    };
+    let (a, b) = (values(&pa), values(&pb));
+    assert_eq!((pa.version, &pa.net.config), (pb.version, &pb.net.config));
+    let (ma, mb) = (metrics(&whole), metrics(&parts));
+    assert_eq!(ma.len(), 2, "two updates of 150 decisions");
+    assert_eq!(ma, mb);
+    assert!(a == b, "the weights after the resumed run equal the uninterrupted run's, bit for bit");
+    for f in ["trainer_state.bin", "curves.png", "run.json"] {
+        assert!(whole.join(f).is_file(), "{f}");
+    }
+    let policy = socialdrive_planner::policy::PolicyFile::load(&whole.join("policy.safetensors"), &candle_core::Device::Cpu).unwrap();
+    assert_eq!(policy.version, 2);
+    assert_eq!(policy.net.config.priors, socialdrive_planner::policy::PriorsKind::Latent);
+    // The training changed the weights: version 0 (the seed's initialisation) differs.
+    let init = socialdrive_planner::policy::PolicyNet::init(&policy.net.config, 3, &candle_core::Device::Cpu).unwrap();
+    let w = |n: &socialdrive_planner::policy::PolicyNet| n.vars["pi.out.weight"].as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    assert_ne!(w(&init), w(&policy.net));
+}
+
+#[test]
+fn bad_train_flags_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for (args, needle) in [
+        (&["--phi", "2"][..], "--phi 2"),
+        (&["-t", "ppo.epochs:=0"][..], "ppo.epochs"),
+        (&["-t", "nonsense"][..], "nonsense"),
+        (&["--priors", "magic"][..], "--priors `magic`"),
+    ] {
+        let out = train(&dir.path().join("x"), 100, args);
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}

@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/HvTrajectoryArray.msg"
   "msg/Position2D.msg"
   "msg/StepOutcome.msg"
+  "msg/TrainerStatus.msg"
   "msg/VehicleState.msg"
   "msg/VehicleStateArray.msg"
   DEPENDENCIES builtin_interfaces std_msgs

@@ -135,6 +135,12 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// The trainer as a ROS 2 node: trains on each finished bag in a folder, writes weights
+    /// planners hot-reload: `socialdrive trainer --ros-args -p node.bag_dir:=DIR ...`.
+    Trainer {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// The rule-based planner as a ROS 2 node: `socialdrive planner --ros-args ...`.
     Planner {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -375,7 +381,10 @@ fn real_main() -> Result<std::process::ExitCode> {
     // Nodes set up their own logging from `--ros-args --log-level`.
     if !matches!(
         cli.command,
-        Command::Simulator { .. } | Command::Planner { .. } | Command::Dpl { what: DplCommand::Node { .. } }
+        Command::Simulator { .. }
+            | Command::Planner { .. }
+            | Command::Trainer { .. }
+            | Command::Dpl { what: DplCommand::Node { .. } }
     ) {
         tracing_subscriber::fmt()
             .with_env_filter(
@@ -390,6 +399,7 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Record { args } => socialdrive_ros::record_command(&args)?,
         Command::Play { args } => socialdrive_ros::play_command(&args)?,
         Command::Planner { args } => socialdrive_ros::run_planner_node(&args)?,
+        Command::Trainer { args } => socialdrive_ros::run_trainer_node(&args)?,
         Command::Launch { policy, dpl_weights, episodes, seed, no_netns, json, record, no_record, real_time_factor, ros_args } => {
             let (ros, rest) = socialdrive_ros::parse_ros_args(&ros_args)?;
             anyhow::ensure!(

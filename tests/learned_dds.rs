@@ -76,7 +76,7 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     let config = SimConfig { seed: 4, ..Default::default() };
     let policy = PolicyFile::load(&weights, &Device::Cpu).unwrap();
     let learned = LearnedConfig { action_selection: ActionSelection::Sample, seed: 5, ..Default::default() };
-    let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy, learned)));
+    let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy, learned.clone())));
     let dpl = DplEncoder::from_checkpoint(&dpl_weights()).unwrap();
     let (mut actions, mut latents, mut steps, mut control) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     run_pipeline(config, 2, &mut planner, Some(&dpl), |m| match m {
@@ -95,6 +95,23 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     assert_same("/dpl/latents", &topic(&bag, "/dpl/latents"), &latents);
     assert_same("/simulator/step", &topic(&bag, "/simulator/step"), &steps);
     assert_same("/planner/control", &dedup(topic(&bag, "/planner/control")), &control);
+
+    // The trainer reads the same transitions from the DDS recording as from an in-process bag.
+    let policy = PolicyFile::load(&weights, &Device::Cpu).unwrap();
+    let config = SimConfig { seed: 4, ..Default::default() };
+    let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy.clone(), learned)));
+    let in_process = dir.path().join("in_process");
+    socialdrive::rollout::rollout(config.clone(), 2, &mut planner, Some(&dpl), &in_process, Default::default()).unwrap();
+    let tc = socialdrive_trainer::TransitionConfig::new(
+        &socialdrive_trainer::TrainerConfig { phi: 0.0, ..Default::default() },
+        &policy.net.config,
+        &config,
+    );
+    let a = socialdrive_trainer::read_bag(&bag_dir, &tc).unwrap();
+    let b = socialdrive_trainer::read_bag(&in_process, &tc).unwrap();
+    assert_eq!(a.episodes.len(), 2);
+    assert_eq!((a.incomplete_episodes, a.fallback_episodes), (0, 0));
+    assert_eq!(a.episodes, b.episodes, "DDS recording and in-process bag give identical transitions");
 }
 
 #[test]
@@ -128,4 +145,64 @@ fn the_planner_node_loads_a_new_weights_version_between_decisions() {
     assert!(first_v2 > 0, "version 1 drove first: {versions:?}");
     assert!(versions[first_v2..].iter().all(|v| *v == 2), "no return to the old weights: {versions:?}");
     assert!(versions[..first_v2].iter().all(|v| *v == 1));
+}
+
+#[test]
+fn the_trainer_node_trains_on_recorded_bags_and_the_planner_drives_the_new_version() {
+    if in_loopback_netns("the_trainer_node_trains_on_recorded_bags_and_the_planner_drives_the_new_version") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let initial = policy_file(dir.path(), 0, 31);
+    let (bags, live) = (dir.path().join("bags"), dir.path().join("live/policy.safetensors"));
+    std::fs::create_dir_all(&bags).unwrap();
+    let mut args = RosArgs::default();
+    for (k, v) in [
+        ("node.bag_dir", bags.display().to_string()),
+        ("node.weights", live.display().to_string()),
+        ("node.initial_weights", initial.display().to_string()),
+        ("node.state", dir.path().join("live/state.bin").display().to_string()),
+        ("node.poll_period", "0.1".into()),
+        ("ppo.epochs", "1".into()),
+    ] {
+        args.param_overrides.push((k.into(), v));
+    }
+    // A listener for the trainer's status.
+    let context = socialdrive_ros::ContextConfig::from_env().unwrap().create().unwrap();
+    let mut listener = socialdrive_ros::RosNode::new(&context, "status_listener", &RosArgs::default()).unwrap();
+    let status = listener.subscription::<msg::TrainerStatus>("/trainer/status", &socialdrive_ros::qos::state()).unwrap();
+    let stop = socialdrive_ros::Shutdown::new();
+    let trainer = {
+        let stop = stop.clone();
+        std::thread::spawn(move || socialdrive_ros::trainer_node::trainer_in_thread(&args, &stop))
+    };
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while !live.is_file() {
+        assert!(std::time::Instant::now() < deadline, "the trainer never wrote its first weights");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    launch(&bags.join("run1"), &live, 2, 12, 0.0);
+    // The trainer sees the finished bag and writes version 1.
+    let mut seen = Vec::new();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while !seen.iter().any(|s: &msg::TrainerStatus| s.policy_version == 1) {
+        assert!(std::time::Instant::now() < deadline, "no status with version 1: {seen:?}");
+        if let Some(s) = status.recv_timeout(std::time::Duration::from_millis(100)) {
+            seen.push(s);
+        }
+    }
+    launch(&bags.join("run2"), &live, 1, 13, 0.0);
+    stop.request();
+    let report = trainer.join().unwrap().unwrap();
+    assert!(report.bags_trained >= 1, "{report:?}");
+    let versions = |run: &str| -> std::collections::BTreeSet<u32> {
+        topic::<msg::HighLevelAction>(&BagReader::open(bags.join(run)).unwrap(), "/planner/action")
+            .iter()
+            .map(|a| a.policy_version)
+            .collect()
+    };
+    assert_eq!(versions("run1"), [0].into());
+    assert!(versions("run2").iter().all(|v| *v >= 1), "the second launch drives the trained weights: {:?}", versions("run2"));
+    let last = seen.last().unwrap();
+    assert!(last.last_bag.ends_with("run1") && last.success_rate.is_finite() && last.decisions > 0, "{last:?}");
 }

@@ -27,6 +27,7 @@ pub mod recorder;
 pub mod shutdown;
 pub mod sim_node;
 pub mod testing;
+pub mod trainer_node;
 
 pub use args::{RosArgs, parse_ros_args};
 pub use bag_node_error::BagNodeError;
@@ -38,4 +39,5 @@ pub use planner_node::{PlannerNode, PlannerNodeConfig};
 pub use player::{PlayArgs, PlayConfig, PlayReport, play, play_command};
 pub use recorder::{RecordArgs, RecordConfig, record, record_command};
 pub use shutdown::Shutdown;
+pub use trainer_node::{TrainerNode, TrainerNodeConfig, run_trainer_node};
 pub use sim_node::{SimNode, SimNodeConfig, SimRunOptions, SimRunReport};

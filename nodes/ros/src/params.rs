@@ -46,6 +46,23 @@ impl<'de> Deserialize<'de> for ScenarioParams {
     }
 }
 
+/// Any config read from the top level of a node's tree, without [`NODE_KEYS`] (e.g. the
+/// trainer node's `TrainerConfig`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TopLevel<T>(pub T);
+
+impl<T: Validate> Validate for TopLevel<T> {
+    fn validate(&self, v: &mut Validator) {
+        self.0.validate(v);
+    }
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for TopLevel<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        T::deserialize(WithoutKeys { inner: d, skip: NODE_KEYS }).map(TopLevel)
+    }
+}
+
 /// A deserializer that hides some keys of a map from the visitor.
 struct WithoutKeys<D> {
     inner: D,

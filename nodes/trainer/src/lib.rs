@@ -26,6 +26,7 @@ pub mod ppo;
 pub mod rollout;
 pub mod state;
 pub mod trainer;
+pub mod watch;
 
 pub use config::{A2cConfig, Algorithm, DqnConfig, PpoConfig, TrainerConfig};
 pub use episode::{Episode, EpisodeEnd, Transition, VersionCount, current_version};
@@ -33,3 +34,4 @@ pub use error::TrainerError;
 pub use from_bags::{BagEpisodes, TransitionConfig, bags_to_episodes, read_bag};
 pub use metrics::{RolloutStats, UpdateMetrics};
 pub use trainer::{Trainer, TrainerState};
+pub use watch::{BagDirTrainer, BagOutcome};

@@ -341,6 +341,22 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// A full PA-PPO training run (rollouts, DPL inference, bag I/O, updates) into a temporary
+    /// folder, with the wall-time split (goal: 10^5 decisions in ≤ 5 minutes on 2 cores).
+    Train {
+        /// Decisions to train on.
+        #[arg(long, default_value_t = 100_000)]
+        steps: u64,
+        /// Rollout workers.
+        #[arg(long, default_value_t = 2)]
+        workers: u32,
+        /// DPL weights.
+        #[arg(long, default_value = socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS)]
+        dpl_weights: std::path::PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Synchronous simulator ⇄ planner step round trip over DDS on loopback.
     Dds {
         /// Sub-steps measured.
@@ -378,6 +394,18 @@ fn isolate(no_netns: bool) -> Result<Option<std::process::ExitCode>> {
 
 fn real_main() -> Result<std::process::ExitCode> {
     let cli = Cli::parse();
+    // candle's matrix products use every core by default; the policy's and the DPL encoder's
+    // small products run faster on one thread here (50 evaluation episodes: 11.6 s on one,
+    // 24.5 s on two, this 2-core machine), and training parallelises over rollout workers.
+    // RAYON_NUM_THREADS set by the user wins.
+    if matches!(
+        cli.command,
+        Command::Run { .. } | Command::Eval { .. } | Command::Train { .. } | Command::Rollout { .. } | Command::Launch { .. }
+    ) && std::env::var_os("RAYON_NUM_THREADS").is_none()
+    {
+        // SAFETY: no other thread exists yet (nothing has been spawned before this point).
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    }
     // Nodes set up their own logging from `--ros-args --log-level`.
     if !matches!(
         cli.command,
@@ -545,6 +573,54 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Dpl { what: DplCommand::Eval(a) } => socialdrive_dpl::eval_command(a)?,
         Command::Dpl { what: DplCommand::Node { args } } => socialdrive_ros::run_dpl_node(&args)?,
         Command::Bench { what: BenchCommand::Dpl(a) } => socialdrive_dpl::bench_command(a)?,
+        Command::Bench { what: BenchCommand::Train { steps, workers, dpl_weights, json } } => {
+            anyhow::ensure!(steps > 0 && workers > 0, "--steps and --workers must be > 0");
+            let dir = tempfile::tempdir().context("creating a temporary folder")?;
+            let options = socialdrive::train::TrainOptions {
+                algo: socialdrive::train::Algo::PaPpo,
+                priors: None,
+                phi: None,
+                steps: Some(steps),
+                workers,
+                seed: 0,
+                out: dir.path().join("run"),
+                dpl_weights,
+                keep_bags: 1,
+            };
+            let report = socialdrive::train::train(&options, SimConfig::default(), Default::default(), false, |_| {})?;
+            let goal_s = 300.0 * steps as f64 / 100_000.0;
+            let doc = serde_json::json!({
+                "decisions": report.decisions,
+                "updates": report.updates,
+                "workers": workers,
+                "wall_s": report.wall_s,
+                "decisions_per_s": report.decisions as f64 / report.wall_s,
+                "goal_wall_s": goal_s,
+                "met": report.wall_s <= goal_s,
+                "time_split": report.time,
+                "rayon_threads": std::env::var("RAYON_NUM_THREADS").ok(),
+            });
+            if json {
+                println!("{}", serde_json::to_string_pretty(&doc)?);
+            } else {
+                let t = &report.time;
+                println!(
+                    "PA-PPO, {} decisions, {} updates, {} workers: {:.1} s wall ({:.0} decisions/s; goal ≤ {:.0} s: {})\n  worker-seconds: rollout {:.1}, DPL inference {:.1}, bag write {:.1}\n  trainer: bag read {:.1} s, update {:.1} s",
+                    report.decisions,
+                    report.updates,
+                    workers,
+                    report.wall_s,
+                    report.decisions as f64 / report.wall_s,
+                    goal_s,
+                    if report.wall_s <= goal_s { "met" } else { "not met" },
+                    t.rollout,
+                    t.dpl,
+                    t.bag_write,
+                    t.bag_read,
+                    t.update
+                );
+            }
+        }
         Command::Bench { what: BenchCommand::Planner { iterations, dpl_weights, json } } => {
             anyhow::ensure!(iterations > 0, "--iterations must be > 0");
             let dpl = socialdrive_dpl::DplEncoder::from_checkpoint(&dpl_weights)

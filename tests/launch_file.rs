@@ -57,11 +57,17 @@ fn every_executable_of_the_launch_file_is_a_working_socialdrive_command() {
                 )
                 .unwrap();
             }
-            "record" => assert!(words.contains(&"/simulator/step")),
+            "record" => assert!(words.contains(&"/simulator/step") && words.contains(&"/dpl/latents")),
+            "dpl" => {
+                assert_eq!(words[2], "node", "{name}");
+                let params: socialdrive_ros::params::NodeParams<socialdrive_ros::DplNodeConfig> =
+                    socialdrive_params::load(&files, &overrides, "/dpl").unwrap();
+                assert!(repo().join(&params.node.weights).is_file(), "{name}: {}", params.node.weights.display());
+            }
             other => panic!("{name}: unexpected subcommand {other}"),
         }
         seen.push(words[1].to_string());
     }
     seen.sort();
-    assert_eq!(seen, ["planner", "record", "simulator"]);
+    assert_eq!(seen, ["dpl", "planner", "record", "simulator"]);
 }

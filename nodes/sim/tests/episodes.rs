@@ -166,3 +166,25 @@ fn hv_buffers_hold_the_last_20_positions_sampled_every_200_ms() {
     }
     assert!(full > 0, "no HV had a full buffer");
 }
+
+/// How far the AV rolls from 9 m/s once the policy starts saying SLOW_DOWN, at a decision
+/// rate [m]: the ladder 9 → 4.5 → 0 m/s takes two decisions.
+fn stopping_distance(policy_rate_hz: f64) -> f64 {
+    let config = SimConfig { policy_rate_hz, traffic: socialdrive_sim::config::TrafficConfig { arrival_rate: 0.0, initial_attempts: 0, ..Default::default() }, ..Default::default() };
+    let mut sim = Simulator::new(config).unwrap();
+    let mut driver = ActionDriver::new(&sim);
+    let start = sim.av().unwrap().s;
+    while sim.av().unwrap().state.speed > 0.05 {
+        driver.set_action(HighLevelAction::SlowDown);
+        sim.step(&mut driver);
+    }
+    sim.av().unwrap().s - start
+}
+
+#[test]
+fn deciding_at_5_hz_stops_the_av_sooner_than_at_1_hz() {
+    let (at_1, at_5) = (stopping_distance(1.0), stopping_distance(5.0));
+    println!("stopping distance from 9 m/s under SLOW_DOWN: {at_1:.1} m at 1 Hz, {at_5:.1} m at 5 Hz");
+    // At 1 Hz the second step down comes a second later, ~4.5 m further on.
+    assert!(at_1 - at_5 > 2.0, "1 Hz: {at_1:.2} m, 5 Hz: {at_5:.2} m");
+}

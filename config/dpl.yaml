@@ -21,6 +21,9 @@
       normalisation: first_pose
       # Length that divides positions before they enter the network [m].
       position_scale: 10.0
+      # Implementation of the GRU layers: fused (one op per layer, hand-written backward
+      # pass) or reference (op by op under candle's autograd); same weights and equations.
+      gru: fused
     data:
       # Simulated HV-only episodes (the paper: 10⁴) [-].
       episodes: 10000

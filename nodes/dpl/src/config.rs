@@ -4,6 +4,7 @@
 //! [`socialdrive_params::load`]; its sections are [`ModelConfig`], [`DataConfig`],
 //! [`TrainConfig`] and [`EvalConfig`].
 
+use crate::gru::GruImpl;
 use serde::{Deserialize, Serialize};
 use socialdrive_params::{Validate, Validator};
 
@@ -42,6 +43,9 @@ pub struct ModelConfig {
     pub normalisation: Normalisation,
     /// Length that divides the positions before they enter the network [m].
     pub position_scale: f64,
+    /// Implementation of the GRU layers: `fused` (one op per layer) or `reference` (op by
+    /// op); the same weights and equations, equal to float rounding.
+    pub gru: GruImpl,
 }
 
 impl ModelConfig {
@@ -70,6 +74,7 @@ impl Default for ModelConfig {
             latent_size: 16,
             normalisation: Normalisation::FirstPose,
             position_scale: 10.0,
+            gru: GruImpl::Fused,
         }
     }
 }

@@ -1,17 +1,37 @@
-//! A GRU layer written from fused gate matmuls (PyTorch's equations, gates r, z, n):
+//! A GRU layer (PyTorch's equations, gates r, z, n):
 //!
 //! ```text
 //! r = σ(W_ir x + b_ir + W_hr h + b_hr)      z = σ(W_iz x + b_iz + W_hz h + b_hz)
 //! n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))      h' = (1 − z) ⊙ n + z ⊙ h
 //! ```
 //!
-//! The input projection of all steps is one matmul; each step does one (B, H) × (H, 3H)
-//! matmul. candle's built-in `GRU` does three per step and its `seq` grows the backward
-//! pass with T² (NOTES-candle.md). An optional mask holds the state at invalid steps; the
-//! encoder instead picks each window's state at its last valid step, which costs one
-//! product instead of four operations per step.
+//! Two implementations of the same layer over the same weights. [`GruLayer::run`] is the
+//! reference, op by op under candle's autograd: the input projection of all steps is one
+//! matmul, then each step does one (B, H) × (H, 3H) matmul and about ten element-wise ops
+//! (each a fresh tensor, forward and backward). [`GruLayer::run_fused`] computes the same
+//! input projection and runs the whole recurrence as one op with a hand-written backward
+//! pass ([`crate::fused_gru`]). candle's built-in `GRU` does three matmuls per step and its
+//! `seq` makes the backward pass grow with T² (measured on this project's machine), hence
+//! neither uses it.
+//!
+//! An optional mask holds the state at invalid steps; the encoder instead picks each
+//! window's state at its last valid step, which costs one product instead of four
+//! operations per step.
 
+use crate::fused_gru::gru_sequence;
 use candle_core::{D, Result, Tensor};
+use serde::{Deserialize, Serialize};
+
+/// Which implementation runs the GRU layers (the weights and equations are the same).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GruImpl {
+    /// The whole recurrence of a layer as one op with a hand-written backward pass.
+    #[default]
+    Fused,
+    /// Op by op under candle's autograd: slower, kept as the reference.
+    Reference,
+}
 
 /// The four tensors of one layer, borrowed from the model's weights.
 pub struct GruLayer<'a> {
@@ -23,10 +43,21 @@ pub struct GruLayer<'a> {
 
 /// What a layer reads at each step.
 pub enum GruInput<'a> {
-    /// A different input per step, (B, T, I).
+    /// A different input per step: (B, T, I) for the reference [`GruLayer::run`], time-major
+    /// (T, B, I) for [`GruLayer::run_fused`] and [`GruLayer::run_with`].
     Sequence(&'a Tensor),
     /// The same input at each of `steps` steps, (B, I): projected once.
     Constant { input: &'a Tensor, steps: usize },
+}
+
+impl GruInput<'_> {
+    /// (B, T) of a batch-major input.
+    fn batch_steps(&self) -> Result<(usize, usize)> {
+        Ok(match self {
+            GruInput::Sequence(x) => (x.dim(0)?, x.dim(1)?),
+            GruInput::Constant { input, steps } => (input.dim(0)?, *steps),
+        })
+    }
 }
 
 impl GruLayer<'_> {
@@ -34,27 +65,69 @@ impl GruLayer<'_> {
         self.w_hh.dim(1)
     }
 
-    /// Runs the layer from a zero state; `mask` (B, T), 1 where a step is valid, freezes
-    /// the state elsewhere. Returns the state after every step, each (B, H).
-    pub fn run(&self, input: GruInput<'_>, mask: Option<&Tensor>) -> Result<Vec<Tensor>> {
-        let h_size = self.hidden()?;
-        let (batch, steps) = match &input {
-            GruInput::Sequence(x) => (x.dim(0)?, x.dim(1)?),
-            GruInput::Constant { input, steps } => (input.dim(0)?, *steps),
-        };
-        // Input projections: (B, T, 3H) or, for a constant input, (B, 3H).
-        let projected = match &input {
+    /// Input projections W_ih x (+ b_ih when `bias`): (B, T, 3H) for a (B, T, I) input (or
+    /// time-major likewise), (B, 3H) for a constant input.
+    fn project(&self, input: &GruInput<'_>, bias: bool) -> Result<Tensor> {
+        let g = self.w_ih.dim(0)?;
+        let add_bias = |p: Tensor| if bias { p.broadcast_add(self.b_ih) } else { Ok(p) };
+        match input {
             GruInput::Sequence(x) => {
-                let i = x.dim(2)?;
-                let flat = x.contiguous()?.reshape((batch * steps, i))?;
-                flat.matmul(&self.w_ih.t()?)?.broadcast_add(self.b_ih)?.reshape((batch, steps, 3 * h_size))?
+                let (d0, d1, i) = x.dims3()?;
+                let flat = x.contiguous()?.reshape((d0 * d1, i))?;
+                add_bias(flat.matmul(&self.w_ih.t()?)?)?.reshape((d0, d1, g))
             }
-            GruInput::Constant { input, .. } => {
-                input.contiguous()?.matmul(&self.w_ih.t()?)?.broadcast_add(self.b_ih)?
+            GruInput::Constant { input, .. } => add_bias(input.contiguous()?.matmul(&self.w_ih.t()?)?),
+        }
+    }
+
+    /// Runs the layer with [`GruImpl`] `how` from a zero state, time-major: a
+    /// [`GruInput::Sequence`] is (T, B, I), `mask` (T, B) and the result, the state after
+    /// every step, (T, B, H).
+    pub fn run_with(&self, how: GruImpl, input: GruInput<'_>, mask: Option<&Tensor>) -> Result<Tensor> {
+        match how {
+            GruImpl::Fused => self.run_fused(input, mask, None),
+            GruImpl::Reference => {
+                let batch_major = match &input {
+                    GruInput::Sequence(x) => Some(x.transpose(0, 1)?),
+                    GruInput::Constant { .. } => None,
+                };
+                let input = match (&batch_major, input) {
+                    (Some(x), _) => GruInput::Sequence(x),
+                    (None, constant) => constant,
+                };
+                let mask = mask.map(|m| m.t()).transpose()?;
+                Tensor::stack(&self.run(input, mask.as_ref(), None)?, 0)
             }
+        }
+    }
+
+    /// The fused implementation, time-major: a [`GruInput::Sequence`] is (T, B, I), `mask`
+    /// (T, B), 1 where a step is valid, `h0` (B, H) or zeros; returns the state after every
+    /// step, (T, B, H).
+    pub fn run_fused(&self, input: GruInput<'_>, mask: Option<&Tensor>, h0: Option<&Tensor>) -> Result<Tensor> {
+        let steps = match &input {
+            GruInput::Sequence(x) => x.dim(0)?,
+            GruInput::Constant { steps, .. } => *steps,
         };
+        // b_ih is added inside the op, which saves a (B·T, 3H) broadcast and its backward.
+        let gx = self.project(&input, false)?;
+        let steps = matches!(input, GruInput::Constant { .. }).then_some(steps);
+        gru_sequence(&gx, self.w_hh, self.b_hh, self.b_ih, h0, steps, mask)
+    }
+
+    /// The reference implementation, op by op and batch-major: a [`GruInput::Sequence`] is
+    /// (B, T, I), `mask` (B, T), 1 where a step is valid, freezes the state elsewhere, `h0`
+    /// (B, H) or zeros. Returns the state after every step, each (B, H).
+    pub fn run(&self, input: GruInput<'_>, mask: Option<&Tensor>, h0: Option<&Tensor>) -> Result<Vec<Tensor>> {
+        let h_size = self.hidden()?;
+        let (batch, steps) = input.batch_steps()?;
+        // Input projections: (B, T, 3H) or, for a constant input, (B, 3H).
+        let projected = self.project(&input, true)?;
         let w_hh_t = self.w_hh.t()?;
-        let mut h = Tensor::zeros((batch, h_size), projected.dtype(), projected.device())?;
+        let mut h = match h0 {
+            Some(h0) => h0.clone(),
+            None => Tensor::zeros((batch, h_size), projected.dtype(), projected.device())?,
+        };
         let mut outputs = Vec::with_capacity(steps);
         for t in 0..steps {
             let gx = match &input {
@@ -100,7 +173,7 @@ mod tests {
         let b_hh = Tensor::new(&[0.0f32, 0.1, -0.05], &d).unwrap();
         let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b_ih, b_hh: &b_hh };
         let x = Tensor::new(&[[[2.0f32], [1.0]]], &d).unwrap(); // B=1, T=2, I=1
-        let out = layer.run(GruInput::Sequence(&x), None).unwrap();
+        let out = layer.run(GruInput::Sequence(&x), None, None).unwrap();
         let sig = |v: f32| 1.0 / (1.0 + (-v).exp());
         let step = |h: f32, x: f32| {
             let r = sig(0.5 * x + 0.05 + 0.1 * h);
@@ -123,7 +196,7 @@ mod tests {
         let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b, b_hh: &b };
         let x = Tensor::new(&[[[1.0f32], [5.0], [7.0]]], &d).unwrap();
         let mask = Tensor::new(&[[1.0f32, 0.0, 0.0]], &d).unwrap();
-        let out = layer.run(GruInput::Sequence(&x), Some(&mask)).unwrap();
+        let out = layer.run(GruInput::Sequence(&x), Some(&mask), None).unwrap();
         let v: Vec<f32> = out.iter().map(|t| t.flatten_all().unwrap().to_vec1::<f32>().unwrap()[0]).collect();
         assert!(v[0] != 0.0);
         assert_eq!(v[0], v[1]);

@@ -68,17 +68,18 @@ impl DplModel {
     /// μ and log σ² of every window of the batch.
     pub fn encode(&self, batch: &WindowBatch) -> Result<Encoded> {
         let (b, t) = (batch.inputs.dim(0)?, batch.inputs.dim(1)?);
-        let flat = batch.inputs.reshape((b * t, 2))?;
-        let embedded = self.linear("enc.embed", &flat)?.relu()?.reshape((b, t, self.config.embedding_size))?;
+        // Time-major from here on, (T, B, ·): each GRU step is one contiguous block.
+        let flat = batch.inputs.transpose(0, 1)?.contiguous()?.reshape((t * b, 2))?;
+        let embedded = self.linear("enc.embed", &flat)?.relu()?.reshape((t, b, self.config.embedding_size))?;
         let mut seq = embedded;
         for l in 0..self.config.gru_layers {
             // No per-step mask: states after a window's last valid step are computed but
             // never read (each layer only feeds later steps and the layer above).
-            let states = self.gru("enc", l).run(GruInput::Sequence(&seq), None)?;
-            seq = Tensor::stack(&states, 1)?;
+            seq = self.gru("enc", l).run_with(self.config.gru, GruInput::Sequence(&seq), None)?;
         }
         // The last layer's state at each window's last valid step, (B, H).
-        let h = seq.broadcast_mul(&batch.last_valid.unsqueeze(2)?)?.sum(1)?;
+        let last = batch.last_valid.t()?.contiguous()?.unsqueeze(2)?; // (T, B, 1)
+        let h = seq.broadcast_mul(&last)?.sum(0)?;
         let features = self.linear("enc.fc", &h)?.relu()?;
         Ok(Encoded { mu: self.linear("enc.fc_mu", &features)?, logvar: self.linear("enc.fc_logvar", &features)? })
     }
@@ -86,14 +87,15 @@ impl DplModel {
     /// Reconstructed normalised positions (B, δ, 2) from latents z (B, m).
     pub fn decode(&self, z: &Tensor) -> Result<Tensor> {
         let b = z.dim(0)?;
-        let mut states = self.gru("dec", 0).run(GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
+        let how = self.config.gru;
+        let mut seq = self.gru("dec", 0).run_with(how, GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
         for l in 1..self.config.gru_layers {
-            let seq = Tensor::stack(&states, 1)?;
-            states = self.gru("dec", l).run(GruInput::Sequence(&seq), None)?;
+            seq = self.gru("dec", l).run_with(how, GruInput::Sequence(&seq), None)?;
         }
-        let seq = Tensor::stack(&states, 1)?.reshape((b * WINDOW_LEN, self.config.hidden_size))?;
+        // (T, B, H) → positions (T, B, 2) → (B, T, 2).
+        let seq = seq.reshape((WINDOW_LEN * b, self.config.hidden_size))?;
         let hidden = self.linear("dec.fc1", &seq)?.relu()?;
-        self.linear("dec.fc2", &hidden)?.reshape((b, WINDOW_LEN, 2))
+        self.linear("dec.fc2", &hidden)?.reshape((WINDOW_LEN, b, 2))?.transpose(0, 1)?.contiguous()
     }
 
     /// The loss of a batch with noise ε (B, m); ε = 0 evaluates at z = μ.

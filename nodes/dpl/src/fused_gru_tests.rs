@@ -79,7 +79,8 @@ fn run_case(case: Case, seed: u64, fused: bool) -> Vec<(&'static str, Tensor)> {
         let x_tm = x.transpose(0, 1).unwrap();
         let input = if case.constant { input } else { GruInput::Sequence(&x_tm) };
         let mask_tm = mask.map(|m| m.t().unwrap());
-        layer.run_fused(input, mask_tm.as_ref(), h0_t).unwrap().transpose(0, 1).unwrap()
+        let rows = layer.run_fused(input, mask_tm.as_ref(), h0_t).unwrap();
+        rows.reshape((t, b, h)).unwrap().transpose(0, 1).unwrap()
     } else {
         Tensor::stack(&layer.run(input, mask, h0_t).unwrap(), 1).unwrap()
     };
@@ -206,23 +207,39 @@ fn masked_steps_hold_the_state_and_pass_the_gradient_through() {
 #[test]
 fn bad_shapes_and_dtypes_are_errors() {
     let d = Device::Cpu;
-    let w_hh = Tensor::zeros((12, 4), DType::F32, &d).unwrap();
-    let b_hh = Tensor::zeros(12, DType::F32, &d).unwrap();
-    let gx = Tensor::zeros((2, 3, 12), DType::F32, &d).unwrap(); // T = 2, B = 3
+    let zeros = |shape: &[usize]| Tensor::zeros(shape, DType::F32, &d).unwrap();
+    let (w_ih, w_hh, b) = (zeros(&[12, 5]), zeros(&[12, 4]), zeros(&[12]));
+    let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b, b_hh: &b };
+    let x = zeros(&[6, 5]); // T = 2 steps of B = 3 rows
+    let rows = |steps| GruInput::Rows { input: &x, steps };
     let err = |r: Result<Tensor>| r.err().expect("must be refused").to_string();
-    assert!(gru_sequence(&gx, &w_hh, &b_hh, &b_hh, None, None, None).is_ok());
-    assert!(
-        err(gru_sequence(&gx.narrow(2, 0, 9).unwrap(), &w_hh, &b_hh, &b_hh, None, None, None)).contains("do not fit")
+    assert_eq!(gru_sequence(&layer, &rows(2), None, None).unwrap().dims(), &[6, 4]);
+    assert!(err(gru_sequence(&layer, &rows(4), None, None)).contains("not 4 steps"));
+    assert!(err(gru_sequence(&layer, &rows(0), None, None)).contains("at least one step"));
+    let narrow = zeros(&[6, 4]);
+    let input = GruInput::Rows { input: &narrow, steps: 2 };
+    assert!(err(gru_sequence(&layer, &input, None, None)).contains("w_ih has shape [12, 5], expected [12, 4]"));
+    let bad_w_hh = zeros(&[9, 4]);
+    let bad = GruLayer { w_hh: &bad_w_hh, ..layer };
+    assert!(err(gru_sequence(&bad, &rows(2), None, None)).contains("(3H, H)"));
+    let short_b = zeros(&[11]);
+    let bad = GruLayer { b_hh: &short_b, ..GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b, b_hh: &b } };
+    assert!(err(gru_sequence(&bad, &rows(2), None, None)).contains("b_hh has shape"));
+    let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b, b_hh: &b };
+    assert!(err(gru_sequence(&layer, &rows(2), None, Some(&zeros(&[3, 2])))).contains("mask has shape"));
+    assert!(err(gru_sequence(&layer, &rows(2), Some(&zeros(&[2, 4])), None)).contains("h0 has shape"));
+    let x64 = x.to_dtype(DType::F64).unwrap();
+    let input = GruInput::Rows { input: &x64, steps: 2 };
+    assert!(err(gru_sequence(&layer, &input, None, None)).contains("must be f32"));
+    // An empty batch gives empty outputs; a constant input gives T·B rows.
+    let empty = zeros(&[0, 5]);
+    assert_eq!(
+        gru_sequence(&layer, &GruInput::Constant { input: &empty, steps: 3 }, None, None).unwrap().dims(),
+        &[0, 4]
     );
-    assert!(err(gru_sequence(&gx, &w_hh.narrow(0, 0, 9).unwrap(), &b_hh, &b_hh, None, None, None)).contains("(3H, H)"));
-    assert!(err(gru_sequence(&gx, &w_hh, &b_hh, &b_hh, None, Some(5), None)).contains("steps Some(5)"));
-    let mask = Tensor::ones((3, 2), DType::F32, &d).unwrap();
-    assert!(err(gru_sequence(&gx, &w_hh, &b_hh, &b_hh, None, None, Some(&mask))).contains("mask has shape"));
-    let h0 = Tensor::zeros((2, 4), DType::F32, &d).unwrap();
-    assert!(err(gru_sequence(&gx, &w_hh, &b_hh, &b_hh, Some(&h0), None, None)).contains("h0 has shape"));
-    let gx64 = gx.to_dtype(DType::F64).unwrap();
-    assert!(err(gru_sequence(&gx64, &w_hh, &b_hh, &b_hh, None, None, None)).contains("must be f32"));
-    // Empty batches and zero steps give empty outputs.
-    let empty = Tensor::zeros((0, 12), DType::F32, &d).unwrap();
-    assert_eq!(gru_sequence(&empty, &w_hh, &b_hh, &b_hh, None, Some(3), None).unwrap().dims(), &[3, 0, 4]);
+    let one = zeros(&[2, 5]);
+    assert_eq!(
+        gru_sequence(&layer, &GruInput::Constant { input: &one, steps: 3 }, None, None).unwrap().dims(),
+        &[6, 4]
+    );
 }

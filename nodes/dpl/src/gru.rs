@@ -46,18 +46,12 @@ pub enum GruInput<'a> {
     /// A different input per step: (B, T, I) for the reference [`GruLayer::run`], time-major
     /// (T, B, I) for [`GruLayer::run_fused`] and [`GruLayer::run_with`].
     Sequence(&'a Tensor),
+    /// A different input per step as time-major rows, (T·B, I), row t·B + b = sequence b at
+    /// step t (what the fused layer returns, so layers stack without reshapes); not for the
+    /// reference [`GruLayer::run`].
+    Rows { input: &'a Tensor, steps: usize },
     /// The same input at each of `steps` steps, (B, I): projected once.
     Constant { input: &'a Tensor, steps: usize },
-}
-
-impl GruInput<'_> {
-    /// (B, T) of a batch-major input.
-    fn batch_steps(&self) -> Result<(usize, usize)> {
-        Ok(match self {
-            GruInput::Sequence(x) => (x.dim(0)?, x.dim(1)?),
-            GruInput::Constant { input, steps } => (input.dim(0)?, *steps),
-        })
-    }
 }
 
 impl GruLayer<'_> {
@@ -65,30 +59,19 @@ impl GruLayer<'_> {
         self.w_hh.dim(1)
     }
 
-    /// Input projections W_ih x (+ b_ih when `bias`): (B, T, 3H) for a (B, T, I) input (or
-    /// time-major likewise), (B, 3H) for a constant input.
-    fn project(&self, input: &GruInput<'_>, bias: bool) -> Result<Tensor> {
-        let g = self.w_ih.dim(0)?;
-        let add_bias = |p: Tensor| if bias { p.broadcast_add(self.b_ih) } else { Ok(p) };
-        match input {
-            GruInput::Sequence(x) => {
-                let (d0, d1, i) = x.dims3()?;
-                let flat = x.contiguous()?.reshape((d0 * d1, i))?;
-                add_bias(flat.matmul(&self.w_ih.t()?)?)?.reshape((d0, d1, g))
-            }
-            GruInput::Constant { input, .. } => add_bias(input.contiguous()?.matmul(&self.w_ih.t()?)?),
-        }
-    }
-
     /// Runs the layer with [`GruImpl`] `how` from a zero state, time-major: a
-    /// [`GruInput::Sequence`] is (T, B, I), `mask` (T, B) and the result, the state after
-    /// every step, (T, B, H).
+    /// [`GruInput::Sequence`] is (T, B, I), `mask` (T, B); returns the state after every step
+    /// as rows, (T·B, H).
     pub fn run_with(&self, how: GruImpl, input: GruInput<'_>, mask: Option<&Tensor>) -> Result<Tensor> {
         match how {
             GruImpl::Fused => self.run_fused(input, mask, None),
             GruImpl::Reference => {
                 let batch_major = match &input {
                     GruInput::Sequence(x) => Some(x.transpose(0, 1)?),
+                    GruInput::Rows { input, steps } => {
+                        let (rows, i) = input.dims2()?;
+                        Some(input.reshape((*steps, rows / (*steps).max(1), i))?.transpose(0, 1)?)
+                    }
                     GruInput::Constant { .. } => None,
                 };
                 let input = match (&batch_major, input) {
@@ -96,23 +79,18 @@ impl GruLayer<'_> {
                     (None, constant) => constant,
                 };
                 let mask = mask.map(|m| m.t()).transpose()?;
-                Tensor::stack(&self.run(input, mask.as_ref(), None)?, 0)
+                let states = Tensor::stack(&self.run(input, mask.as_ref(), None)?, 0)?;
+                let (t, b, h) = states.dims3()?;
+                states.reshape((t * b, h))
             }
         }
     }
 
-    /// The fused implementation, time-major: a [`GruInput::Sequence`] is (T, B, I), `mask`
-    /// (T, B), 1 where a step is valid, `h0` (B, H) or zeros; returns the state after every
-    /// step, (T, B, H).
+    /// The fused implementation (one op, [`crate::fused_gru`]), time-major: a
+    /// [`GruInput::Sequence`] is (T, B, I), `mask` (T, B), 1 where a step is valid, `h0`
+    /// (B, H) or zeros; returns the state after every step as rows, (T·B, H).
     pub fn run_fused(&self, input: GruInput<'_>, mask: Option<&Tensor>, h0: Option<&Tensor>) -> Result<Tensor> {
-        let steps = match &input {
-            GruInput::Sequence(x) => x.dim(0)?,
-            GruInput::Constant { steps, .. } => *steps,
-        };
-        // b_ih is added inside the op, which saves a (B·T, 3H) broadcast and its backward.
-        let gx = self.project(&input, false)?;
-        let steps = matches!(input, GruInput::Constant { .. }).then_some(steps);
-        gru_sequence(&gx, self.w_hh, self.b_hh, self.b_ih, h0, steps, mask)
+        gru_sequence(self, &input, h0, mask)
     }
 
     /// The reference implementation, op by op and batch-major: a [`GruInput::Sequence`] is
@@ -120,9 +98,19 @@ impl GruLayer<'_> {
     /// (B, H) or zeros. Returns the state after every step, each (B, H).
     pub fn run(&self, input: GruInput<'_>, mask: Option<&Tensor>, h0: Option<&Tensor>) -> Result<Vec<Tensor>> {
         let h_size = self.hidden()?;
-        let (batch, steps) = input.batch_steps()?;
+        let g = 3 * h_size;
         // Input projections: (B, T, 3H) or, for a constant input, (B, 3H).
-        let projected = self.project(&input, true)?;
+        let (batch, steps, projected) = match &input {
+            GruInput::Sequence(x) => {
+                let (b, t, i) = x.dims3()?;
+                let flat = x.contiguous()?.reshape((b * t, i))?;
+                (b, t, flat.matmul(&self.w_ih.t()?)?.broadcast_add(self.b_ih)?.reshape((b, t, g))?)
+            }
+            GruInput::Constant { input, steps } => {
+                (input.dim(0)?, *steps, input.contiguous()?.matmul(&self.w_ih.t()?)?.broadcast_add(self.b_ih)?)
+            }
+            GruInput::Rows { .. } => candle_core::bail!("the reference GRU reads (B, T, I) sequences, not rows"),
+        };
         let w_hh_t = self.w_hh.t()?;
         let mut h = match h0 {
             Some(h0) => h0.clone(),
@@ -131,8 +119,8 @@ impl GruLayer<'_> {
         let mut outputs = Vec::with_capacity(steps);
         for t in 0..steps {
             let gx = match &input {
-                GruInput::Sequence(_) => projected.narrow(1, t, 1)?.squeeze(1)?,
                 GruInput::Constant { .. } => projected.clone(),
+                _ => projected.narrow(1, t, 1)?.squeeze(1)?,
             };
             let gh = h.matmul(&w_hh_t)?.broadcast_add(self.b_hh)?;
             // r and z share one sigmoid over the first 2H columns.

@@ -18,6 +18,7 @@ pub mod features;
 pub mod fused_gru;
 pub mod gru;
 pub mod gru_kernel;
+pub mod gru_step;
 pub mod model;
 pub mod plot;
 pub mod probe;

@@ -69,17 +69,17 @@ impl DplModel {
     pub fn encode(&self, batch: &WindowBatch) -> Result<Encoded> {
         let (b, t) = (batch.inputs.dim(0)?, batch.inputs.dim(1)?);
         // Time-major from here on, (T, B, ·): each GRU step is one contiguous block.
+        // Time-major rows from here on, (T·B, ·): each GRU step is one contiguous block.
         let flat = batch.inputs.transpose(0, 1)?.contiguous()?.reshape((t * b, 2))?;
-        let embedded = self.linear("enc.embed", &flat)?.relu()?.reshape((t, b, self.config.embedding_size))?;
-        let mut seq = embedded;
+        let mut rows = self.linear("enc.embed", &flat)?.relu()?;
         for l in 0..self.config.gru_layers {
             // No per-step mask: states after a window's last valid step are computed but
             // never read (each layer only feeds later steps and the layer above).
-            seq = self.gru("enc", l).run_with(self.config.gru, GruInput::Sequence(&seq), None)?;
+            rows = self.gru("enc", l).run_with(self.config.gru, GruInput::Rows { input: &rows, steps: t }, None)?;
         }
         // The last layer's state at each window's last valid step, (B, H).
         let last = batch.last_valid.t()?.contiguous()?.unsqueeze(2)?; // (T, B, 1)
-        let h = seq.broadcast_mul(&last)?.sum(0)?;
+        let h = rows.reshape((t, b, self.config.hidden_size))?.broadcast_mul(&last)?.sum(0)?;
         let features = self.linear("enc.fc", &h)?.relu()?;
         Ok(Encoded { mu: self.linear("enc.fc_mu", &features)?, logvar: self.linear("enc.fc_logvar", &features)? })
     }
@@ -88,13 +88,12 @@ impl DplModel {
     pub fn decode(&self, z: &Tensor) -> Result<Tensor> {
         let b = z.dim(0)?;
         let how = self.config.gru;
-        let mut seq = self.gru("dec", 0).run_with(how, GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
+        let mut rows = self.gru("dec", 0).run_with(how, GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
         for l in 1..self.config.gru_layers {
-            seq = self.gru("dec", l).run_with(how, GruInput::Sequence(&seq), None)?;
+            rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps: WINDOW_LEN }, None)?;
         }
-        // (T, B, H) → positions (T, B, 2) → (B, T, 2).
-        let seq = seq.reshape((WINDOW_LEN * b, self.config.hidden_size))?;
-        let hidden = self.linear("dec.fc1", &seq)?.relu()?;
+        // Rows (T·B, H) → positions (T, B, 2) → (B, T, 2).
+        let hidden = self.linear("dec.fc1", &rows)?.relu()?;
         self.linear("dec.fc2", &hidden)?.reshape((WINDOW_LEN, b, 2))?.transpose(0, 1)?.contiguous()
     }
 

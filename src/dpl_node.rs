@@ -105,6 +105,8 @@ impl DplNode {
 
 /// `socialdrive dpl node [--ros-args ...]`: runs the DPL node until SIGINT/SIGTERM.
 pub fn run_dpl_node(args: &[String]) -> anyhow::Result<()> {
+    // One encoder pass per message: reuse freed buffers instead of fresh pages each time.
+    socialdrive_dpl::alloc::keep_freed_memory();
     let ros = socialdrive_ros::launch::node_args(args, "dpl node")?;
     socialdrive_ros::launch::init_logging(&ros);
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;

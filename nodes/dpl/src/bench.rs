@@ -1,10 +1,13 @@
 //! Speed figures: encoder inference for 15 HVs, one training step at batch 1024, and the
 //! shipped training run's wall time (from its sidecar). Pin to one thread with
-//! `RAYON_NUM_THREADS=1` for comparable numbers; the thread count used is reported.
+//! `RAYON_NUM_THREADS=1` for comparable numbers; the thread count used is reported, and so
+//! are the CPU time of each repeat and the machine's load average, since on a shared machine
+//! the wall time also counts the time other processes held the cores.
 
 use crate::adam::Adam;
 use crate::checkpoint::Sidecar;
 use crate::config::{ModelConfig, WINDOW_LEN};
+use crate::gru::GruImpl;
 use crate::model::DplModel;
 use crate::train::noise;
 use crate::weights::Weights;
@@ -19,19 +22,30 @@ pub const ENCODER_BATCH: usize = 15;
 /// Windows per training step (the paper's batch).
 pub const TRAIN_BATCH: usize = 1024;
 
+/// One benchmark's figures over its repeats (after one warm-up).
 #[derive(Debug, Clone, Serialize)]
 pub struct Timing {
     pub what: String,
     pub preset: String,
+    /// GRU implementation (`fused` or `reference`).
+    pub gru: GruImpl,
     pub repeats: usize,
+    /// Wall time: median, fastest, slowest [ms].
     pub p50_ms: f64,
     pub min_ms: f64,
     pub max_ms: f64,
+    /// Median CPU time of the process (all threads, user + system) per repeat [ms].
+    pub cpu_p50_ms: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
     pub threads: usize,
+    /// 1-minute load average before and after the run (from /proc/loadavg) [-].
+    pub load_average_before: Option<f64>,
+    pub load_average_after: Option<f64>,
+    /// Whether malloc keeps freed memory ([`crate::alloc::keep_freed_memory`]).
+    pub malloc_keeps_freed_memory: bool,
     pub timings: Vec<Timing>,
     /// Wall time of the shipped default training run, from its sidecar [s].
     pub default_training_wall_time_s: Option<f64>,
@@ -53,34 +67,72 @@ pub fn synthetic_windows(n: usize) -> Vec<Window> {
         .collect()
 }
 
-fn time(what: &str, preset: &str, repeats: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<Timing> {
+/// CPU time of the whole process so far (all threads, user + system) [s]; 0 where the
+/// clock is not available.
+pub fn process_cpu_time() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    if rc == 0 { ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9 } else { 0.0 }
+}
+
+/// The 1-minute load average, where /proc/loadavg exists.
+pub fn load_average() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg").ok()?.split_whitespace().next()?.parse().ok()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn time(
+    what: &str,
+    preset: &str,
+    gru: GruImpl,
+    repeats: usize,
+    mut f: impl FnMut() -> anyhow::Result<()>,
+) -> anyhow::Result<Timing> {
+    anyhow::ensure!(repeats >= 1, "{what}: at least one repeat is needed");
     f()?; // warm-up
-    let mut ms = Vec::with_capacity(repeats);
+    let (mut ms, mut cpu) = (Vec::with_capacity(repeats), Vec::with_capacity(repeats));
     for _ in 0..repeats {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), process_cpu_time());
         f()?;
         ms.push(t.elapsed().as_secs_f64() * 1e3);
+        cpu.push((process_cpu_time() - c) * 1e3);
     }
-    ms.sort_by(f64::total_cmp);
+    let (min, max) = ms.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
     Ok(Timing {
         what: what.to_string(),
         preset: preset.to_string(),
+        gru,
         repeats,
-        p50_ms: ms[ms.len() / 2],
-        min_ms: ms[0],
-        max_ms: ms[ms.len() - 1],
+        p50_ms: median(ms),
+        min_ms: min,
+        max_ms: max,
+        cpu_p50_ms: median(cpu),
     })
 }
 
-/// Runs the benchmarks; `train_repeats` training steps per preset (0 skips them);
-/// `shipped` is the shipped weights file whose sidecar holds the training wall time.
-pub fn run(encoder_repeats: usize, train_repeats: usize, shipped: Option<&Path>) -> anyhow::Result<BenchReport> {
+/// Runs the benchmarks for each GRU implementation of `grus`; `train_repeats` training steps
+/// per preset (0 skips them); `shipped` is the shipped weights file whose sidecar holds the
+/// training wall time.
+pub fn run(
+    encoder_repeats: usize,
+    train_repeats: usize,
+    grus: &[GruImpl],
+    shipped: Option<&Path>,
+) -> anyhow::Result<BenchReport> {
     let device = Device::Cpu;
+    let load_average_before = load_average();
     let mut timings = Vec::new();
-    for (preset, cfg) in [("default", ModelConfig::default()), ("paper", ModelConfig::paper())] {
+    let presets = [("default", ModelConfig::default()), ("paper", ModelConfig::paper())];
+    for ((preset, cfg), &gru) in presets.iter().flat_map(|p| grus.iter().map(move |g| (p, g))) {
+        let cfg = ModelConfig { gru, ..cfg.clone() };
         let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 1, &device)?);
         let windows = synthetic_windows(ENCODER_BATCH);
-        timings.push(time("encoder, 15 HVs", preset, encoder_repeats, || {
+        timings.push(time("encoder, 15 HVs", preset, gru, encoder_repeats, || {
             let batch = WindowBatch::new(&windows, &cfg, &device)?;
             let enc = model.encode(&batch)?;
             let _ = enc.mu.to_vec2::<f32>()?;
@@ -90,7 +142,7 @@ pub fn run(encoder_repeats: usize, train_repeats: usize, shipped: Option<&Path>)
             let windows = synthetic_windows(TRAIN_BATCH);
             let mut adam = Adam::new(&model.weights, 5e-4)?;
             let mut seed = 0;
-            timings.push(time("train step, batch 1024", preset, train_repeats, || {
+            timings.push(time("train step, batch 1024", preset, gru, train_repeats, || {
                 seed += 1;
                 let batch = WindowBatch::new(&windows, &cfg, &device)?;
                 let eps = noise(TRAIN_BATCH, cfg.latent_size, seed, &device)?;
@@ -104,6 +156,9 @@ pub fn run(encoder_repeats: usize, train_repeats: usize, shipped: Option<&Path>)
     let side = shipped.and_then(|p| Sidecar::load(p).ok());
     Ok(BenchReport {
         threads: candle_core::utils::get_num_threads(),
+        load_average_before,
+        load_average_after: load_average(),
+        malloc_keeps_freed_memory: crate::alloc::keep_freed_memory(),
         timings,
         default_training_wall_time_s: side.as_ref().and_then(|s| s.history.last().map(|h| h.wall_time)),
         default_training_epochs: side.as_ref().map(|s| s.epoch),
@@ -112,17 +167,25 @@ pub fn run(encoder_repeats: usize, train_repeats: usize, shipped: Option<&Path>)
 
 impl std::fmt::Display for BenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "threads: {}", self.threads)?;
+        let load = |l: Option<f64>| l.map_or("?".to_string(), |l| format!("{l:.2}"));
         writeln!(
             f,
-            "{:<24} {:<8} {:>8} {:>10} {:>10} {:>10}",
-            "what", "preset", "repeats", "p50 ms", "min ms", "max ms"
+            "threads: {}; load average {} before, {} after",
+            self.threads,
+            load(self.load_average_before),
+            load(self.load_average_after)
+        )?;
+        writeln!(
+            f,
+            "{:<24} {:<8} {:<10} {:>8} {:>10} {:>10} {:>10} {:>10}",
+            "what", "preset", "gru", "repeats", "p50 ms", "min ms", "max ms", "cpu p50"
         )?;
         for t in &self.timings {
+            let gru = serde_json::to_value(t.gru).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
             writeln!(
                 f,
-                "{:<24} {:<8} {:>8} {:>10.3} {:>10.3} {:>10.3}",
-                t.what, t.preset, t.repeats, t.p50_ms, t.min_ms, t.max_ms
+                "{:<24} {:<8} {:<10} {:>8} {:>10.3} {:>10.3} {:>10.3} {:>10.3}",
+                t.what, t.preset, gru, t.repeats, t.p50_ms, t.min_ms, t.max_ms, t.cpu_p50_ms
             )?;
         }
         match (self.default_training_wall_time_s, self.default_training_epochs) {

@@ -5,6 +5,7 @@ use crate::checkpoint::{BEST_FILE, Sidecar};
 use crate::config::{DataConfig, DplConfig, ModelConfig};
 use crate::data::{Sample, generate, generate_samples, samples_of};
 use crate::encoder::DplEncoder;
+use crate::gru::GruImpl;
 use crate::{bag_io, bench, eval, train};
 use anyhow::Context;
 use clap::Args;
@@ -110,6 +111,9 @@ pub struct BenchArgs {
     /// Shipped weights whose sidecar holds the training run's wall time.
     #[arg(long, default_value = "models/dpl/dpl.safetensors")]
     pub weights: PathBuf,
+    /// Also time the op-by-op reference GRU (the paper preset's step takes ~10 s).
+    #[arg(long)]
+    pub reference: bool,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -175,6 +179,7 @@ pub fn model_for_preset(preset: &str, config: &ModelConfig) -> anyhow::Result<Mo
 
 /// `dpl train`.
 pub fn train_command(args: TrainArgs) -> anyhow::Result<()> {
+    crate::alloc::keep_freed_memory();
     let cfg = args.config.load()?;
     let model = model_for_preset(&args.preset, &cfg.model)?;
     let (samples, data, source) = load_samples(&args.source, &cfg.data)?;
@@ -202,6 +207,7 @@ pub fn train_command(args: TrainArgs) -> anyhow::Result<()> {
 
 /// `dpl eval`.
 pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
+    crate::alloc::keep_freed_memory();
     let cfg = args.config.load()?;
     let side = Sidecar::load(&args.weights)?;
     let encoder = DplEncoder::from_safetensors(&args.weights, &side.model)?;
@@ -239,7 +245,10 @@ fn print_report(r: &eval::EvalReport, weights: &Path) {
 
 /// `bench dpl`.
 pub fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
-    let report = bench::run(args.repeats, args.train_repeats, Some(&args.weights))?;
+    crate::alloc::keep_freed_memory();
+    anyhow::ensure!(args.repeats >= 1, "--repeats must be at least 1");
+    let grus: &[GruImpl] = if args.reference { &[GruImpl::Fused, GruImpl::Reference] } else { &[GruImpl::Fused] };
+    let report = bench::run(args.repeats, args.train_repeats, grus, Some(&args.weights))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -151,6 +151,9 @@ fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], dst_rs: usize, accumula
     }
 }
 
+/// Largest (T·B, 3H) input projection computed in one product [f32 elements] (16 MB).
+const ALL_STEPS_MAX: usize = 1 << 22;
+
 /// Column offsets in `p`.
 struct Columns {
     w_hh: usize,
@@ -165,6 +168,24 @@ fn columns(d: Dims) -> Columns {
 /// Column `col` of `p`, 3H long.
 fn column(d: Dims, p: &[f32], col: usize) -> Vec<f32> {
     (0..d.gates()).map(|i| p[i * d.p_cols() + col]).collect()
+}
+
+/// Columns `from..from + n` of the (rows × cols) row-major `p`, transposed: (n, rows).
+fn transposed(p: &[f32], rows: usize, cols: usize, from: usize, n: usize) -> Vec<f32> {
+    // In 16 × 16 tiles, so that both the reads and the writes stay within a few cache lines.
+    const TILE: usize = 16;
+    let mut out = vec![0.0f32; n * rows];
+    for r0 in (0..rows).step_by(TILE) {
+        for j0 in (0..n).step_by(TILE) {
+            for r in r0..(r0 + TILE).min(rows) {
+                let row = &p[r * cols + from..r * cols + from + n];
+                for j in j0..(j0 + TILE).min(n) {
+                    out[j * rows + r] = row[j];
+                }
+            }
+        }
+    }
+    out
 }
 
 /// `rows` (r × n) summed into `sum` (n).
@@ -200,15 +221,25 @@ pub fn forward(
         );
     }
     let (b_ih, b_hh) = (column(d, p, col.b_ih), column(d, p, col.b_hh));
-    // W_ihᵀ and W_hhᵀ as (k, 3H) right-hand sides: p read transposed.
-    let w_ih_t = View { data: p, rs: 1, cs: c };
-    let w_hh_t = View { data: &p[col.w_hh..], rs: 1, cs: c };
-    let (mut gx, mut gh) = (vec![0.0f32; bs * g], vec![0.0f32; bs * g]);
+    // W_ihᵀ (I, 3H) and W_hhᵀ (H, 3H) copied out row-major once: read in place they would be
+    // repacked by gemm at every step, which dominates for small batches.
+    let (w_ih_t, w_hh_t) = (transposed(p, g, c, 0, d.input), transposed(p, g, c, col.w_hh, h));
+    let w_ih_t = View { data: &w_ih_t, rs: g, cs: 1 };
+    let w_hh_t = View { data: &w_hh_t, rs: g, cs: 1 };
+    // The input projections of all steps in one product while they fit in 16 MB (small
+    // batches: the weights are then read once, not once per step); else step by step.
+    let all_at_once = !d.constant_input && d.steps * bs * g <= ALL_STEPS_MAX;
+    let mut gx = vec![0.0f32; if all_at_once { d.steps * bs * g } else { bs * g }];
+    if all_at_once {
+        matmul(d.steps * bs, g, d.input, &mut gx, g, false, View { data: x, rs: d.input, cs: 1 }, w_ih_t);
+    }
+    let mut gh = vec![0.0f32; bs * g];
     for t in 0..d.steps {
-        if t == 0 || !d.constant_input {
+        if !all_at_once && (t == 0 || !d.constant_input) {
             let xt = View { data: d.x_block(x, t), rs: d.input, cs: 1 };
             matmul(bs, g, d.input, &mut gx, g, false, xt, w_ih_t);
         }
+        let gx_t = if all_at_once { &gx[t * bs * g..(t + 1) * bs * g] } else { &gx[..] };
         let (done, _) = out.split_at(t * bs * h);
         let prev = if t == 0 { h0 } else { &done[(t - 1) * bs * h..] };
         matmul(bs, g, h, &mut gh, g, false, View { data: prev, rs: h, cs: 1 }, w_hh_t);
@@ -221,7 +252,7 @@ pub fn forward(
         });
         gru_step::forward(ForwardStep {
             hidden: h,
-            gx: &gx,
+            gx: gx_t,
             gh: &gh,
             b_ih: &b_ih,
             b_hh: &b_hh,

@@ -5,6 +5,7 @@
 //! No ROS in here: the ROS 2 adapter wraps [`encoder::DplEncoder::latents`].
 
 pub mod adam;
+pub mod alloc;
 pub mod bag_io;
 pub mod bench;
 pub mod checkpoint;

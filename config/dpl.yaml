@@ -72,7 +72,9 @@
       projection_points: 4000
       # Neighbours of the k-NN probe [-].
       knn_k: 15
-      # Reference windows of the k-NN probe, from the probe training windows [-].
+      # Reference windows of the k-NN probe, drawn at random (fixed seed) from the probe
+      # training windows [-].
       knn_reference_windows: 20000
-      # Test windows the k-NN probe classifies [-].
+      # Test windows the k-NN probe classifies, drawn at random (fixed seed) from the test
+      # windows [-].
       knn_test_windows: 10000

@@ -231,7 +231,10 @@ pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
 
 fn print_report(r: &eval::EvalReport, weights: &Path) {
     println!("weights: {}", weights.display());
-    println!("test windows: {} (probes trained on {} training windows)", r.test_windows, r.probe_train_windows);
+    println!(
+        "test windows: {} (probes trained on {} training windows; k-NN: {} test windows against {} reference windows)",
+        r.test_windows, r.probe_train_windows, r.knn_test_windows, r.knn_reference_windows
+    );
     println!("reconstruction RMSE at z = μ: {:.3} m; KL {:.3} nats; loss {:.6}", r.reconstruction_rmse_m, r.kl, r.loss);
     println!(
         "majority-class accuracy: style {:.3}, intention {:.3}",

@@ -203,9 +203,11 @@ pub struct EvalConfig {
     pub projection_points: usize,
     /// Neighbours of the k-NN probe [-].
     pub knn_k: usize,
-    /// Reference windows of the k-NN probe, from the probe training windows [-].
+    /// Reference windows of the k-NN probe, drawn at random (fixed seed) from the probe
+    /// training windows [-].
     pub knn_reference_windows: usize,
-    /// Test windows the k-NN probe classifies [-].
+    /// Test windows the k-NN probe classifies, drawn at random (fixed seed) from the test
+    /// windows [-].
     pub knn_test_windows: usize,
 }
 
@@ -229,6 +231,8 @@ impl Validate for EvalConfig {
         v.check("probe_iterations", self.probe_iterations >= 1, "must be ≥ 1");
         v.non_negative("probe_l2", self.probe_l2, "");
         v.check("knn_k", self.knn_k >= 1, "must be ≥ 1");
+        v.check("knn_reference_windows", self.knn_reference_windows >= self.knn_k, "must be ≥ knn_k");
+        v.check("knn_test_windows", self.knn_test_windows >= 1, "must be ≥ 1");
     }
 }
 

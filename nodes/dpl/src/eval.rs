@@ -35,6 +35,10 @@ pub struct ProbeResult {
 pub struct EvalReport {
     pub test_windows: usize,
     pub probe_train_windows: usize,
+    /// Windows the k-NN probe classifies, drawn at random from the test windows [-].
+    pub knn_test_windows: usize,
+    /// Reference windows of the k-NN probe, drawn at random from the probe training windows [-].
+    pub knn_reference_windows: usize,
     /// Test reconstruction at z = μ: root mean squared error per coordinate [m].
     pub reconstruction_rmse_m: f64,
     /// Test KL per window [nats].
@@ -55,6 +59,18 @@ pub fn latent_means(model: &DplModel, samples: &[&Sample], device: &Device) -> a
         out.extend(model.encode(&batch)?.mu.to_vec2::<f32>()?);
     }
     Ok(out)
+}
+
+/// `n` distinct indices of `0..len` drawn with a fixed seed (all of `0..len`, in order, when
+/// `n` ≥ `len`): a spread-out subset, where the first `n` would be a few episodes'
+/// neighbourhood (the splits keep episode order).
+pub fn sample_indices(len: usize, n: usize, seed: u64) -> Vec<usize> {
+    if n >= len {
+        return (0..len).collect();
+    }
+    let mut idx = rand::seq::index::sample(&mut ChaCha8Rng::seed_from_u64(seed), len, n).into_vec();
+    idx.sort_unstable();
+    idx
 }
 
 fn pick(mut s: Vec<&Sample>, max: usize, seed: u64) -> Vec<&Sample> {
@@ -100,6 +116,11 @@ pub fn evaluate(
         ("own_features", own(&train), own(&test)),
         ("latent+features", both(&mu_train, &train), both(&mu_test, &test)),
     ];
+    // The k-NN probe's windows: the same random subsets for every input and target.
+    let knn_ref = sample_indices(train.len(), cfg.knn_reference_windows, 13);
+    let knn_test = sample_indices(test.len(), cfg.knn_test_windows, 14);
+    let rows = |x: &[Vec<f32>], idx: &[usize]| -> Vec<Vec<f32>> { idx.iter().map(|&i| x[i].clone()).collect() };
+    let labels = |y: &[u8], idx: &[usize]| -> Vec<u8> { idx.iter().map(|&i| y[i]).collect() };
     type Label = fn(&Sample) -> u8;
     let targets: [(&str, Label); 2] = [("style", |s| s.style), ("intention", |s| s.intention)];
     let mut probes = Vec::new();
@@ -114,13 +135,12 @@ pub fn evaluate(
                 probe: "linear".to_string(),
                 score: probe.score(x_test, &y_test),
             });
-            let (nr, nt) = (cfg.knn_reference_windows.min(x_train.len()), cfg.knn_test_windows.min(x_test.len()));
-            let knn = KnnProbe::fit(&x_train[..nr], &y_train[..nr], cfg.knn_k);
+            let knn = KnnProbe::fit(&rows(x_train, &knn_ref), &labels(&y_train, &knn_ref), cfg.knn_k);
             probes.push(ProbeResult {
                 inputs: name.to_string(),
                 target: target.to_string(),
                 probe: format!("knn{}", cfg.knn_k),
-                score: knn.score(&x_test[..nt], &y_test[..nt]),
+                score: knn.score(&rows(x_test, &knn_test), &labels(&y_test, &knn_test)),
             });
         }
     }
@@ -138,6 +158,8 @@ pub fn evaluate(
     Ok(EvalReport {
         test_windows: test.len(),
         probe_train_windows: train.len(),
+        knn_test_windows: knn_test.len(),
+        knn_reference_windows: knn_ref.len(),
         reconstruction_rmse_m: recon.sqrt() * scale,
         kl,
         loss,
@@ -204,6 +226,21 @@ pub fn pca_2d(rows: &[Vec<f32>]) -> Vec<[f32; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn knn_windows_are_a_seeded_spread_out_subset() {
+        let a = sample_indices(75_239, 10_000, 14);
+        assert_eq!(a, sample_indices(75_239, 10_000, 14), "same seed, same windows");
+        assert_ne!(a, sample_indices(75_239, 10_000, 15));
+        assert_eq!(a.len(), 10_000);
+        assert!(a.windows(2).all(|w| w[0] < w[1]), "distinct, sorted");
+        // Spread over the whole split, not its first 10,000 windows: each tenth gets ~1,000.
+        for k in 0..10 {
+            let in_tenth = a.iter().filter(|&&i| i * 10 / 75_239 == k).count();
+            assert!((800..1200).contains(&in_tenth), "tenth {k}: {in_tenth}");
+        }
+        assert_eq!(sample_indices(5, 10, 1), vec![0, 1, 2, 3, 4]);
+    }
 
     #[test]
     fn pca_finds_the_long_axis() {

@@ -54,7 +54,8 @@ impl DplModel {
     }
 
     fn linear(&self, name: &str, x: &Tensor) -> Result<Tensor> {
-        // x must be 2-D and contiguous (candle's Linear trap on 3-D views, NOTES-candle.md).
+        // x 2-D and contiguous: candle 0.11's Linear gives wrong numbers on non-contiguous 3-D
+        // views (upstream huggingface/candle#3744).
         let w = self.weights.get(&format!("{name}.weight"));
         let b = self.weights.get(&format!("{name}.bias"));
         x.contiguous()?.matmul(&w.t()?)?.broadcast_add(b)

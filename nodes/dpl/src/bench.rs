@@ -70,10 +70,15 @@ pub fn synthetic_windows(n: usize) -> Vec<Window> {
 /// CPU time of the whole process so far (all threads, user + system) [s]; 0 where the
 /// clock is not available.
 pub fn process_cpu_time() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes one timespec.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    if rc == 0 { ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9 } else { 0.0 }
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: clock_gettime writes one timespec.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+        if rc == 0 { ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9 } else { 0.0 }
+    }
+    #[cfg(not(unix))]
+    0.0
 }
 
 /// The 1-minute load average, where /proc/loadavg exists.
@@ -192,5 +197,31 @@ impl std::fmt::Display for BenchReport {
             (Some(w), Some(e)) => writeln!(f, "shipped default training run: {w:.0} s over {e} epochs"),
             _ => writeln!(f, "shipped default training run: no sidecar found"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_short_run_reports_wall_and_cpu_time_per_preset_and_implementation() {
+        let r = run(2, 0, &[GruImpl::Fused, GruImpl::Reference], None).unwrap();
+        let rows: Vec<_> = r.timings.iter().map(|t| (t.preset.as_str(), t.gru)).collect();
+        assert_eq!(
+            rows,
+            vec![
+                ("default", GruImpl::Fused),
+                ("default", GruImpl::Reference),
+                ("paper", GruImpl::Fused),
+                ("paper", GruImpl::Reference)
+            ]
+        );
+        for t in &r.timings {
+            assert!(t.min_ms > 0.0 && t.min_ms <= t.p50_ms && t.p50_ms <= t.max_ms, "{t:?}");
+            assert!(t.cpu_p50_ms > 0.0, "{t:?}");
+        }
+        assert!(r.to_string().contains("reference"));
+        assert!(run(0, 0, &[GruImpl::Fused], None).is_err(), "zero repeats are refused, not a panic");
     }
 }

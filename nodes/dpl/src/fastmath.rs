@@ -12,14 +12,8 @@ const ROUNDER: f32 = 12_582_912.0;
 /// e^x, for x clamped to [−87, 88] (e^−87 ≈ 1.6·10⁻³⁸, e^88 ≈ 1.7·10³⁸).
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
-    // Comparisons are false for NaN, which therefore passes through to the polynomial.
-    let x = if x < -87.0 {
-        -87.0
-    } else if x > 88.0 {
-        88.0
-    } else {
-        x
-    };
+    // NaN passes through the clamp to the polynomial.
+    let x = x.clamp(-87.0, 88.0);
     // x = n ln 2 + r with n an integer and |r| ≤ ln 2 / 2.
     let shifted = x * LOG2E + ROUNDER;
     let n = shifted - ROUNDER;

@@ -212,7 +212,7 @@ fn bad_shapes_and_dtypes_are_errors() {
     let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b, b_hh: &b };
     let x = zeros(&[6, 5]); // T = 2 steps of B = 3 rows
     let rows = |steps| GruInput::Rows { input: &x, steps };
-    let err = |r: Result<Tensor>| r.err().expect("must be refused").to_string();
+    let err = |r: Result<Tensor>| r.expect_err("must be refused").to_string();
     assert_eq!(gru_sequence(&layer, &rows(2), None, None).unwrap().dims(), &[6, 4]);
     assert!(err(gru_sequence(&layer, &rows(4), None, None)).contains("not 4 steps"));
     assert!(err(gru_sequence(&layer, &rows(0), None, None)).contains("at least one step"));

@@ -56,7 +56,7 @@ fn resolve<'a>(mut v: &'a Value, path: &str) -> Result<&'a Value, String> {
                     let matches = |item: &Value| {
                         wanted.iter().all(|(k, want)| match item.get(*k) {
                             Some(Value::String(s)) => s == want,
-                            Some(other) => other.to_string() == *want,
+                            Some(other) => other.as_f64().is_some_and(|x| want.parse::<f64>() == Ok(x)),
                             None => false,
                         })
                     };

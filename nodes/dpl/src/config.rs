@@ -4,6 +4,7 @@
 //! [`socialdrive_params::load`]; its sections are [`ModelConfig`], [`DataConfig`],
 //! [`TrainConfig`] and [`EvalConfig`].
 
+use crate::gru::GruImpl;
 use serde::{Deserialize, Serialize};
 use socialdrive_params::{Validate, Validator};
 
@@ -42,6 +43,9 @@ pub struct ModelConfig {
     pub normalisation: Normalisation,
     /// Length that divides the positions before they enter the network [m].
     pub position_scale: f64,
+    /// Implementation of the GRU layers: `fused` (one op per layer) or `reference` (op by
+    /// op); the same weights and equations, equal to float rounding.
+    pub gru: GruImpl,
 }
 
 impl ModelConfig {
@@ -70,6 +74,7 @@ impl Default for ModelConfig {
             latent_size: 16,
             normalisation: Normalisation::FirstPose,
             position_scale: 10.0,
+            gru: GruImpl::Fused,
         }
     }
 }
@@ -198,9 +203,11 @@ pub struct EvalConfig {
     pub projection_points: usize,
     /// Neighbours of the k-NN probe [-].
     pub knn_k: usize,
-    /// Reference windows of the k-NN probe, from the probe training windows [-].
+    /// Reference windows of the k-NN probe, drawn at random (fixed seed) from the probe
+    /// training windows [-].
     pub knn_reference_windows: usize,
-    /// Test windows the k-NN probe classifies [-].
+    /// Test windows the k-NN probe classifies, drawn at random (fixed seed) from the test
+    /// windows [-].
     pub knn_test_windows: usize,
 }
 
@@ -224,6 +231,8 @@ impl Validate for EvalConfig {
         v.check("probe_iterations", self.probe_iterations >= 1, "must be ≥ 1");
         v.non_negative("probe_l2", self.probe_l2, "");
         v.check("knn_k", self.knn_k >= 1, "must be ≥ 1");
+        v.check("knn_reference_windows", self.knn_reference_windows >= self.knn_k, "must be ≥ knn_k");
+        v.check("knn_test_windows", self.knn_test_windows >= 1, "must be ≥ 1");
     }
 }
 

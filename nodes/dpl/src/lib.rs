@@ -5,6 +5,7 @@
 //! No ROS in here: the ROS 2 adapter wraps [`encoder::DplEncoder::latents`].
 
 pub mod adam;
+pub mod alloc;
 pub mod bag_io;
 pub mod bench;
 pub mod checkpoint;
@@ -13,8 +14,12 @@ pub mod config;
 pub mod data;
 pub mod encoder;
 pub mod eval;
+pub mod fastmath;
 pub mod features;
+pub mod fused_gru;
 pub mod gru;
+pub mod gru_kernel;
+pub mod gru_step;
 pub mod model;
 pub mod plot;
 pub mod probe;

@@ -54,7 +54,8 @@ impl DplModel {
     }
 
     fn linear(&self, name: &str, x: &Tensor) -> Result<Tensor> {
-        // x must be 2-D and contiguous (candle's Linear trap on 3-D views, NOTES-candle.md).
+        // x 2-D and contiguous: candle 0.11's Linear gives wrong numbers on non-contiguous 3-D
+        // views (upstream huggingface/candle#3744).
         let w = self.weights.get(&format!("{name}.weight"));
         let b = self.weights.get(&format!("{name}.bias"));
         x.contiguous()?.matmul(&w.t()?)?.broadcast_add(b)
@@ -68,17 +69,18 @@ impl DplModel {
     /// μ and log σ² of every window of the batch.
     pub fn encode(&self, batch: &WindowBatch) -> Result<Encoded> {
         let (b, t) = (batch.inputs.dim(0)?, batch.inputs.dim(1)?);
-        let flat = batch.inputs.reshape((b * t, 2))?;
-        let embedded = self.linear("enc.embed", &flat)?.relu()?.reshape((b, t, self.config.embedding_size))?;
-        let mut seq = embedded;
+        // Time-major from here on, (T, B, ·): each GRU step is one contiguous block.
+        // Time-major rows from here on, (T·B, ·): each GRU step is one contiguous block.
+        let flat = batch.inputs.transpose(0, 1)?.contiguous()?.reshape((t * b, 2))?;
+        let mut rows = self.linear("enc.embed", &flat)?.relu()?;
         for l in 0..self.config.gru_layers {
             // No per-step mask: states after a window's last valid step are computed but
             // never read (each layer only feeds later steps and the layer above).
-            let states = self.gru("enc", l).run(GruInput::Sequence(&seq), None)?;
-            seq = Tensor::stack(&states, 1)?;
+            rows = self.gru("enc", l).run_with(self.config.gru, GruInput::Rows { input: &rows, steps: t }, None)?;
         }
         // The last layer's state at each window's last valid step, (B, H).
-        let h = seq.broadcast_mul(&batch.last_valid.unsqueeze(2)?)?.sum(1)?;
+        let last = batch.last_valid.t()?.contiguous()?.unsqueeze(2)?; // (T, B, 1)
+        let h = rows.reshape((t, b, self.config.hidden_size))?.broadcast_mul(&last)?.sum(0)?;
         let features = self.linear("enc.fc", &h)?.relu()?;
         Ok(Encoded { mu: self.linear("enc.fc_mu", &features)?, logvar: self.linear("enc.fc_logvar", &features)? })
     }
@@ -86,14 +88,14 @@ impl DplModel {
     /// Reconstructed normalised positions (B, δ, 2) from latents z (B, m).
     pub fn decode(&self, z: &Tensor) -> Result<Tensor> {
         let b = z.dim(0)?;
-        let mut states = self.gru("dec", 0).run(GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
+        let how = self.config.gru;
+        let mut rows = self.gru("dec", 0).run_with(how, GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
         for l in 1..self.config.gru_layers {
-            let seq = Tensor::stack(&states, 1)?;
-            states = self.gru("dec", l).run(GruInput::Sequence(&seq), None)?;
+            rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps: WINDOW_LEN }, None)?;
         }
-        let seq = Tensor::stack(&states, 1)?.reshape((b * WINDOW_LEN, self.config.hidden_size))?;
-        let hidden = self.linear("dec.fc1", &seq)?.relu()?;
-        self.linear("dec.fc2", &hidden)?.reshape((b, WINDOW_LEN, 2))
+        // Rows (T·B, H) → positions (T, B, 2) → (B, T, 2).
+        let hidden = self.linear("dec.fc1", &rows)?.relu()?;
+        self.linear("dec.fc2", &hidden)?.reshape((WINDOW_LEN, b, 2))?.transpose(0, 1)?.contiguous()
     }
 
     /// The loss of a batch with noise ε (B, m); ε = 0 evaluates at z = μ.

@@ -188,8 +188,11 @@
         # Acceleration exponent δ [-].
         exponent: 4.0
     reward:
-      # Value of r_c (and r_c^j) in a step with a collision [-] (highway-env's `collision_reward`).
-      collision_reward: -5.0
+      # Value of r_c (and r_c^j) in a step with a collision [-]. highway-env's −5 is five seconds
+      # of full-speed efficiency reward at its one decision per second; at 5 Hz a second earns
+      # five r_e, so the same balance is −25 (measured: with −5, PA-PPO settles at 20–40 %
+      # collisions, the return of driving fast outweighing the crash).
+      collision_reward: -25.0
       # Value of r_a in the step the AV arrives [-].
       arrival_reward: 1.0
       # Speeds mapped linearly onto r_e ∈ [0, 1] (clipped): [slow, fast] [m/s].

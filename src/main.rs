@@ -400,7 +400,12 @@ fn real_main() -> Result<std::process::ExitCode> {
     // RAYON_NUM_THREADS set by the user wins.
     if matches!(
         cli.command,
-        Command::Run { .. } | Command::Eval { .. } | Command::Train { .. } | Command::Rollout { .. } | Command::Launch { .. }
+        Command::Run { .. }
+            | Command::Eval { .. }
+            | Command::Train { .. }
+            | Command::Rollout { .. }
+            | Command::Launch { .. }
+            | Command::Bench { what: BenchCommand::Planner { .. } | BenchCommand::Train { .. } }
     ) && std::env::var_os("RAYON_NUM_THREADS").is_none()
     {
         // SAFETY: no other thread exists yet (nothing has been spawned before this point).

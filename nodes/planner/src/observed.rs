@@ -1,9 +1,17 @@
 //! What an observer can infer about a human driver from one `VehicleState`: which routes it
 //! may be on (all three turns while on an approach; the one it is following once inside), and
-//! whether it has committed to crossing (it could no longer stop comfortably before its stop
-//! line).
+//! whether it has committed to crossing, by the simulator's own rule
+//! (`socialdrive_sim::behavior::CommitRule`) applied to what the message shows.
+//!
+//! The simulator's HVs apply the rule only when they need not give way; an observer cannot see
+//! that decision. What it can see: an HV halted before its stop line is waiting (a committed
+//! one halts there only behind a queue or a blocked zone, and goes on in commit order), so it
+//! is taken as uncommitted; one that moves is judged by the rule. `tests/commitment.rs` holds
+//! this judgement to the simulator's on recorded states.
 
 use socialdrive_msgs::msg::VehicleState;
+use socialdrive_sim::SimConfig;
+use socialdrive_sim::behavior::CommitRule;
 use socialdrive_sim::conflicts::ConflictTable;
 use socialdrive_sim::geometry::{Vec2, wrap_angle};
 use socialdrive_sim::layout::{Layout, RouteId};
@@ -41,18 +49,32 @@ pub fn route_hypotheses(layout: &Layout, v: &VehicleState) -> Vec<RouteHypothesi
         .collect()
 }
 
-/// Whether a vehicle at `s` on `route` moving at `speed` can no longer stop comfortably
-/// (deceleration `comfortable_deceleration` [m/s²], plus `buffer` [m]) before its stop line.
-pub fn looks_committed(
-    table: &ConflictTable,
-    route: RouteId,
-    s: f64,
-    speed: f64,
-    comfortable_deceleration: f64,
-    buffer: f64,
-) -> bool {
-    let stop = table.stop_line(route);
-    s >= stop || stop - s < speed * speed / (2.0 * comfortable_deceleration) + buffer
+/// How an observer judges an HV's commitment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommitJudgement {
+    /// The simulator's rule, with the deceleration the observer assumes.
+    pub rule: CommitRule,
+    /// Below this speed an HV counts as halted [m/s].
+    pub standstill_speed: f64,
+}
+
+impl CommitJudgement {
+    /// The judgement of an observer that cannot see styles: the HVs' rule with a moderate
+    /// driver's comfortable deceleration (what the rule-based planner uses).
+    pub fn moderate(config: &SimConfig) -> Self {
+        Self {
+            rule: CommitRule::human(&config.behavior, config.styles.moderate.comfortable_deceleration),
+            standstill_speed: config.behavior.standstill_speed,
+        }
+    }
+
+    /// Whether a vehicle at `s` on `route` moving at `speed` [m/s] looks committed: halted
+    /// before its stop line it is waiting; otherwise the rule decides.
+    pub fn looks_committed(&self, table: &ConflictTable, route: RouteId, s: f64, speed: f64) -> bool {
+        let stop_line = table.stop_line(route);
+        let waiting = speed < self.standstill_speed && s < stop_line;
+        !waiting && self.rule.committed(stop_line, s, speed)
+    }
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 //! an HV may still take; not knowing its style, it predicts it as a moderate driver; and it
 //! takes an HV as committed once a moderate driver could no longer stop comfortably.
 
-use crate::observed::{looks_committed, route_hypotheses};
+use crate::observed::{CommitJudgement, route_hypotheses};
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::msg::{ControlCommand, HighLevelAction, VehicleState, VehicleStateArray};
 use socialdrive_msgs::std_msgs::Header;
@@ -38,9 +38,9 @@ pub struct RuleBasedPlanner {
     av_idm: IdmParams,
     /// How the AV predicts HVs it cannot classify.
     hv_idm: IdmParams,
-    /// An HV is taken as committed once it could not stop before its stop line at this
-    /// deceleration (a moderate driver's comfortable one) [m/s²].
-    hv_commit_deceleration: f64,
+    /// When an HV is taken as committed: the HVs' own rule, with a moderate driver's
+    /// comfortable deceleration (the style cannot be seen).
+    hv_commit: CommitJudgement,
     av_route: RouteId,
     tracker: RouteTracker,
     tracker_config: socialdrive_sim::control::TrackerConfig,
@@ -60,7 +60,7 @@ impl RuleBasedPlanner {
             behavior: config.behavior,
             av_idm: config.av.rule_based_idm,
             hv_idm: config.styles.moderate,
-            hv_commit_deceleration: config.styles.moderate.comfortable_deceleration,
+            hv_commit: CommitJudgement::moderate(config),
             av_route: route_id(config.av.arm, config.av.turn),
             tracker: RouteTracker::new(config.tracker),
             tracker_config: config.tracker,
@@ -126,14 +126,7 @@ impl RuleBasedPlanner {
             }
             for h in route_hypotheses(&self.layout, hv) {
                 let mut phantom = self.vehicle(hv, Role::Hv, h.route, h.s, h.lateral);
-                phantom.committed = looks_committed(
-                    &self.table,
-                    h.route,
-                    h.s,
-                    hv.speed,
-                    self.hv_commit_deceleration,
-                    self.behavior.commit_buffer,
-                );
+                phantom.committed = self.hv_commit.looks_committed(&self.table, h.route, h.s, hv.speed);
                 phantom.commit_seq = if phantom.committed { 0 } else { u64::MAX };
                 world.push(phantom);
             }

@@ -13,7 +13,8 @@
 //!   already committed, i.e. when a collision would otherwise be unavoidable.
 //!
 //! A driver not required to yield *commits* once it could no longer stop comfortably before
-//! its stop line. Commitments are latched one vehicle at a time within a sub-step and numbered
+//! its stop line ([`CommitRule`], the one statement of that rule: the HVs, the simulator's
+//! judgement of the AV and the planner's model of the HVs all call it). Commitments are latched one vehicle at a time within a sub-step and numbered
 //! in that order, so two conflicting drivers can never commit at once: the later one sees the
 //! earlier as committed and yields. Committed vehicles pass each shared conflict zone in the
 //! order they committed: a committed driver stops before a zone until every vehicle that
@@ -61,6 +62,48 @@ impl Default for BehaviorConfig {
             standstill_speed: 0.1,
             max_braking: 8.0,
         }
+    }
+}
+
+/// The commitment rule, the one place it is written. A vehicle at arc length `s` on a route
+/// whose stop line is at `stop_line`, moving at `speed`, has committed once it could no longer
+/// stop, braking at `deceleration`, `buffer` metres short of the point where a yielding vehicle
+/// halts (`stop_margin` before the stop line) — or once its centre is past the stop line.
+///
+/// Who uses which deceleration: an HV its own comfortable one ([`CommitRule::human`]); an
+/// observer that cannot see an HV's style (the planner) the moderate driver's; the simulator,
+/// judging the AV from its motion, the hardest braking any vehicle can do, with no buffer
+/// ([`CommitRule::av`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommitRule {
+    /// Deceleration the stop would take [m/s²].
+    pub deceleration: f64,
+    /// Where a yielding vehicle's centre halts, before the stop line [m].
+    pub stop_margin: f64,
+    /// Extra distance added to the braking distance [m].
+    pub buffer: f64,
+}
+
+impl CommitRule {
+    /// A human driver who brakes comfortably at `comfortable_deceleration` [m/s²].
+    pub fn human(config: &BehaviorConfig, comfortable_deceleration: f64) -> Self {
+        Self { deceleration: comfortable_deceleration, stop_margin: config.stop_margin, buffer: config.commit_buffer }
+    }
+
+    /// The AV as the simulator judges it from its motion: it could not stop even braking at
+    /// `max_braking`.
+    pub fn av(config: &BehaviorConfig) -> Self {
+        Self { deceleration: config.max_braking, stop_margin: config.stop_margin, buffer: 0.0 }
+    }
+
+    /// Distance to stop from `speed` at the rule's deceleration [m].
+    pub fn braking_distance(&self, speed: f64) -> f64 {
+        speed * speed / (2.0 * self.deceleration)
+    }
+
+    /// Whether a vehicle at `s` [m] moving at `speed` [m/s] towards `stop_line` [m] has committed.
+    pub fn committed(&self, stop_line: f64, s: f64, speed: f64) -> bool {
+        s >= stop_line || s >= stop_line - self.stop_margin - self.braking_distance(speed) - self.buffer
     }
 }
 
@@ -246,9 +289,8 @@ pub fn decide(ctx: &Context, vehicles: &[Vehicle], i: usize) -> Decision {
                 yielding = true;
                 leader = Leader::nearest(leader, Some(stop_point(me, stop_line - cfg.stop_margin)));
             } else {
-                let v = me.state.speed;
-                let braking_distance = v * v / (2.0 * p.comfortable_deceleration);
-                committed = me.s >= stop_line - cfg.stop_margin - braking_distance - cfg.commit_buffer;
+                committed =
+                    CommitRule::human(cfg, p.comfortable_deceleration).committed(stop_line, me.s, me.state.speed);
             }
         }
         if committed && let Some(z_in) = blocked_zone_ahead(vehicles, ctx, i) {
@@ -271,6 +313,24 @@ mod tests {
         assert!((travel_time(35.0, 0.0, 2.0, 10.0) - 6.0).abs() < 1e-9);
         assert!((travel_time(9.0, 0.0, 2.0, 10.0) - 3.0).abs() < 1e-9);
         assert_eq!(travel_time(-1.0, 3.0, 2.0, 10.0), 0.0);
+    }
+
+    #[test]
+    fn the_commit_point_is_the_braking_distance_margin_and_buffer_before_the_stop_line() {
+        let cfg = BehaviorConfig::default();
+        let rule = CommitRule::human(&cfg, 2.0);
+        // 8 m/s at 2 m/s²: 16 m to stop, + 1 m stop margin + 1 m buffer = 18 m before the line.
+        assert_eq!(rule.braking_distance(8.0), 16.0);
+        assert!(!rule.committed(100.0, 81.99, 8.0));
+        assert!(rule.committed(100.0, 82.0, 8.0));
+        // At a standstill: committed only within margin + buffer of the line, and past it.
+        assert!(!rule.committed(100.0, 97.9, 0.0));
+        assert!(rule.committed(100.0, 98.0, 0.0));
+        assert!(rule.committed(100.0, 100.5, 0.0));
+        // The AV: hardest braking (8 m/s²), no buffer: 4 m + 1 m before the line at 8 m/s.
+        let av = CommitRule::av(&cfg);
+        assert!(!av.committed(100.0, 94.99, 8.0));
+        assert!(av.committed(100.0, 95.0, 8.0));
     }
 
     #[test]

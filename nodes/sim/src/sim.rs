@@ -2,7 +2,7 @@
 //! the policy's step (rewards, observation, termination) every `sim_rate_hz / policy_rate_hz`
 //! sub-steps. Deterministic: the same seed and AV commands give bit-identical episodes.
 
-use crate::behavior::{self, Context};
+use crate::behavior::{self, CommitRule, Context, Decision};
 use crate::config::SimConfig;
 use crate::conflicts::{ConflictTable, ZoneGeometry};
 use crate::control::{AvController, HighLevelAction, RouteTracker};
@@ -140,6 +140,8 @@ pub struct Simulator {
     /// Scratch: each vehicle's box in the current sub-step.
     bodies: Vec<crate::geometry::OrientedBox>,
     commits: u64,
+    /// The HVs' decisions of the last sub-step, `(id, decision)` in decision order.
+    decisions: Vec<(u32, Decision)>,
 }
 
 impl Simulator {
@@ -170,6 +172,7 @@ impl Simulator {
             accelerations: Vec::new(),
             bodies: Vec::new(),
             commits: 0,
+            decisions: Vec::new(),
             config,
         };
         let seed = sim.config.seed;
@@ -316,6 +319,12 @@ impl Simulator {
         self.done
     }
 
+    /// What each HV decided in the last sub-step, `(id, decision)` in the order they decided
+    /// (crashed HVs do not decide).
+    pub fn decisions(&self) -> &[(u32, Decision)] {
+        &self.decisions
+    }
+
     /// Runs one policy step: `substeps_per_step` sub-steps driven by `driver`.
     pub fn step(&mut self, driver: &mut dyn AvDriver) -> StepOutcome {
         loop {
@@ -359,16 +368,14 @@ impl Simulator {
             // its stop line; a commitment lasts.
             let committed = av.committed
                 || cmd.committed.unwrap_or_else(|| {
-                    let stop = self.table.stop_line(av.route) - behavior.stop_margin;
-                    let v = av.state.speed;
-                    av.s >= stop
-                        || (v > behavior.standstill_speed && stop - av.s < v * v / (2.0 * behavior.max_braking))
+                    CommitRule::av(&behavior).committed(self.table.stop_line(av.route), av.s, av.state.speed)
                 });
             self.set_committed(0, committed);
             self.vehicles[0].control = control;
         }
         // HVs decide one after another, so that a commitment is seen by those deciding after.
         let first_hv = usize::from(has_av);
+        self.decisions.clear();
         for i in first_hv..n {
             if self.vehicles[i].crashed {
                 continue;
@@ -376,6 +383,7 @@ impl Simulator {
             let d = behavior::decide(&self.context(), &self.vehicles, i);
             self.set_committed(i, d.committed);
             self.accelerations[i] = d.acceleration;
+            self.decisions.push((self.vehicles[i].id, d));
         }
         for i in first_hv..n {
             let route = self.layout.route(self.vehicles[i].route);

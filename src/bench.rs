@@ -4,7 +4,7 @@
 //! traffic density runs `repeats` times; the table gives the median and the spread.
 
 use serde::Serialize;
-use socialdrive_sim::{ActionDriver, HighLevelAction, SimConfig, Simulator};
+use socialdrive_sim::{ActionDriver, HighLevelAction, SimConfig, Simulator, stats};
 use std::time::Instant;
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -62,23 +62,17 @@ pub fn bench_sim(densities: &[f64], steps: u64, repeats: usize) -> Vec<SimBenchR
                 rates.push(steps as f64 / secs);
                 mean_vehicles = veh;
             }
-            rates.sort_by(f64::total_cmp);
             SimBenchRow {
                 density,
                 mean_vehicles,
-                steps_per_s_median: median(&rates),
-                steps_per_s_min: rates[0],
-                steps_per_s_max: rates[rates.len() - 1],
+                steps_per_s_median: stats::median(&rates).unwrap_or(f64::NAN),
+                steps_per_s_min: stats::quantile(&rates, 0.0).unwrap_or(f64::NAN),
+                steps_per_s_max: stats::quantile(&rates, 1.0).unwrap_or(f64::NAN),
                 steps,
                 repeats,
             }
         })
         .collect()
-}
-
-fn median(sorted: &[f64]) -> f64 {
-    let n = sorted.len();
-    if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) }
 }
 
 pub fn format_table(rows: &[SimBenchRow]) -> String {

@@ -11,6 +11,7 @@ use crate::weights::Weights;
 use crate::window::{Window, WindowBatch};
 use candle_core::Device;
 use serde::Serialize;
+use socialdrive_sim::stats;
 use std::path::Path;
 use std::time::Instant;
 
@@ -54,6 +55,7 @@ pub fn synthetic_windows(n: usize) -> Vec<Window> {
 }
 
 fn time(what: &str, preset: &str, repeats: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<Timing> {
+    anyhow::ensure!(repeats >= 1, "{what}: repeats = 0: at least one timed run is needed");
     f()?; // warm-up
     let mut ms = Vec::with_capacity(repeats);
     for _ in 0..repeats {
@@ -61,14 +63,14 @@ fn time(what: &str, preset: &str, repeats: usize, mut f: impl FnMut() -> anyhow:
         f()?;
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    ms.sort_by(f64::total_cmp);
+    let q = |q: f64| stats::quantile(&ms, q).unwrap_or(f64::NAN);
     Ok(Timing {
         what: what.to_string(),
         preset: preset.to_string(),
         repeats,
-        p50_ms: ms[ms.len() / 2],
-        min_ms: ms[0],
-        max_ms: ms[ms.len() - 1],
+        p50_ms: q(0.5),
+        min_ms: q(0.0),
+        max_ms: q(1.0),
     })
 }
 

@@ -18,10 +18,12 @@
 
 #![warn(missing_docs)]
 
+mod assignment;
 mod error;
 mod load;
 mod validate;
 
+pub use assignment::{AssignmentError, parse_assignment, split_assignment};
 pub use error::{ParamsError, ParamsErrors};
 pub use load::{
     DEFAULTS_SOURCE, NO_FILES, OVERRIDE_SOURCE, STRING_SOURCE, from_yaml_str, load, node_matches, to_params_yaml,

@@ -125,13 +125,12 @@ impl RosArgs {
 }
 
 fn assignment(flag: &str, value: &str) -> Result<(String, String), ArgsError> {
-    let (k, v) = value
-        .split_once(":=")
-        .ok_or_else(|| ArgsError::NotAnAssignment { flag: flag.to_owned(), value: value.to_owned() })?;
-    if k.is_empty() {
-        return Err(ArgsError::EmptyName { flag: flag.to_owned(), value: value.to_owned() });
+    let (flag, value) = (flag.to_owned(), value.to_owned());
+    match socialdrive_params::split_assignment(&value) {
+        Ok((k, v)) => Ok((k.to_owned(), v.to_owned())),
+        Err(socialdrive_params::AssignmentError::NotAnAssignment) => Err(ArgsError::NotAnAssignment { flag, value }),
+        Err(socialdrive_params::AssignmentError::EmptyName) => Err(ArgsError::EmptyName { flag, value }),
     }
-    Ok((k.to_owned(), v.to_owned()))
 }
 
 fn remap_rule(flag: &str, value: &str) -> Result<RemapRule, ArgsError> {
@@ -175,12 +174,14 @@ pub fn parse_ros_args(args: &[String]) -> Result<(RosArgs, Vec<String>), ArgsErr
                 }
                 "--log-level" => {
                     let v = value()?;
-                    match v.split_once(":=") {
-                        Some((name, level)) if !name.is_empty() => {
-                            ros.log_levels.push((Some(name.to_owned()), LogLevel::parse(level)?))
+                    match socialdrive_params::split_assignment(v) {
+                        Ok((name, level)) => ros.log_levels.push((Some(name.to_owned()), LogLevel::parse(level)?)),
+                        Err(socialdrive_params::AssignmentError::EmptyName) => {
+                            return Err(ArgsError::EmptyName { flag: flag.to_owned(), value: v.clone() });
                         }
-                        Some(_) => return Err(ArgsError::EmptyName { flag: flag.to_owned(), value: v.clone() }),
-                        None => ros.log_levels.push((None, LogLevel::parse(v)?)),
+                        Err(socialdrive_params::AssignmentError::NotAnAssignment) => {
+                            ros.log_levels.push((None, LogLevel::parse(v)?))
+                        }
                     }
                 }
                 other => return Err(ArgsError::Unknown(other.to_owned())),

@@ -7,6 +7,7 @@ use crate::launch::run_in_threads;
 use crate::shutdown::Shutdown;
 use crate::sim_node::SimRunOptions;
 use serde::Serialize;
+use socialdrive_sim::stats::quantile_sorted;
 
 /// What to measure.
 #[derive(Debug, Clone)]
@@ -43,14 +44,6 @@ pub struct DdsBenchReport {
     pub goal_median_ms: f64,
 }
 
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
-    sorted[i]
-}
-
 /// Runs the benchmark (both nodes in this process, as fast as possible, episodes until the
 /// step count is reached).
 pub fn bench_dds(config: &DdsBenchConfig) -> anyhow::Result<DdsBenchReport> {
@@ -75,8 +68,8 @@ pub fn bench_dds(config: &DdsBenchConfig) -> anyhow::Result<DdsBenchReport> {
     let mean = rt.iter().sum::<f64>() / rt.len().max(1) as f64;
     Ok(DdsBenchReport {
         steps: rt.len(),
-        median_ms: quantile(&rt, 0.5),
-        p99_ms: quantile(&rt, 0.99),
+        median_ms: quantile_sorted(&rt, 0.5).unwrap_or(f64::NAN),
+        p99_ms: quantile_sorted(&rt, 0.99).unwrap_or(f64::NAN),
         max_ms: rt.last().copied().unwrap_or(f64::NAN),
         mean_ms: mean,
         timeouts: report.timeouts,

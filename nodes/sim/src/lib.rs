@@ -18,6 +18,7 @@ pub mod mobil;
 pub mod observation;
 pub mod reward;
 pub mod sim;
+pub mod stats;
 pub mod style;
 pub mod traffic;
 pub mod vehicle;

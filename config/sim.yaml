@@ -67,13 +67,6 @@
         comfortable_deceleration: 2.0
         # Acceleration exponent δ [-].
         exponent: 4.0
-    mobil:
-      # Politeness p: weight of the other drivers' gains [-].
-      politeness: 0.0
-      # Acceleration gain needed to change lane, Δa_th [m/s²].
-      threshold: 0.2
-      # Largest deceleration a change may impose on the new follower, b_safe [m/s²].
-      safe_deceleration: 2.0
     behavior:
       # Prediction horizon T_p: others entering a conflict zone later than this are ignored [s].
       prediction_horizon: 3.0
@@ -173,7 +166,11 @@
       - 9.0
       # The AV has arrived this far down its exit lane [m].
       arrival_distance: 25.0
-      # The rule-based AV drives with these IDM parameters (a moderate driver).
+      # The most the AV's actuators accelerate: every command is limited to it [m/s²]
+      # (braking: behavior.max_braking).
+      max_acceleration: 5.0
+      # The rule-based AV drives with these IDM parameters (a moderate driver); their
+      # max_acceleration may not exceed av.max_acceleration.
       rule_based_idm:
         # Desired speed v₀ [m/s].
         desired_speed: 9.0

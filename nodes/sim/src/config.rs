@@ -5,7 +5,6 @@ use crate::behavior::BehaviorConfig;
 use crate::control::TrackerConfig;
 use crate::idm::IdmParams;
 use crate::layout::{Arm, LayoutConfig, Turn};
-use crate::mobil::MobilParams;
 use crate::observation::ObservationConfig;
 use crate::reward::RewardConfig;
 use crate::style::Style;
@@ -28,7 +27,6 @@ pub struct SimConfig {
     pub layout: LayoutConfig,
     pub vehicle: VehicleConfig,
     pub styles: StylesConfig,
-    pub mobil: MobilParams,
     pub behavior: BehaviorConfig,
     pub tracker: TrackerConfig,
     pub traffic: TrafficConfig,
@@ -48,7 +46,6 @@ impl Default for SimConfig {
             layout: LayoutConfig::default(),
             vehicle: VehicleConfig::default(),
             styles: StylesConfig::default(),
-            mobil: MobilParams::default(),
             behavior: BehaviorConfig::default(),
             tracker: TrackerConfig::default(),
             traffic: TrafficConfig::default(),
@@ -200,7 +197,12 @@ pub struct AvConfig {
     pub target_speeds: Vec<f64>,
     /// The AV has arrived this far down its exit lane [m].
     pub arrival_distance: f64,
-    /// The rule-based AV drives with these IDM parameters (a moderate driver).
+    /// The most the AV's actuators accelerate: every command (the rule-based driver's, a
+    /// policy's, one from DDS) is limited to it [m/s²]. Braking is limited by
+    /// `behavior.max_braking`.
+    pub max_acceleration: f64,
+    /// The rule-based AV drives with these IDM parameters (a moderate driver); their
+    /// `max_acceleration` may not exceed the AV's.
     pub rule_based_idm: IdmParams,
 }
 
@@ -215,6 +217,7 @@ impl Default for AvConfig {
             start_speed: 9.0,
             target_speeds: vec![0.0, 4.5, 9.0],
             arrival_distance: 25.0,
+            max_acceleration: 5.0,
             rule_based_idm: Style::Moderate.default_idm(),
         }
     }
@@ -266,7 +269,14 @@ fn weights(v: &mut Validator, key: &str, w: &[f64; 3]) {
     for (k, x) in w.iter().enumerate() {
         v.non_negative(&format!("{key}[{k}]"), *x, "");
     }
-    v.check(key, w.iter().sum::<f64>() > 0.0, "at least one weight must be > 0");
+    let sum: f64 = w.iter().sum();
+    if w.iter().all(|x| x.is_finite()) {
+        v.check(
+            key,
+            sum > 0.0 && sum.is_finite(),
+            format!("= {w:?}: at least one weight must be > 0, and their sum ({sum}) finite"),
+        );
+    }
 }
 
 impl Validate for SimConfig {
@@ -297,11 +307,6 @@ impl Validate for SimConfig {
             v.nested("aggressive", &self.styles.aggressive);
             v.nested("moderate", &self.styles.moderate);
             v.nested("conservative", &self.styles.conservative);
-        });
-        v.section("mobil", |v| {
-            v.in_range("politeness", self.mobil.politeness, 0.0, 1.0, "");
-            v.non_negative("threshold", self.mobil.threshold, "m/s²");
-            v.positive("safe_deceleration", self.mobil.safe_deceleration, "m/s²");
         });
         v.section("behavior", |v| {
             let b = &self.behavior;
@@ -359,7 +364,16 @@ impl Validate for SimConfig {
                 format!("= {:?}: must be finite, >= 0 and strictly ascending [m/s]", a.target_speeds),
             );
             v.in_range("arrival_distance", a.arrival_distance, 0.0, self.layout.exit_length, "m");
+            v.positive("max_acceleration", a.max_acceleration, "m/s²");
             v.nested("rule_based_idm", &a.rule_based_idm);
+            v.check(
+                "rule_based_idm.max_acceleration",
+                a.rule_based_idm.max_acceleration <= a.max_acceleration,
+                format!(
+                    "= {}: must not exceed av.max_acceleration ({}) [m/s²], which limits every AV command",
+                    a.rule_based_idm.max_acceleration, a.max_acceleration
+                ),
+            );
         });
         v.section("reward", |v| {
             let r = &self.reward;

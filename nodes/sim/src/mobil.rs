@@ -1,7 +1,8 @@
 //! MOBIL lane-change model (Kesting, Treiber & Helbing 2007).
 //!
-//! The default intersection has one lane per direction, so no lane choice ever exists and the
-//! simulator never calls this: MOBIL is inert there. It is kept, tested, for layouts with
+//! The intersection has one lane per direction, so no lane choice ever exists and the
+//! simulator never calls this: MOBIL is inert there, and its parameters are not part of
+//! `SimConfig` (a `mobil.*` key is refused as unknown). It is kept, tested, for layouts with
 //! more lanes.
 
 use serde::{Deserialize, Serialize};

@@ -359,9 +359,7 @@ impl Simulator {
                 control = Control { acceleration: -behavior.max_braking, steering: 0.0 };
             }
             let max_steer = self.config.tracker.max_steering;
-            control.acceleration = control
-                .acceleration
-                .clamp(-behavior.max_braking, self.config.av.rule_based_idm.max_acceleration.max(5.0));
+            control.acceleration = control.acceleration.clamp(-behavior.max_braking, self.config.av.max_acceleration);
             control.steering = control.steering.clamp(-max_steer, max_steer);
             let av = &self.vehicles[0];
             // Without a driver's word, the AV is committed once it can no longer stop before

@@ -1,11 +1,11 @@
 # Driving prior learning (DPL) parameters (ROS 2 params-file form) for `socialdrive dpl
-# data|train|eval` and the DPL node. Every value here equals the built-in default (a test
-# checks it); pass a copy with `--params-file FILE` or override with `-p key:=value`.
-# Units are in brackets; [-] is dimensionless.
+# data|train|eval`. Every value here equals the built-in default (a test checks it); pass a
+# copy with `--params-file FILE` or override with `-p key:=value`. Units are in brackets; [-]
+# is dimensionless. The DPL node has parameters of its own (`node.weights`,
+# `node.trajectories_topic`: nodes/ros/README.md); `dpl eval` takes the weights from --weights
+# and the model from their sidecar.
 /**:
   ros__parameters:
-    # Weights the DPL node loads (safetensors; the sidecar `<file>.json` lies beside it) [path].
-    weights: models/dpl/dpl.safetensors
     model:
       # Width of the per-step embedding layer [-] (paper: 128; `--preset paper`).
       embedding_size: 32

@@ -4,6 +4,7 @@
 use crate::config::{DataConfig, ModelConfig, TrainConfig};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
+use socialdrive_params::{ParamsErrors, Validator};
 use std::path::{Path, PathBuf};
 
 /// Best weights so far (by validation loss).
@@ -64,10 +65,19 @@ impl Sidecar {
             .with_context(|| format!("writing {}", path.display()))
     }
 
+    /// Reads and validates the sidecar of `weights`: a config value out of range (e.g.
+    /// `model.position_scale: 0`, which would turn every latent into NaN) is refused with the
+    /// sidecar's path and the key.
     pub fn load(weights: &Path) -> anyhow::Result<Self> {
         let path = sidecar_path(weights);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("reading the sidecar {} of {}", path.display(), weights.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+        let side: Self = serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        let mut v = Validator::new();
+        v.nested("model", &side.model);
+        v.nested("data", &side.data);
+        v.nested("train", &side.train);
+        v.finish(&path.display().to_string()).map_err(|e| anyhow::anyhow!("{}", ParamsErrors::from(e)))?;
+        Ok(side)
     }
 }

@@ -5,6 +5,7 @@ use crate::checkpoint::{BEST_FILE, Sidecar};
 use crate::config::{DataConfig, DplConfig, ModelConfig};
 use crate::data::{Sample, generate, generate_samples, samples_of};
 use crate::encoder::DplEncoder;
+use crate::overrides::{overlay, refuse_replaced, refuse_unread};
 use crate::{bag_io, bench, eval, train};
 use anyhow::Context;
 use clap::Args;
@@ -20,21 +21,20 @@ pub struct ConfigArgs {
     #[arg(long = "params-file", value_name = "FILE")]
     pub params_files: Vec<PathBuf>,
     /// Override one parameter, e.g. `-p train.kl_weight:=0.01`.
-    #[arg(short = 'p', long = "param", value_name = "NAME:=VALUE", value_parser = split_override)]
+    #[arg(short = 'p', long = "param", value_name = "NAME:=VALUE", value_parser = socialdrive_params::parse_assignment)]
     pub overrides: Vec<(String, String)>,
-}
-
-fn split_override(s: &str) -> Result<(String, String), String> {
-    match s.split_once(":=") {
-        Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
-        _ => Err(format!("`{s}`: expected NAME:=VALUE")),
-    }
 }
 
 impl ConfigArgs {
     pub fn load(&self) -> anyhow::Result<DplConfig> {
         socialdrive_params::load::<DplConfig>(&self.params_files, &self.overrides, NODE_NAME)
             .map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// [`ConfigArgs::load`], refusing `-p` overrides of sections `command` does not read.
+    pub fn load_for(&self, command: &str, reads: &[&str]) -> anyhow::Result<DplConfig> {
+        refuse_unread(command, &self.overrides, reads)?;
+        self.load()
     }
 }
 
@@ -101,9 +101,9 @@ pub struct EvalArgs {
 
 #[derive(Debug, Clone, Args)]
 pub struct BenchArgs {
-    /// Encoder passes timed per preset.
-    #[arg(long, default_value_t = 200)]
-    pub repeats: usize,
+    /// Encoder passes timed per preset (≥ 1).
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..))]
+    pub repeats: u32,
     /// Training steps timed per preset (0 skips them; the paper preset takes seconds each).
     #[arg(long, default_value_t = 3)]
     pub train_repeats: usize,
@@ -118,7 +118,7 @@ pub struct BenchArgs {
 /// `dpl data`: simulates the data set (HV-only episodes) and writes it as an MCAP bag of
 /// `HvTrajectoryArray` + `GroundTruthArray`, with `dataset.json` (its data config) beside it.
 pub fn data_command(args: DataArgs) -> anyhow::Result<()> {
-    let mut cfg = args.config.load()?.data;
+    let mut cfg = args.config.load_for("dpl data", &["data"])?.data;
     if let Some(e) = args.episodes {
         cfg.episodes = e;
     }
@@ -144,11 +144,21 @@ pub fn data_command(args: DataArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Windows and the data config they were made with.
-pub fn load_samples(source: &SourceArgs, cfg: &DataConfig) -> anyhow::Result<(Vec<Sample>, DataConfig, String)> {
+/// Windows and the data config they were made with. A data set on disk comes with its own
+/// data config: a `data.*` value the user set (`user`, `overrides`) that differs from it is
+/// refused. Simulated in memory, the windows follow `base` with the user's `data.*` values on
+/// top and `--episodes`.
+pub fn load_samples(
+    source: &SourceArgs,
+    base: &DataConfig,
+    user: &DataConfig,
+    overrides: &[(String, String)],
+) -> anyhow::Result<(Vec<Sample>, DataConfig, String)> {
     match (&source.data, source.episodes) {
         (Some(dir), _) => {
             let data = bag_io::read_dataset_config(dir)?;
+            refuse_replaced("data", user, overrides, &data, &format!("data set {}", dir.display()))
+                .with_context(|| format!("the windows come from {} as they were made", dir.display()))?;
             let mut samples = Vec::new();
             for r in bag_io::read_records(dir)? {
                 samples_of(&r, data.min_valid, &mut samples);
@@ -156,7 +166,8 @@ pub fn load_samples(source: &SourceArgs, cfg: &DataConfig) -> anyhow::Result<(Ve
             Ok((samples, data, dir.display().to_string()))
         }
         (None, episodes) => {
-            let data = DataConfig { episodes: episodes.unwrap_or(cfg.episodes), ..cfg.clone() };
+            let data = overlay("data", base, user, overrides)?;
+            let data = DataConfig { episodes: episodes.unwrap_or(data.episodes), ..data };
             Ok((generate_samples(&data)?, data, "in-memory".to_string()))
         }
     }
@@ -175,9 +186,11 @@ pub fn model_for_preset(preset: &str, config: &ModelConfig) -> anyhow::Result<Mo
 
 /// `dpl train`.
 pub fn train_command(args: TrainArgs) -> anyhow::Result<()> {
-    let cfg = args.config.load()?;
+    let cfg = args.config.load_for("dpl train", &["model", "data", "train"])?;
+    let overrides = &args.config.overrides;
     let model = model_for_preset(&args.preset, &cfg.model)?;
-    let (samples, data, source) = load_samples(&args.source, &cfg.data)?;
+    refuse_replaced("model", &cfg.model, overrides, &model, &format!("--preset {}", args.preset))?;
+    let (samples, data, source) = load_samples(&args.source, &cfg.data, &cfg.data, overrides)?;
     tracing::info!(windows = samples.len(), source, "data loaded");
     let report = train::train(train::TrainJob {
         model,
@@ -202,8 +215,10 @@ pub fn train_command(args: TrainArgs) -> anyhow::Result<()> {
 
 /// `dpl eval`.
 pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
-    let cfg = args.config.load()?;
+    let cfg = args.config.load_for("dpl eval", &["data", "eval"])?;
+    let overrides = &args.config.overrides;
     let side = Sidecar::load(&args.weights)?;
+    refuse_replaced("model", &cfg.model, overrides, &side.model, "the weights' sidecar")?;
     let encoder = DplEncoder::from_safetensors(&args.weights, &side.model)?;
     // By default evaluate on the data the weights were trained on (its test split).
     let source = if args.source.data.is_none() && args.source.episodes.is_none() && side.data_source != "in-memory" {
@@ -211,8 +226,8 @@ pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
     } else {
         args.source.clone()
     };
-    let data_cfg = if source.data.is_none() { side.data.clone() } else { cfg.data.clone() };
-    let (samples, data, _) = load_samples(&source, &data_cfg)?;
+    // Simulated windows follow the training data's config, with the user's `data.*` on top.
+    let (samples, data, _) = load_samples(&source, &side.data, &cfg.data, overrides)?;
     let report =
         eval::evaluate(encoder.model(), &samples, &data, &cfg.eval, side.train.kl_weight, args.projection.as_deref())?;
     if args.json {
@@ -239,7 +254,7 @@ fn print_report(r: &eval::EvalReport, weights: &Path) {
 
 /// `bench dpl`.
 pub fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
-    let report = bench::run(args.repeats, args.train_repeats, Some(&args.weights))?;
+    let report = bench::run(args.repeats as usize, args.train_repeats, Some(&args.weights))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -227,32 +227,19 @@ impl Validate for EvalConfig {
     }
 }
 
-/// Everything the DPL tools read from `config/dpl.yaml`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Everything `dpl data`, `dpl train` and `dpl eval` read from `config/dpl.yaml`. (The DPL
+/// node's parameters are its own: `node.weights`, `node.trajectories_topic`.)
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DplConfig {
     pub model: ModelConfig,
     pub data: DataConfig,
     pub train: TrainConfig,
     pub eval: EvalConfig,
-    /// Weights the encoder loads (safetensors; its sidecar `<file>.json` beside it) [path].
-    pub weights: String,
 }
 
 /// The shipped weights, relative to the repository root.
 pub const SHIPPED_WEIGHTS: &str = "models/dpl/dpl.safetensors";
-
-impl Default for DplConfig {
-    fn default() -> Self {
-        Self {
-            model: ModelConfig::default(),
-            data: DataConfig::default(),
-            train: TrainConfig::default(),
-            eval: EvalConfig::default(),
-            weights: SHIPPED_WEIGHTS.to_string(),
-        }
-    }
-}
 
 impl Validate for DplConfig {
     fn validate(&self, v: &mut Validator) {

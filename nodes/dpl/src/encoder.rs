@@ -8,6 +8,7 @@ use crate::weights::{Weights, WeightsError};
 use crate::window::{Window, WindowBatch};
 use candle_core::Device;
 use socialdrive_msgs::msg::{DrivingPrior, DrivingPriorArray, HvTrajectoryArray};
+use socialdrive_params::Validator;
 use std::path::Path;
 
 /// Per-window μ and σ rows.
@@ -22,7 +23,12 @@ pub struct DplEncoder {
 impl DplEncoder {
     /// Loads weights for `config`; an absent file, a missing or extra tensor, or a tensor of
     /// another shape is refused with an error naming the tensor and both shapes.
+    /// A config that does not validate (say `position_scale: 0`) is refused first.
     pub fn from_safetensors(path: &Path, config: &ModelConfig) -> Result<Self, WeightsError> {
+        let mut v = Validator::new();
+        v.nested("model", config);
+        v.finish("the model config")
+            .map_err(|e| WeightsError::Config { path: path.to_path_buf(), errors: e.into() })?;
         let device = Device::Cpu;
         let weights = Weights::load(path, config, &device)?;
         Ok(DplEncoder { model: DplModel::new(config.clone(), weights), device })

@@ -16,6 +16,7 @@ pub mod eval;
 pub mod features;
 pub mod gru;
 pub mod model;
+pub mod overrides;
 pub mod plot;
 pub mod probe;
 pub mod train;

@@ -31,6 +31,8 @@ pub enum WeightsError {
     NonFinite { path: PathBuf, name: String },
     #[error("weights: {0}")]
     Candle(#[from] candle_core::Error),
+    #[error("model config for {path}: {errors}")]
+    Config { path: PathBuf, errors: socialdrive_params::ParamsErrors },
 }
 
 /// Every parameter of a model of config `cfg`, with its shape, in a fixed order.

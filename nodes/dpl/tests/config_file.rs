@@ -19,3 +19,11 @@ fn a_bad_value_is_named_with_its_key() {
     let err = socialdrive_params::load::<DplConfig>(&[repo("config/dpl.yaml")], &overrides, "/dpl").unwrap_err();
     assert!(err.to_string().contains("train.kl_weight"), "{err}");
 }
+
+#[test]
+fn the_dpl_tools_have_no_weights_key() {
+    // The DPL node reads `node.weights`; a top-level `weights` did nothing and is refused.
+    let overrides = [("weights".to_string(), "other.safetensors".to_string())];
+    let err = socialdrive_params::load::<DplConfig>(&[repo("config/dpl.yaml")], &overrides, "/dpl").unwrap_err();
+    assert!(err.to_string().contains("weights"), "{err}");
+}

@@ -8,7 +8,6 @@
 //! skipped.
 
 use crate::context::{ContextConfig, RosNode, RosPublisher, RosSubscription};
-use crate::params::NodeParams;
 use crate::qos;
 use crate::shutdown::Shutdown;
 use anyhow::Context as _;
@@ -36,7 +35,7 @@ pub struct DplNodeConfig {
 impl Default for DplNodeConfig {
     fn default() -> Self {
         Self {
-            weights: PathBuf::from("models/dpl/dpl.safetensors"),
+            weights: PathBuf::from(socialdrive_dpl::config::SHIPPED_WEIGHTS),
             trajectories_topic: "/simulator/hv_trajectories".into(),
         }
     }
@@ -46,6 +45,24 @@ impl Validate for DplNodeConfig {
     fn validate(&self, v: &mut Validator) {
         v.check("weights", !self.weights.as_os_str().is_empty(), "must name a safetensors file");
         v.check("trajectories_topic", !self.trajectories_topic.is_empty(), "must not be empty");
+    }
+}
+
+/// Every parameter the DPL node reads: the standard `use_sim_time` and its own `node.*`. It
+/// has no scenario, so any other key (e.g. a `model.*` of `config/dpl.yaml`, which is for `dpl
+/// train`) is refused by name.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DplNodeParams {
+    /// Follow `/clock` (the node stamps its output with its input's stamp either way) [-].
+    pub use_sim_time: bool,
+    /// The node's settings.
+    pub node: DplNodeConfig,
+}
+
+impl Validate for DplNodeParams {
+    fn validate(&self, v: &mut Validator) {
+        v.nested("node", &self.node);
     }
 }
 
@@ -72,7 +89,7 @@ pub struct DplNode {
 impl DplNode {
     /// Loads the node's parameters and the weights, and creates its topics.
     pub fn new(mut node: RosNode) -> anyhow::Result<Self> {
-        let params: NodeParams<DplNodeConfig> = node.load_params()?;
+        let params: DplNodeParams = node.load_params()?;
         let config = params.node;
         let encoder = DplEncoder::from_checkpoint(&config.weights)
             .with_context(|| format!("loading the DPL weights {}", config.weights.display()))?;
@@ -113,4 +130,24 @@ pub fn run_dpl_node(args: &[String]) -> anyhow::Result<()> {
     let r = DplNode::new(node)?.run(&shutdown)?;
     info!(messages = r.messages, priors = r.priors, failures = r.failures, "DPL node done");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(overrides: &[(&str, &str)]) -> Result<DplNodeParams, String> {
+        let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        socialdrive_params::load::<DplNodeParams>(&[] as &[&str], &o, "/dpl").map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_node_reads_node_keys_and_refuses_others_by_name() {
+        let p = load(&[("node.weights", "w.safetensors"), ("use_sim_time", "true")]).unwrap();
+        assert_eq!((p.node.weights, p.use_sim_time), (PathBuf::from("w.safetensors"), true));
+        let e = load(&[("weights", "w.safetensors")]).unwrap_err();
+        assert!(e.contains("weights"), "{e}");
+        let e = load(&[("model.hidden_size", "8")]).unwrap_err();
+        assert!(e.contains("model"), "{e}");
+    }
 }

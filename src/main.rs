@@ -204,6 +204,7 @@ enum BenchCommand {
 }
 
 fn main() -> std::process::ExitCode {
+    end_quietly_on_closed_pipes();
     match real_main() {
         Ok(code) => code,
         Err(e) => {
@@ -214,6 +215,17 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// A command whose output goes to a pipe that closes (`socialdrive bag info BAG | head`) ends
+/// as coreutils do, by SIGPIPE and without a word, instead of panicking in `println!` (Rust
+/// ignores SIGPIPE by default, so writes fail with EPIPE).
+fn end_quietly_on_closed_pipes() {
+    // SAFETY: called first thing in `main`, before any thread exists; restoring the default
+    // disposition of a signal has no other effect on the process.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// Moves this process into a loopback-only network namespace (re-running it there) unless it
 /// is in one already or `no_netns`; returns the exit code to leave with when it did.
 fn isolate(no_netns: bool) -> Result<Option<std::process::ExitCode>> {
@@ -221,7 +233,10 @@ fn isolate(no_netns: bool) -> Result<Option<std::process::ExitCode>> {
         return Ok(None);
     }
     let status = socialdrive_ros::netns::rerun_self()?;
-    Ok(Some(std::process::ExitCode::from(status.code().unwrap_or(1).clamp(0, 255) as u8)))
+    // A child ended by a signal exits as a shell reports it: 128 + the signal.
+    use std::os::unix::process::ExitStatusExt;
+    let code = status.code().or_else(|| status.signal().map(|s| 128 + s)).unwrap_or(1);
+    Ok(Some(std::process::ExitCode::from(code.clamp(0, 255) as u8)))
 }
 
 fn real_main() -> Result<std::process::ExitCode> {

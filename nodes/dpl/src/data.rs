@@ -178,6 +178,19 @@ mod tests {
         }
         assert!((7_700..8_300).contains(&counts[0]), "{counts:?}");
         assert!((800..1_200).contains(&counts[1]) && (800..1_200).contains(&counts[2]), "{counts:?}");
-        assert_eq!(split_of(17, &cfg), split_of(17, &cfg));
+    }
+
+    #[test]
+    fn an_episodes_split_depends_on_the_seed_and_fractions_not_the_episode_count() {
+        let splits = |cfg: &DataConfig| (0..200).map(|e| split_of(e, cfg)).collect::<Vec<_>>();
+        let small = DataConfig { episodes: 200, ..DataConfig::default() };
+        let large = DataConfig { episodes: 100_000, ..DataConfig::default() };
+        assert_eq!(splits(&small), splits(&large), "growing a data set must not move its episodes");
+        let reseeded = DataConfig { seed: 2, ..DataConfig::default() };
+        let moved = splits(&small).iter().zip(splits(&reseeded)).filter(|(a, b)| **a != *b).count();
+        assert!(moved > 20, "another seed draws another split: only {moved} of 200 episodes moved");
+        // No test share: nothing is a test episode, and the validation share takes its place.
+        let no_test = DataConfig { test_fraction: 0.0, ..DataConfig::default() };
+        assert!(splits(&no_test).iter().all(|s| *s != Split::Test));
     }
 }

@@ -153,22 +153,43 @@ mod tests {
     }
 
     #[test]
-    fn positions_after_valid_do_not_change_the_latent() {
+    fn the_encoder_reads_the_state_at_the_last_valid_step() {
         let cfg = tiny();
         let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 3, &Device::Cpu).unwrap());
-        let clean = windows(4);
-        let mut dirty = clean.clone();
-        for w in &mut dirty {
-            for p in &mut w.positions[w.valid as usize..] {
-                *p = [99.0, -42.0];
+        let ws = windows(4);
+        assert!(ws.iter().all(|w| (w.valid as usize) < WINDOW_LEN), "every window has invalid steps");
+        let batch = WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap();
+        let mu = |b: &WindowBatch| -> Vec<Vec<f32>> { model.encode(b).unwrap().mu.to_vec2().unwrap() };
+        let clean = mu(&batch);
+        // The network's inputs after each window's last valid step, replaced by large values
+        // (Window::normalised would have zeroed them): the GRU runs over them, so only the
+        // last-valid selection keeps μ unchanged; reading the final state would not.
+        let mut inputs: Vec<Vec<[f32; 2]>> = batch
+            .inputs
+            .to_vec3::<f32>()
+            .unwrap()
+            .into_iter()
+            .map(|w| w.into_iter().map(|p| [p[0], p[1]]).collect())
+            .collect();
+        for (w, window) in inputs.iter_mut().zip(&ws) {
+            for p in &mut w[window.valid as usize..] {
+                *p = [9.9, -4.2];
             }
         }
-        let mu = |ws: &[Window]| -> Vec<Vec<f32>> {
-            let b = WindowBatch::new(ws, &cfg, &Device::Cpu).unwrap();
-            model.encode(&b).unwrap().mu.to_vec2().unwrap()
+        let flat: Vec<f32> = inputs.iter().flatten().flatten().copied().collect();
+        let dirty = WindowBatch {
+            inputs: Tensor::from_vec(flat.clone(), (ws.len(), WINDOW_LEN, 2), &Device::Cpu).unwrap(),
+            ..WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap()
         };
-        // Window::normalised zeroes invalid steps and the mask freezes the state there.
-        assert_eq!(mu(&clean), mu(&dirty));
+        assert_eq!(mu(&dirty), clean);
+        // And a change at a valid step does move μ (the comparison above is not vacuous).
+        let mut moved = flat;
+        moved[0] += 1.0;
+        let moved = WindowBatch {
+            inputs: Tensor::from_vec(moved, (ws.len(), WINDOW_LEN, 2), &Device::Cpu).unwrap(),
+            ..WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap()
+        };
+        assert_ne!(mu(&moved)[0], clean[0]);
     }
 
     #[test]

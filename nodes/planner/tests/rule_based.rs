@@ -27,6 +27,7 @@ fn rule_based_av_crosses_safely_in_most_episodes() {
     }
     let mean_travel = travel.iter().sum::<f64>() / travel.len().max(1) as f64;
     println!("rule-based AV: {arrived}/{n} arrived, {collided} collided, mean travel time {mean_travel:.1} s");
-    assert!(collided <= n / 50, "{collided} collisions in {n} episodes");
+    // The README's figures: 0 collisions (held exactly), 167 of 200 arrivals (held ≥ 80 %).
+    assert_eq!(collided, 0, "{collided} collisions in {n} episodes");
     assert!(arrived >= n * 8 / 10, "only {arrived}/{n} arrived");
 }

@@ -8,7 +8,8 @@ use socialdrive_msgs::std_msgs::Header;
 use socialdrive_planner::PlannerDriver;
 use socialdrive_ros::testing::in_loopback_netns;
 use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown, SimRunOptions, run_in_threads};
-use socialdrive_sim::{SimConfig, Simulator, convert};
+use socialdrive_sim::kinematics::Control;
+use socialdrive_sim::{AvCommand, SimConfig, Simulator, convert};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -152,6 +153,17 @@ fn av_speed(s: &VehicleStateArray) -> f64 {
     s.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map(|v| v.speed).unwrap()
 }
 
+/// The first of each run of messages with one stamp (sync mode re-sends states while waiting).
+fn distinct_stamps(states: &[VehicleStateArray]) -> Vec<&VehicleStateArray> {
+    let mut firsts: Vec<&VehicleStateArray> = Vec::new();
+    for s in states {
+        if firsts.last().is_none_or(|l| l.header.stamp != s.header.stamp) {
+            firsts.push(s);
+        }
+    }
+    firsts
+}
+
 #[test]
 fn without_a_planner_the_sync_simulator_times_out_and_the_av_stops() {
     if in_loopback_netns("without_a_planner_the_sync_simulator_times_out_and_the_av_stops") {
@@ -173,17 +185,24 @@ fn without_a_planner_the_sync_simulator_times_out_and_the_av_stops() {
     let (states, _) = observer.finish();
     assert_eq!(report.substeps, 45);
     assert_eq!(report.timeouts, 45, "{report:?}");
-    // Distinct stamps (re-sends repeat one).
-    let mut firsts: Vec<&VehicleStateArray> = Vec::new();
-    for s in &states {
-        if firsts.last().is_none_or(|l| l.header.stamp != s.header.stamp) {
-            firsts.push(s);
+    let firsts = distinct_stamps(&states);
+    assert_eq!(firsts.len(), 45);
+    // What the node must have done: hold the last command (none yet: zero) on the first
+    // timeout, brake on every later one. The same commands in-process give the same states,
+    // bit for bit; holding differs from braking in the very first sub-step.
+    let mut sim = Simulator::new(SimConfig { seed: 5, ..SimConfig::default() }).unwrap();
+    let brake = Control { acceleration: -sim.config().behavior.max_braking, steering: 0.0 };
+    let spp = sim.config().substeps_per_step();
+    for (k, got) in firsts.iter().enumerate() {
+        assert_eq!(got.vehicles, convert::vehicle_states(&sim, Default::default()).vehicles, "sub-step {k}");
+        let control = if k == 0 { Control::default() } else { brake };
+        sim.substep(Some(AvCommand { control, committed: None }));
+        if (k + 1) % spp == 0 {
+            sim.end_step();
         }
     }
-    assert_eq!(firsts.len(), 45);
-    let (v0, v1) = (av_speed(firsts[1]), av_speed(firsts[2]));
-    assert!(v0 > 3.0, "the AV starts moving: {v0}");
-    assert!((v1 - v0).abs() < 1e-9 || v1 <= v0, "the first timeout holds the (zero) command");
+    let (v0, v1) = (av_speed(firsts[0]), av_speed(firsts[1]));
+    assert!(v0 > 3.0 && v1 == v0, "the first timeout holds the zero command: {v0} → {v1}");
     let last = av_speed(firsts[44]);
     assert!(last.abs() < 1e-6, "after 3 s of braking the AV stands still, speed {last}");
 }
@@ -249,17 +268,25 @@ fn malformed_commands_are_skipped_and_the_simulator_keeps_stepping() {
         ("node.startup_timeout", "20"),
         ("node.sync_timeout", "2"),
     ]);
-    let (report, _) =
-        run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &SimRunOptions::default()).unwrap();
+    let observer = Observer::start();
+    let options = SimRunOptions { min_state_subscribers: 2, ..Default::default() };
+    let (report, _) = run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &options).unwrap();
+    let (states, steps) = observer.finish();
     stop.request();
     let sent = garbage.join().unwrap();
     assert!(sent > 10);
     assert_eq!(report.episodes, 1);
     assert!(report.malformed_commands >= 5, "garbage must reach the node and be skipped: {report:?}");
     assert_eq!(report.timeouts, 0, "real commands still arrive: {report:?}");
-    // The same episode as without the garbage.
-    let (_, ref_steps) = in_process(SimConfig { seed: 2, ..SimConfig::default() }, 1);
-    assert_eq!(report.policy_steps, ref_steps.len() as u64);
+    // The same episode as without the garbage: every step outcome and every sub-step's states.
+    let (ref_states, ref_steps) = in_process(SimConfig { seed: 2, ..SimConfig::default() }, 1);
+    let steps: Vec<_> = steps.iter().map(|s| without_header(s, |m| &mut m.header)).collect();
+    assert_eq!(steps, ref_steps, "step outcomes differ from the run without garbage");
+    let states = distinct_stamps(&states);
+    assert_eq!(states.len(), ref_states.len());
+    for (i, (a, b)) in states.iter().zip(&ref_states).enumerate() {
+        assert_eq!(a.vehicles, b.vehicles, "states of sub-step {i} differ from the run without garbage");
+    }
 }
 
 fn python() -> String {
@@ -313,12 +340,15 @@ fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
     let mut sim = Simulator::new(SimConfig { seed: 4, ..SimConfig::default() }).unwrap();
     let speeds: Vec<f64> = v["speeds"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
     let counts: Vec<u64> = v["counts"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    let stamps: Vec<u64> = v["stamps"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    assert_eq!(v["frame_ids"], serde_json::json!([convert::FRAME_ID]), "the header's string decoded: {line}");
     let brake = socialdrive_sim::kinematics::Control { acceleration: -6.0, steering: 0.0 };
     let spp = sim.config().substeps_per_step();
     for k in 0..n as usize {
         let av = sim.av().unwrap().state.speed;
         assert_eq!(speeds[k], av, "AV speed at sub-step {k}");
         assert_eq!(counts[k] as usize, sim.vehicles().len());
+        assert_eq!(stamps[k], convert::nanos_from_time(&convert::time_from_secs(sim.time())), "stamp of sub-step {k}");
         sim.substep(Some(socialdrive_sim::AvCommand { control: brake, committed: None }));
         if (k + 1) % spp == 0 {
             sim.end_step();

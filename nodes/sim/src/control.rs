@@ -249,16 +249,22 @@ mod tests {
         (worst, st.speed)
     }
 
+    /// The README's "worst route-tracking error" is printed and held here (`cargo test -p
+    /// socialdrive_sim control -- --nocapture`): 0.19 m, under the 0.3 m asked for.
     #[test]
-    fn tracks_every_route_within_30_cm_at_the_default_speeds() {
+    fn tracks_every_route_within_20_cm_at_the_default_speeds() {
         let layout = Layout::new(LayoutConfig::default());
+        let mut overall: f64 = 0.0;
         for route in &layout.routes {
             for target in [4.5, 9.0] {
                 let (worst, v) = drive(route, target, 0.0, 0.0);
-                assert!(worst < 0.3, "route {} at {target} m/s: {worst:.3} m off", route.id);
+                assert!(worst < 0.2, "route {} at {target} m/s: {worst:.3} m off", route.id);
                 assert!((v - target).abs() < 0.05);
+                overall = overall.max(worst);
             }
         }
+        println!("worst route-tracking error, all 12 routes at 4.5 and 9 m/s: {overall:.3} m");
+        assert_eq!(format!("{overall:.2}"), "0.19", "the README states 0.19 m: change both together");
     }
 
     #[test]

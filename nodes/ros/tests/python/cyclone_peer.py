@@ -1,6 +1,8 @@
 """A Cyclone DDS peer of the socialdrive simulator: it decodes rt/simulator/vehicle_states
 with types generated from the .msg files and answers every state with a full-braking
-ControlCommand on rt/planner/control stamped with the state's stamp. Prints one JSON line.
+ControlCommand on rt/planner/control stamped with the state's stamp (and its frame_id).
+Prints one JSON line: how many states it received, and per state the AV's speed, the vehicle
+count and the stamp [ns], and the distinct frame_ids it decoded.
 
 usage: cyclone_peer.py MSGS_ROOT N_STATES TIMEOUT_S BRAKE_MPS2
 """
@@ -28,7 +30,7 @@ def main():
     dp = DomainParticipant(0)
     reader = DataReader(dp, Topic(dp, "rt/simulator/vehicle_states", States, qos=qos), qos=qos)
     writer = DataWriter(dp, Topic(dp, "rt/planner/control", Command, qos=qos), qos=qos)
-    speeds, counts, stamps = [], [], []
+    speeds, counts, stamps, frame_ids = [], [], [], []
     end = time.time() + timeout
     while len(speeds) < n and time.time() < end:
         for s in reader.take(N=16):
@@ -38,11 +40,13 @@ def main():
             speeds.append(av[0].speed if av else None)
             counts.append(len(s.vehicles))
             stamps.append(s.header.stamp.sec * 10**9 + s.header.stamp.nanosec)
+            if s.header.frame_id not in frame_ids:
+                frame_ids.append(s.header.frame_id)
             writer.write(Command(header=Header(stamp=s.header.stamp, frame_id=s.header.frame_id),
                                  acceleration=-brake, steering=0.0))
         time.sleep(0.0005)
     print(json.dumps({"received": len(speeds), "speeds": speeds, "counts": counts, "stamps": stamps,
-                      "frame_id_ok": True}))
+                      "frame_ids": frame_ids}))
 
 
 if __name__ == "__main__":

@@ -47,6 +47,7 @@ pub fn profiles() -> Vec<(&'static str, QosProfile)> {
         ("~/hv_trajectories", state()),
         ("~/step", state()),
         ("~/ground_truth", state()),
+        ("~/latents", state()),
         ("~/control", control()),
         ("~/action", state()),
     ]

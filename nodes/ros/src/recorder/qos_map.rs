@@ -160,6 +160,25 @@ mod tests {
     }
 
     #[test]
+    fn every_topic_a_socialdrive_node_publishes_has_its_profile() {
+        // (topic as the default launch resolves it, type): the simulator's, the planner's and
+        // the DPL node's outputs.
+        let published = [
+            ("/simulator/vehicle_states", "VehicleStateArray"),
+            ("/simulator/hv_trajectories", "HvTrajectoryArray"),
+            ("/simulator/step", "StepOutcome"),
+            ("/simulator/ground_truth", "GroundTruthArray"),
+            ("/planner/control", "ControlCommand"),
+            ("/planner/action", "HighLevelAction"),
+            ("/dpl/latents", "DrivingPriorArray"),
+        ];
+        for (topic, ty) in published {
+            let q = socialdrive_bag_qos(topic, &format!("socialdrive_msgs/msg/{ty}"));
+            assert_eq!(q, Some(QosProfile::reliable(10)), "{topic}");
+        }
+    }
+
+    #[test]
     fn the_recorder_follows_its_publishers() {
         let be = QosProfile::best_effort(1);
         let rel = QosProfile::reliable(1);

@@ -7,7 +7,7 @@
 //!
 //! The input projection of all steps is one matmul; each step does one (B, H) × (H, 3H)
 //! matmul. candle's built-in `GRU` does three per step and its `seq` grows the backward
-//! pass with T² (NOTES-candle.md). An optional mask holds the state at invalid steps; the
+//! pass with T² (measured with candle 0.11). An optional mask holds the state at invalid steps; the
 //! encoder instead picks each window's state at its last valid step, which costs one
 //! product instead of four operations per step.
 

@@ -54,7 +54,7 @@ impl DplModel {
     }
 
     fn linear(&self, name: &str, x: &Tensor) -> Result<Tensor> {
-        // x must be 2-D and contiguous (candle's Linear trap on 3-D views, NOTES-candle.md).
+        // x must be 2-D and contiguous: candle's Linear gives wrong numbers on non-contiguous 3-D views.
         let w = self.weights.get(&format!("{name}.weight"));
         let b = self.weights.get(&format!("{name}.bias"));
         x.contiguous()?.matmul(&w.t()?)?.broadcast_add(b)

@@ -14,6 +14,7 @@ use crate::weights::Weights;
 use crate::window::{Window, WindowBatch};
 use candle_core::Device;
 use serde::Serialize;
+use socialdrive_sim::stats;
 use std::path::Path;
 use std::time::Instant;
 
@@ -86,11 +87,6 @@ pub fn load_average() -> Option<f64> {
     std::fs::read_to_string("/proc/loadavg").ok()?.split_whitespace().next()?.parse().ok()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-}
-
 fn time(
     what: &str,
     preset: &str,
@@ -98,7 +94,7 @@ fn time(
     repeats: usize,
     mut f: impl FnMut() -> anyhow::Result<()>,
 ) -> anyhow::Result<Timing> {
-    anyhow::ensure!(repeats >= 1, "{what}: at least one repeat is needed");
+    anyhow::ensure!(repeats >= 1, "{what}: repeats = 0: at least one timed run is needed");
     f()?; // warm-up
     let (mut ms, mut cpu) = (Vec::with_capacity(repeats), Vec::with_capacity(repeats));
     for _ in 0..repeats {
@@ -107,16 +103,16 @@ fn time(
         ms.push(t.elapsed().as_secs_f64() * 1e3);
         cpu.push((process_cpu_time() - c) * 1e3);
     }
-    let (min, max) = ms.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
+    let q = |q: f64| stats::quantile(&ms, q).unwrap_or(f64::NAN);
     Ok(Timing {
         what: what.to_string(),
         preset: preset.to_string(),
         gru,
         repeats,
-        p50_ms: median(ms),
-        min_ms: min,
-        max_ms: max,
-        cpu_p50_ms: median(cpu),
+        p50_ms: q(0.5),
+        min_ms: q(0.0),
+        max_ms: q(1.0),
+        cpu_p50_ms: stats::median(&cpu).unwrap_or(f64::NAN),
     })
 }
 

@@ -21,6 +21,7 @@ pub mod gru;
 pub mod gru_kernel;
 pub mod gru_step;
 pub mod model;
+pub mod overrides;
 pub mod plot;
 pub mod probe;
 pub mod train;

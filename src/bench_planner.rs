@@ -26,24 +26,20 @@ pub struct PlannerBench {
     pub timings: Vec<Timing>,
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 fn time(what: &str, goal: f64, iterations: usize, mut f: impl FnMut()) -> Timing {
     for _ in 0..iterations.min(50) {
         f();
     }
-    let mut ms: Vec<f64> = (0..iterations)
+    let ms: Vec<f64> = (0..iterations)
         .map(|_| {
             let t = Instant::now();
             f();
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();
-    ms.sort_by(f64::total_cmp);
-    let p50 = percentile(&ms, 0.5);
-    Timing { what: what.into(), p50_ms: p50, p99_ms: percentile(&ms, 0.99), goal_p50_ms: goal, met: p50 <= goal, iterations }
+    let q = |q: f64| socialdrive_sim::stats::quantile(&ms, q).unwrap_or(f64::NAN);
+    let p50 = q(0.5);
+    Timing { what: what.into(), p50_ms: p50, p99_ms: q(0.99), goal_p50_ms: goal, met: p50 <= goal, iterations }
 }
 
 /// Runs the benchmark with the DPL encoder `dpl` and a freshly initialised paper-size policy.

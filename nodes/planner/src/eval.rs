@@ -14,6 +14,7 @@ use crate::stats::{MeanCi, Rate};
 use serde::Serialize;
 use socialdrive_msgs::msg::{GroundTruthArray, StepOutcome, VehicleState, VehicleStateArray};
 use socialdrive_sim::SimConfig;
+use socialdrive_sim::stats::quantile_sorted;
 use socialdrive_sim::conflicts::{ConflictTable, Relation, Zone, ZoneGeometry};
 use socialdrive_sim::convert::nanos_from_time;
 use socialdrive_sim::geometry::Vec2;
@@ -315,15 +316,6 @@ pub struct EvalSummary {
     pub decisions_without_latents: u64,
 }
 
-fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let pos = q * (sorted.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    Some(sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64))
-}
-
 pub fn summarize(policy: &str, episodes: &[EpisodeMetrics]) -> EvalSummary {
     let n = episodes.len();
     let col = |f: fn(&EpisodeMetrics) -> f64| episodes.iter().map(f).collect::<Vec<f64>>();
@@ -352,8 +344,8 @@ pub fn summarize(policy: &str, episodes: &[EpisodeMetrics]) -> EvalSummary {
         pet: PetSummary {
             count: pets.len(),
             min: pets.first().copied(),
-            p5: quantile(&pets, 0.05),
-            median: quantile(&pets, 0.5),
+            p5: quantile_sorted(&pets, 0.05),
+            median: quantile_sorted(&pets, 0.5),
             below_1s: share(1.0),
             below_2s: share(2.0),
             histogram,

@@ -60,6 +60,13 @@ enum Command {
         /// Print only the summary.
         #[arg(long)]
         quiet: bool,
+        /// Run the episodes over DDS (simulator, DPL node, planner and recorder in a loopback
+        /// namespace, as `launch`) and measure the recording.
+        #[arg(long)]
+        over_dds: bool,
+        /// With --over-dds: keep the recording here (default: a temporary folder).
+        #[arg(long, requires = "over_dds")]
+        record: Option<std::path::PathBuf>,
         #[command(flatten)]
         params: ParamsArgs,
     },
@@ -517,8 +524,11 @@ fn real_main() -> Result<std::process::ExitCode> {
                 writeln!(out, "{}", run::format_summary(&summary))?;
             }
         }
-        Command::Eval { policy, dpl_weights, episodes, seed, json, quiet, params } => {
+        Command::Eval { policy, dpl_weights, episodes, seed, json, quiet, over_dds, record, params } => {
             anyhow::ensure!(episodes > 0, "--episodes must be > 0");
+            if over_dds && let Some(code) = isolate(false)? {
+                return Ok(code);
+            }
             let mut config: SimConfig = params.load("/simulator")?;
             config.seed = seed;
             if seed < socialdrive_planner::eval::EVAL_SEED_START {
@@ -529,12 +539,35 @@ fn real_main() -> Result<std::process::ExitCode> {
             let bar = indicatif::ProgressBar::new(u64::from(episodes));
             let mut out = std::io::stdout().lock();
             let mut lines = Vec::new();
-            let episodes = socialdrive::eval::evaluate(config, &spec, dpl.as_ref(), episodes, |e| {
+            let episodes = if over_dds {
+                let tmp = tempfile::tempdir().context("creating a temporary folder")?;
+                let bag = record.unwrap_or_else(|| tmp.path().join("eval"));
+                let mut ros = socialdrive_ros::RosArgs::default();
+                ros.params_files = params.params_files.clone();
+                ros.param_overrides = params.overrides.clone();
+                socialdrive::launch::launch(&socialdrive::launch::LaunchOptions {
+                    episodes,
+                    seed: Some(seed),
+                    real_time_factor: 0.0,
+                    record: Some(bag.clone()),
+                    ros,
+                    policy: policy.clone(),
+                    dpl_weights: spec.dpl_weights_path(dpl_weights.as_deref()),
+                    planner_overrides: Vec::new(),
+                })?;
+                let got = socialdrive::eval::evaluate_recording(&config, spec.needs_latents(), &bag)?;
                 if !json && !quiet {
-                    lines.push(socialdrive_planner::eval::format_episode(e));
+                    lines.extend(got.iter().map(socialdrive_planner::eval::format_episode));
                 }
-                bar.inc(1);
-            })?;
+                got
+            } else {
+                socialdrive::eval::evaluate(config, &spec, dpl.as_ref(), episodes, |e| {
+                    if !json && !quiet {
+                        lines.push(socialdrive_planner::eval::format_episode(e));
+                    }
+                    bar.inc(1);
+                })?
+            };
             bar.finish_and_clear();
             let summary = socialdrive_planner::eval::summarize(&spec.name(), &episodes);
             if json {

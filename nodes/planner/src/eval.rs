@@ -85,6 +85,9 @@ pub struct Evaluator {
     all_speed: (f64, u64),
     returns: [f64; 3],
     last_time: f64,
+    /// Stamp of the last finished episode's end: the windows, ground truth and latents
+    /// published at it belong to that episode, not to the next [ns].
+    closed_at: Option<u64>,
 }
 
 impl Evaluator {
@@ -112,6 +115,7 @@ impl Evaluator {
             all_speed: (0.0, 0),
             returns: [0.0; 3],
             last_time: 0.0,
+            closed_at: None,
         }
     }
 
@@ -122,6 +126,9 @@ impl Evaluator {
 
     /// Feeds one message.
     pub fn observe(&mut self, m: &PipelineMessage) {
+        if self.closed_at.is_some_and(|c| m.stamp_ns() <= c) {
+            return;
+        }
         match m {
             PipelineMessage::GroundTruth(g) => self.ground_truth(g),
             PipelineMessage::VehicleStates(s) => self.states(s),
@@ -220,6 +227,7 @@ impl Evaluator {
         };
         let mean = |(sum, n): (f64, u64)| if n == 0 { 0.0 } else { sum / n as f64 };
         let episode = self.episodes.len() as u32;
+        self.closed_at = Some(nanos_from_time(&s.header.stamp));
         self.episodes.push(EpisodeMetrics {
             episode,
             seed: self.base_seed.wrapping_add(u64::from(episode)),

@@ -98,7 +98,14 @@ pub fn format_table(b: &PlannerBench) -> String {
     );
     s += "what                                                  p50 [ms]  p99 [ms]  goal p50  met\n";
     for t in &b.timings {
-        s += &format!("{:<52}  {:>8.3}  {:>8.3}  {:>8.2}  {}\n", t.what, t.p50_ms, t.p99_ms, t.goal_p50_ms, if t.met { "yes" } else { "no" });
+        s += &format!(
+            "{:<52}  {:>8.3}  {:>8.3}  {:>8.2}  {}\n",
+            t.what,
+            t.p50_ms,
+            t.p99_ms,
+            t.goal_p50_ms,
+            if t.met { "yes" } else { "no" }
+        );
     }
     s
 }

@@ -62,7 +62,13 @@ pub fn recorded_messages(bag: &std::path::Path) -> anyhow::Result<Vec<PipelineMe
         Ok(())
     }
     push::<msg::StepOutcome>(&reader, "/simulator/step", 0, PipelineMessage::Step, &mut all)?;
-    push::<msg::HvTrajectoryArray>(&reader, "/simulator/hv_trajectories", 1, PipelineMessage::HvTrajectories, &mut all)?;
+    push::<msg::HvTrajectoryArray>(
+        &reader,
+        "/simulator/hv_trajectories",
+        1,
+        PipelineMessage::HvTrajectories,
+        &mut all,
+    )?;
     push::<msg::GroundTruthArray>(&reader, "/simulator/ground_truth", 2, PipelineMessage::GroundTruth, &mut all)?;
     push::<msg::DrivingPriorArray>(&reader, "/dpl/latents", 3, PipelineMessage::Latents, &mut all)?;
     push::<msg::VehicleStateArray>(&reader, "/simulator/vehicle_states", 5, PipelineMessage::VehicleStates, &mut all)?;

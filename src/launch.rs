@@ -183,17 +183,14 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
         tracing::info!(messages = r.messages, priors = r.priors, failures = r.failures, "DPL node done");
     }
     tracing::info!(
-        decisions = planner.decisions,
-        missing_priors = planner.missing_priors,
-        fallbacks = planner.fallbacks,
-        reloads = planner.reloads,
-        "planner done"
-    );
-    tracing::info!(
         episodes = sim.episodes,
         policy_steps = sim.policy_steps,
         timeouts = sim.timeouts,
         planned = planner.planned,
+        decisions = planner.decisions,
+        missing_priors = planner.missing_priors,
+        fallbacks = planner.fallbacks,
+        reloads = planner.reloads,
         "launch done"
     );
     Ok(LaunchReport { sim, bag })

@@ -292,9 +292,7 @@ enum PolicyCommand {
         out: std::path::PathBuf,
     },
     /// The network, priors, version and parameter count of a weights file.
-    Info {
-        weights: std::path::PathBuf,
-    },
+    Info { weights: std::path::PathBuf },
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -455,7 +453,18 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Play { args } => socialdrive_ros::play_command(&args)?,
         Command::Planner { args } => socialdrive_ros::run_planner_node(&args)?,
         Command::Trainer { args } => socialdrive_ros::run_trainer_node(&args)?,
-        Command::Launch { policy, dpl_weights, episodes, seed, no_netns, json, record, no_record, real_time_factor, ros_args } => {
+        Command::Launch {
+            policy,
+            dpl_weights,
+            episodes,
+            seed,
+            no_netns,
+            json,
+            record,
+            no_record,
+            real_time_factor,
+            ros_args,
+        } => {
             let (ros, rest) = socialdrive_ros::parse_ros_args(&ros_args)?;
             anyhow::ensure!(
                 rest.is_empty(),
@@ -504,13 +513,19 @@ fn real_main() -> Result<std::process::ExitCode> {
             tracing::info!(episodes, seed = config.seed, policy = %spec.name(), "running");
             let bar = indicatif::ProgressBar::new(episodes as u64);
             let mut planner = spec.planner(&config, socialdrive_planner::LearnedConfig::default())?;
-            let reports = socialdrive_planner::lockstep::run_pipeline(config, episodes as u32, &mut planner, dpl.as_ref(), |m| {
-                if let socialdrive_planner::lockstep::PipelineMessage::Step(s) = &m
-                    && s.done
-                {
-                    bar.inc(1);
-                }
-            })?;
+            let reports = socialdrive_planner::lockstep::run_pipeline(
+                config,
+                episodes as u32,
+                &mut planner,
+                dpl.as_ref(),
+                |m| {
+                    if let socialdrive_planner::lockstep::PipelineMessage::Step(s) = &m
+                        && s.done
+                    {
+                        bar.inc(1);
+                    }
+                },
+            )?;
             bar.finish_and_clear();
             let mut out = std::io::stdout().lock();
             for r in &reports {
@@ -532,7 +547,10 @@ fn real_main() -> Result<std::process::ExitCode> {
             let mut config: SimConfig = params.load("/simulator")?;
             config.seed = seed;
             if seed < socialdrive_planner::eval::EVAL_SEED_START {
-                tracing::warn!(seed, "this seed is in the range training draws from: the policy may have seen these episodes");
+                tracing::warn!(
+                    seed,
+                    "this seed is in the range training draws from: the policy may have seen these episodes"
+                );
             }
             let spec = PolicySpec::load(&policy, &config)?;
             let dpl = spec.dpl(dpl_weights.as_deref())?;
@@ -615,7 +633,8 @@ fn real_main() -> Result<std::process::ExitCode> {
                 CompressionArg::None => socialdrive_bags::Compression::None,
             };
             let options = socialdrive_bags::WriterOptions { compression, ..Default::default() };
-            let (reports, bag) = socialdrive::rollout::rollout(config, episodes, &mut planner, dpl.as_ref(), &out, options)?;
+            let (reports, bag) =
+                socialdrive::rollout::rollout(config, episodes, &mut planner, dpl.as_ref(), &out, options)?;
             for r in &reports {
                 println!("{}", run::format_report(r));
             }
@@ -717,15 +736,29 @@ fn real_main() -> Result<std::process::ExitCode> {
             } else {
                 priors
                     .map(|p| {
-                        serde_json::from_value(serde_json::Value::String(p.clone()))
-                            .map_err(|_| anyhow::anyhow!("--priors `{p}`: one of none, latent, features, latent+features"))
+                        serde_json::from_value(serde_json::Value::String(p.clone())).map_err(|_| {
+                            anyhow::anyhow!("--priors `{p}`: one of none, latent, features, latent+features")
+                        })
                     })
                     .transpose()?
             };
             if let Some(p) = phi {
-                anyhow::ensure!((0.0..=std::f64::consts::FRAC_PI_2).contains(&p), "--phi {p}: must be in [0, π/2] [rad]");
+                anyhow::ensure!(
+                    (0.0..=std::f64::consts::FRAC_PI_2).contains(&p),
+                    "--phi {p}: must be in [0, π/2] [rad]"
+                );
             }
-            let options = socialdrive::train::TrainOptions { algo, priors, phi, steps, workers, seed, out, dpl_weights, keep_bags };
+            let options = socialdrive::train::TrainOptions {
+                algo,
+                priors,
+                phi,
+                steps,
+                workers,
+                seed,
+                out,
+                dpl_weights,
+                keep_bags,
+            };
             let report = socialdrive::train::train(&options, sim, base, resume, |row| {
                 if json {
                     println!("{}", serde_json::to_string(row).unwrap_or_default());
@@ -776,16 +809,24 @@ fn real_main() -> Result<std::process::ExitCode> {
             let net = socialdrive_planner::policy::PolicyNet::init(&config, seed, &candle_core::Device::Cpu)?;
             let file = socialdrive_planner::policy::PolicyFile { net, version: 0, dpl_weights: dpl };
             file.save(&out)?;
-            println!("wrote an untrained {kind:?} policy ({} priors, {} parameters) to {}", priors.name(), file.net.parameter_count(), out.display());
+            println!(
+                "wrote an untrained {kind:?} policy ({} priors, {} parameters) to {}",
+                priors.name(),
+                file.net.parameter_count(),
+                out.display()
+            );
         }
         Command::Policy { what: PolicyCommand::Info { weights } } => {
             let f = socialdrive_planner::policy::PolicyFile::load(&weights, &candle_core::Device::Cpu)?;
-            println!("{}", serde_json::to_string_pretty(&serde_json::json!({
-                "version": f.version,
-                "dpl_weights": f.dpl_weights,
-                "parameters": f.net.parameter_count(),
-                "config": f.net.config,
-            }))?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "version": f.version,
+                    "dpl_weights": f.dpl_weights,
+                    "parameters": f.net.parameter_count(),
+                    "config": f.net.config,
+                }))?
+            );
         }
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;

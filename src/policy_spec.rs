@@ -81,7 +81,11 @@ impl PolicySpec {
         Ok(match self {
             PolicySpec::Rule => AvPlanner::rule(sim, DEFAULT_CRUISE_BAND),
             PolicySpec::Learned { path, policy } => {
-                policy.check_inputs(path, sim.observation.vehicles_count, policy.net.config.priors.uses_latent().then_some(policy.net.config.latent_size))?;
+                policy.check_inputs(
+                    path,
+                    sim.observation.vehicles_count,
+                    policy.net.config.priors.uses_latent().then_some(policy.net.config.latent_size),
+                )?;
                 AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy.clone(), learned)))
             }
         })

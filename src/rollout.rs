@@ -4,10 +4,10 @@
 
 use anyhow::Context as _;
 use socialdrive_bags::{BagSummary, BagWriter, QosProfile, WriterOptions};
+use socialdrive_dpl::DplEncoder;
 use socialdrive_msgs::RosMessage;
 use socialdrive_msgs::msg;
 use socialdrive_msgs::rosgraph_msgs::Clock;
-use socialdrive_dpl::DplEncoder;
 use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, run_pipeline};
 use socialdrive_ros::recorder::qos_map::socialdrive_bag_qos;
 use socialdrive_sim::SimConfig;

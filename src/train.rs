@@ -19,7 +19,9 @@ use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanne
 use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, dpl_seconds, run_episodes};
 use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyKind, PolicyNet, PriorsKind};
 use socialdrive_sim::SimConfig;
-use socialdrive_trainer::{Algorithm, RolloutStats, Trainer, TrainerConfig, TrainerState, TransitionConfig, UpdateMetrics};
+use socialdrive_trainer::{
+    Algorithm, RolloutStats, Trainer, TrainerConfig, TrainerState, TransitionConfig, UpdateMetrics,
+};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -160,7 +162,8 @@ fn collect(
         ..Default::default()
     };
     let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy.clone(), learned)));
-    let mut w = BagWriter::create(dir, WriterOptions::default()).with_context(|| format!("creating {}", dir.display()))?;
+    let mut w =
+        BagWriter::create(dir, WriterOptions::default()).with_context(|| format!("creating {}", dir.display()))?;
     crate::rollout::add_topics(&mut w, dpl.is_some())?;
     // Episode seeds: this run's, this worker's, numbered from the update (below the
     // evaluation range by construction).
@@ -227,8 +230,8 @@ pub fn train(
     let state_path = options.out.join(STATE_FILE);
     let policy_path = options.out.join(POLICY_FILE);
     let mut trainer = if resume {
-        let mut state = TrainerState::load(&state_path)
-            .with_context(|| format!("--resume: reading {}", state_path.display()))?;
+        let mut state =
+            TrainerState::load(&state_path).with_context(|| format!("--resume: reading {}", state_path.display()))?;
         // The budget is the one setting a resumed run may change (to extend it).
         if let Some(steps) = options.steps {
             state.config.total_decisions = steps;
@@ -242,7 +245,10 @@ pub fn train(
         );
         let config = trainer_config(base, options);
         let probe = if policy_config(options, None).priors.uses_latent() {
-            Some(DplEncoder::from_checkpoint(&options.dpl_weights).with_context(|| format!("loading the DPL weights {}", options.dpl_weights.display()))?)
+            Some(
+                DplEncoder::from_checkpoint(&options.dpl_weights)
+                    .with_context(|| format!("loading the DPL weights {}", options.dpl_weights.display()))?,
+            )
         } else {
             None
         };
@@ -257,7 +263,10 @@ pub fn train(
     let dpl_name = uses_latents.then(|| options.dpl_weights.display().to_string());
     let load_dpl = || -> anyhow::Result<Option<DplEncoder>> {
         Ok(if uses_latents {
-            Some(DplEncoder::from_checkpoint(&options.dpl_weights).with_context(|| format!("loading the DPL weights {}", options.dpl_weights.display()))?)
+            Some(
+                DplEncoder::from_checkpoint(&options.dpl_weights)
+                    .with_context(|| format!("loading the DPL weights {}", options.dpl_weights.display()))?,
+            )
         } else {
             None
         })
@@ -305,7 +314,10 @@ pub fn train(
                     s.spawn(move || collect(sim, policy, dpl, selection, epsilon, options.seed, k, update, quota, dir))
                 })
                 .collect();
-            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a rollout worker panicked")))).collect()
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a rollout worker panicked"))))
+                .collect()
         });
         let mut split = TimeSplit::default();
         for s in splits {
@@ -317,7 +329,8 @@ pub fn train(
         let t = Instant::now();
         let mut episodes = Vec::new();
         for d in &dirs {
-            let got = socialdrive_trainer::read_bag(d, &transitions).with_context(|| format!("reading {}", d.display()))?;
+            let got =
+                socialdrive_trainer::read_bag(d, &transitions).with_context(|| format!("reading {}", d.display()))?;
             episodes.extend(got.episodes);
         }
         split.bag_read = t.elapsed().as_secs_f64();
@@ -328,7 +341,14 @@ pub fn train(
         trainer.policy_file(dpl_name.clone())?.save(&policy_path)?;
         trainer.state.save(&state_path)?;
         split.wall = cycle.elapsed().as_secs_f64();
-        for (k, v) in [(&mut total.rollout, split.rollout), (&mut total.dpl, split.dpl), (&mut total.bag_write, split.bag_write), (&mut total.bag_read, split.bag_read), (&mut total.update, split.update), (&mut total.wall, split.wall)] {
+        for (k, v) in [
+            (&mut total.rollout, split.rollout),
+            (&mut total.dpl, split.dpl),
+            (&mut total.bag_write, split.bag_write),
+            (&mut total.bag_read, split.bag_read),
+            (&mut total.update, split.update),
+            (&mut total.wall, split.wall),
+        ] {
             *k += v;
         }
         let row = Row {
@@ -436,7 +456,11 @@ pub fn read_rows(path: &Path) -> Vec<serde_json::Value> {
         .map(|l| {
             let mut o = serde_json::Map::new();
             for (c, v) in cols.iter().zip(l.split(',')) {
-                let value = if v.is_empty() { serde_json::Value::Null } else { serde_json::from_str(v).unwrap_or(serde_json::Value::Null) };
+                let value = if v.is_empty() {
+                    serde_json::Value::Null
+                } else {
+                    serde_json::from_str(v).unwrap_or(serde_json::Value::Null)
+                };
                 o.insert((*c).to_owned(), value);
             }
             serde_json::Value::Object(o)

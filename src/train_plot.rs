@@ -14,7 +14,11 @@ const PAD: f32 = 50.0;
 
 /// Panels: title-less groups of (column, colour) drawn together.
 const PANELS: &[&[(&str, [u8; 3])]] = &[
-    &[("charts/return_global", [31, 119, 180]), ("charts/return_ego", [44, 160, 44]), ("charts/return_coord", [255, 127, 14])],
+    &[
+        ("charts/return_global", [31, 119, 180]),
+        ("charts/return_ego", [44, 160, 44]),
+        ("charts/return_coord", [255, 127, 14]),
+    ],
     &[("charts/success_rate", [44, 160, 44]), ("charts/collision_rate", [214, 39, 40])],
     &[("losses/approx_kl", [148, 103, 189])],
     &[("losses/entropy", [140, 86, 75])],
@@ -41,7 +45,9 @@ pub fn plot_curves(rows: &[serde_json::Value], path: &Path) -> anyhow::Result<()
         let (ox, oy) = (PAD + (i % COLS) as f32 * (PANEL_W + PAD), PAD / 2.0 + (i / COLS) as f32 * (PANEL_H + PAD));
         let series: Vec<(Vec<Option<f64>>, [u8; 3])> = panel
             .iter()
-            .map(|(col, rgb)| (rows.iter().map(|r| r.get(*col).and_then(|v| v.as_f64()).filter(|v| v.is_finite())).collect(), *rgb))
+            .map(|(col, rgb)| {
+                (rows.iter().map(|r| r.get(*col).and_then(|v| v.as_f64()).filter(|v| v.is_finite())).collect(), *rgb)
+            })
             .collect();
         let all: Vec<f64> = series.iter().flat_map(|(s, _)| s.iter().flatten().copied()).collect();
         let (mut y0, mut y1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));

@@ -16,8 +16,9 @@ fn run_prints_one_record_per_episode_and_a_summary() {
         assert_eq!(rec["seed"], 10 + k as u64);
         let outcome = rec["outcome"].as_str().unwrap();
         assert!(["arrived", "collided", "timed_out"].contains(&outcome));
+        // A 20 s episode holds at most 100 decisions at 5 Hz.
         let steps = rec["steps"].as_u64().unwrap();
-        assert!((1..=20).contains(&steps));
+        assert!((1..=100).contains(&steps), "{steps}");
         assert_eq!(rec["hv_collisions"], 0);
     }
     let summary = &lines[4];

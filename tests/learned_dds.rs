@@ -101,7 +101,8 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     let config = SimConfig { seed: 4, ..Default::default() };
     let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy.clone(), learned)));
     let in_process = dir.path().join("in_process");
-    socialdrive::rollout::rollout(config.clone(), 2, &mut planner, Some(&dpl), &in_process, Default::default()).unwrap();
+    socialdrive::rollout::rollout(config.clone(), 2, &mut planner, Some(&dpl), &in_process, Default::default())
+        .unwrap();
     let tc = socialdrive_trainer::TransitionConfig::new(
         &socialdrive_trainer::TrainerConfig { phi: 0.0, ..Default::default() },
         &policy.net.config,
@@ -170,7 +171,8 @@ fn the_trainer_node_trains_on_recorded_bags_and_the_planner_drives_the_new_versi
     // A listener for the trainer's status.
     let context = socialdrive_ros::ContextConfig::from_env().unwrap().create().unwrap();
     let mut listener = socialdrive_ros::RosNode::new(&context, "status_listener", &RosArgs::default()).unwrap();
-    let status = listener.subscription::<msg::TrainerStatus>("/trainer/status", &socialdrive_ros::qos::state()).unwrap();
+    let status =
+        listener.subscription::<msg::TrainerStatus>("/trainer/status", &socialdrive_ros::qos::state()).unwrap();
     let stop = socialdrive_ros::Shutdown::new();
     let trainer = {
         let stop = stop.clone();
@@ -202,7 +204,11 @@ fn the_trainer_node_trains_on_recorded_bags_and_the_planner_drives_the_new_versi
             .collect()
     };
     assert_eq!(versions("run1"), [0].into());
-    assert!(versions("run2").iter().all(|v| *v >= 1), "the second launch drives the trained weights: {:?}", versions("run2"));
+    assert!(
+        versions("run2").iter().all(|v| *v >= 1),
+        "the second launch drives the trained weights: {:?}",
+        versions("run2")
+    );
     let last = seen.last().unwrap();
     assert!(last.last_bag.ends_with("run1") && last.success_rate.is_finite() && last.decisions > 0, "{last:?}");
 }

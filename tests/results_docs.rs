@@ -24,12 +24,29 @@ fn the_readme_quotes_the_rule_based_evaluation_as_measured() {
     let s = &json("eval_rule.json")["summary"];
     let want = [
         format!("{} unseen seeds", s["episodes"]),
-        format!("success {} [{:.1}, {:.1}]", pct(&s["success"]["rate"]), 100.0 * s["success"]["low"].as_f64().unwrap(), 100.0 * s["success"]["high"].as_f64().unwrap()),
+        format!(
+            "success {} [{:.1}, {:.1}]",
+            pct(&s["success"]["rate"]),
+            100.0 * s["success"]["low"].as_f64().unwrap(),
+            100.0 * s["success"]["high"].as_f64().unwrap()
+        ),
         format!("collisions {}", pct(&s["collision"]["rate"])),
         format!("time-outs {}", pct(&s["timeout"]["rate"])),
-        format!("travel {:.2} ± {:.2} s", s["travel_time"]["mean"].as_f64().unwrap(), s["travel_time"]["ci95"].as_f64().unwrap()),
-        format!("R_E {:.2} ± {:.2}", s["return_ego"]["mean"].as_f64().unwrap(), s["return_ego"]["ci95"].as_f64().unwrap()),
-        format!("R_C {:.2} ± {:.2}", s["return_coord"]["mean"].as_f64().unwrap(), s["return_coord"]["ci95"].as_f64().unwrap()),
+        format!(
+            "travel {:.2} ± {:.2} s",
+            s["travel_time"]["mean"].as_f64().unwrap(),
+            s["travel_time"]["ci95"].as_f64().unwrap()
+        ),
+        format!(
+            "R_E {:.2} ± {:.2}",
+            s["return_ego"]["mean"].as_f64().unwrap(),
+            s["return_ego"]["ci95"].as_f64().unwrap()
+        ),
+        format!(
+            "R_C {:.2} ± {:.2}",
+            s["return_coord"]["mean"].as_f64().unwrap(),
+            s["return_coord"]["ci95"].as_f64().unwrap()
+        ),
     ];
     for w in &want {
         assert!(readme.contains(w.as_str()), "README.md should quote `{w}` (docs/results/eval_rule.json)");
@@ -43,6 +60,10 @@ fn the_readme_quotes_the_planner_benchmark_as_measured() {
     assert_eq!(b["rayon_threads"], "1", "the benchmark is pinned to one thread");
     for t in b["timings"].as_array().unwrap() {
         let w = format!("p50 {:.3} ms", t["p50_ms"].as_f64().unwrap());
-        assert!(readme.contains(&w), "README.md should quote `{w}` for {} (docs/results/bench_planner.json)", t["what"]);
+        assert!(
+            readme.contains(&w),
+            "README.md should quote `{w}` for {} (docs/results/bench_planner.json)",
+            t["what"]
+        );
     }
 }

@@ -24,7 +24,12 @@ fn metrics(out: &Path) -> Vec<String> {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let keep: Vec<usize> =
         (0..header.len()).filter(|&i| !header[i].starts_with("time/") && header[i] != "charts/SPS").collect();
-    lines.map(|l| { let f: Vec<&str> = l.split(',').collect(); keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",") }).collect()
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
+        })
+        .collect()
 }
 
 #[test]
@@ -41,10 +46,28 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"), "{}", String::from_utf8_lossy(&again.stderr));
     let rest = train(&parts, 300, &["--resume"]);
     assert!(rest.status.success(), "{}", String::from_utf8_lossy(&rest.stderr));
-    let load = |d: &Path| socialdrive_planner::policy::PolicyFile::load(&d.join("policy.safetensors"), &candle_core::Device::Cpu).unwrap();
+    let load = |d: &Path| {
+        socialdrive_planner::policy::PolicyFile::load(&d.join("policy.safetensors"), &candle_core::Device::Cpu).unwrap()
+    };
     let (pa, pb) = (load(&whole), load(&parts));
     let values = |p: &socialdrive_planner::policy::PolicyFile| -> Vec<(String, Vec<u32>)> {
-        p.net.vars.iter().map(|(k, v)| (k.clone(), v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().map(|x| x.to_bits()).collect())).collect()
+        p.net
+            .vars
+            .iter()
+            .map(|(k, v)| {
+                (
+                    k.clone(),
+                    v.as_tensor()
+                        .flatten_all()
+                        .unwrap()
+                        .to_vec1::<f32>()
+                        .unwrap()
+                        .iter()
+                        .map(|x| x.to_bits())
+                        .collect(),
+                )
+            })
+            .collect()
     };
     let (a, b) = (values(&pa), values(&pb));
     assert_eq!((pa.version, &pa.net.config), (pb.version, &pb.net.config));
@@ -55,12 +78,16 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     for f in ["trainer_state.bin", "curves.png", "run.json"] {
         assert!(whole.join(f).is_file(), "{f}");
     }
-    let policy = socialdrive_planner::policy::PolicyFile::load(&whole.join("policy.safetensors"), &candle_core::Device::Cpu).unwrap();
+    let policy =
+        socialdrive_planner::policy::PolicyFile::load(&whole.join("policy.safetensors"), &candle_core::Device::Cpu)
+            .unwrap();
     assert_eq!(policy.version, 2);
     assert_eq!(policy.net.config.priors, socialdrive_planner::policy::PriorsKind::Latent);
     // The training changed the weights: version 0 (the seed's initialisation) differs.
     let init = socialdrive_planner::policy::PolicyNet::init(&policy.net.config, 3, &candle_core::Device::Cpu).unwrap();
-    let w = |n: &socialdrive_planner::policy::PolicyNet| n.vars["pi.out.weight"].as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    let w = |n: &socialdrive_planner::policy::PolicyNet| {
+        n.vars["pi.out.weight"].as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+    };
     assert_ne!(w(&init), w(&policy.net));
 }
 

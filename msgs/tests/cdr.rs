@@ -142,6 +142,23 @@ impl Sample for ControlCommand {
     }
 }
 
+impl Sample for TrainerStatus {
+    fn sample() -> Self {
+        TrainerStatus {
+            header: header(),
+            policy_version: 7,
+            updates: 7,
+            decisions: 7_168,
+            bags_trained: 7,
+            bags_skipped: 1,
+            last_bag: "bags/runs/launch_1".into(),
+            mean_return: 31.5,
+            success_rate: 0.75,
+            approx_kl: 0.004,
+        }
+    }
+}
+
 fn roundtrip<T: RosMessage + Sample + PartialEq + std::fmt::Debug + Default>() {
     let value = T::sample();
     assert_ne!(value, T::default(), "{}: the sample must not be the default", T::TYPE_NAME);

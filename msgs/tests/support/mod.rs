@@ -26,6 +26,7 @@ macro_rules! for_each_type {
             $f::<msg::DrivingPriorArray>(),
             $f::<msg::HighLevelAction>(),
             $f::<msg::ControlCommand>(),
+            $f::<msg::TrainerStatus>(),
         ]
     }};
 }

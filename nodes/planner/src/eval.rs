@@ -14,11 +14,11 @@ use crate::stats::{MeanCi, Rate};
 use serde::Serialize;
 use socialdrive_msgs::msg::{GroundTruthArray, StepOutcome, VehicleState, VehicleStateArray};
 use socialdrive_sim::SimConfig;
-use socialdrive_sim::stats::quantile_sorted;
 use socialdrive_sim::conflicts::{ConflictTable, Relation, Zone, ZoneGeometry};
 use socialdrive_sim::convert::nanos_from_time;
 use socialdrive_sim::geometry::Vec2;
 use socialdrive_sim::layout::{Arm, Layout, RouteId, Turn, route_id};
+use socialdrive_sim::stats::quantile_sorted;
 use std::collections::{BTreeMap, HashMap, HashSet};
 
 /// First seed of the evaluation range: training draws its episode seeds below it (see
@@ -62,7 +62,6 @@ struct ZoneTimes {
     exit: Option<f64>,
 }
 
-
 /// Accumulates the messages of a run into episode metrics.
 pub struct Evaluator {
     layout: Layout,
@@ -95,7 +94,8 @@ impl Evaluator {
         let layout = Layout::new(config.layout.clone());
         // The conflict area proper: where the two bodies' swept paths overlap, without the
         // clearance margin the drivers keep.
-        let geometry = ZoneGeometry { margin: 0.0, ..ZoneGeometry::for_body(config.vehicle.length, config.vehicle.width) };
+        let geometry =
+            ZoneGeometry { margin: 0.0, ..ZoneGeometry::for_body(config.vehicle.length, config.vehicle.width) };
         let table = ConflictTable::new(&layout, geometry);
         Self {
             layout,
@@ -162,11 +162,7 @@ impl Evaluator {
     }
 
     fn project(&self, route: RouteId, p: Vec2, hint: Option<f64>) -> f64 {
-        let r = self.layout.route(route);
-        match hint {
-            Some(h) => r.project(p, h).s,
-            None => r.project_anywhere(p).s,
-        }
+        self.layout.route(route).project_near(p, hint).s
     }
 
     fn states(&mut self, s: &VehicleStateArray) {
@@ -213,11 +209,8 @@ impl Evaluator {
         } else {
             "timed_out"
         };
-        let mut pets: Vec<(u32, f64)> = self
-            .zones
-            .iter()
-            .filter_map(|(id, (_, a, h))| pet(a, h).map(|p| (*id, p)))
-            .collect();
+        let mut pets: Vec<(u32, f64)> =
+            self.zones.iter().filter_map(|(id, (_, a, h))| pet(a, h).map(|p| (*id, p))).collect();
         pets.sort_by_key(|(id, _)| *id);
         let decisions = self.action_stamps.len() as u32;
         let without = if self.expects_latents {
@@ -331,7 +324,8 @@ pub fn summarize(policy: &str, episodes: &[EpisodeMetrics]) -> EvalSummary {
     let travel: Vec<f64> = episodes.iter().filter_map(|e| e.travel_time).collect();
     let mut pets: Vec<f64> = episodes.iter().flat_map(|e| e.pets.iter().copied()).collect();
     pets.sort_by(f64::total_cmp);
-    let share = |limit: f64| (!pets.is_empty()).then(|| pets.iter().filter(|p| **p < limit).count() as f64 / pets.len() as f64);
+    let share =
+        |limit: f64| (!pets.is_empty()).then(|| pets.iter().filter(|p| **p < limit).count() as f64 / pets.len() as f64);
     let mut histogram = vec![0usize; 20];
     for p in &pets {
         histogram[((p / 0.5) as usize).min(19)] += 1;
@@ -370,7 +364,17 @@ pub fn format_episode(e: &EpisodeMetrics) -> String {
     let pet = pet.map_or("   -".to_owned(), |p| format!("{p:4.1}s"));
     format!(
         "episode {:>4}  seed {:>14}  {:<9}  steps {:>3}  R {:>7.2}  (R_E {:>7.2}, R_C {:>6.2})  travel {}  AV {:4.1} m/s  all {:4.1} m/s  min PET {}",
-        e.episode, e.seed, e.outcome, e.steps, e.return_global, e.return_ego, e.return_coord, travel, e.av_mean_speed, e.all_mean_speed, pet
+        e.episode,
+        e.seed,
+        e.outcome,
+        e.steps,
+        e.return_global,
+        e.return_ego,
+        e.return_coord,
+        travel,
+        e.av_mean_speed,
+        e.all_mean_speed,
+        pet
     )
 }
 
@@ -392,7 +396,10 @@ fn rate(r: &Rate) -> String {
 pub fn format_summary(s: &EvalSummary) -> String {
     let opt = |x: Option<f64>, unit: &str| x.map_or("-".to_owned(), |v| format!("{v:.2}{unit}"));
     let mut out = String::new();
-    out.push_str(&format!("policy {} — {} episodes from seed {} (95 % intervals)\n", s.policy, s.episodes, s.first_seed));
+    out.push_str(&format!(
+        "policy {} — {} episodes from seed {} (95 % intervals)\n",
+        s.policy, s.episodes, s.first_seed
+    ));
     for (k, v) in [
         ("return R_global", ci(&s.return_global, "")),
         ("return R_E", ci(&s.return_ego, "")),

@@ -8,17 +8,19 @@ use candle_core::Device;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use socialdrive_msgs::msg::{ControlCommand, DrivingPriorArray, HighLevelAction, HvTrajectoryArray, VehicleState, VehicleStateArray};
+use socialdrive_msgs::msg::{
+    ControlCommand, DrivingPriorArray, HighLevelAction, HvTrajectoryArray, VehicleState, VehicleStateArray,
+};
 use socialdrive_msgs::std_msgs::Header;
 use socialdrive_params::{Validate, Validator};
+use socialdrive_sim::SimConfig;
+use socialdrive_sim::control::TrackingState;
 use socialdrive_sim::control::{AvController, HighLevelAction as Action, TrackerConfig};
 use socialdrive_sim::convert::nanos_from_time;
 use socialdrive_sim::geometry::Vec2;
 use socialdrive_sim::kinematics::Control;
 use socialdrive_sim::layout::{Layout, RouteId, route_id};
 use socialdrive_sim::observation::ObservationConfig;
-use socialdrive_sim::control::TrackingState;
-use socialdrive_sim::SimConfig;
 use tracing::warn;
 
 /// How the action is taken from the policy's distribution.
@@ -292,17 +294,19 @@ impl LearnedPlanner {
         };
         let route = self.layout.route(self.av_route);
         let p = Vec2::new(av.x, av.y);
-        let proj = match self.s_hint {
-            Some(h) => route.project(p, h),
-            None => route.project_anywhere(p),
-        };
+        let proj = route.project_near(p, self.s_hint);
         self.s_hint = Some(proj.s);
-        let st = TrackingState { s: proj.s, lateral: proj.lateral, heading: av.heading, speed: av.speed, length: av.length };
+        let st =
+            TrackingState { s: proj.s, lateral: proj.lateral, heading: av.heading, speed: av.speed, length: av.length };
         let control = self.controller.as_mut().expect("set above").control(route, &st, dt);
         LearnedStep { control, decision }
     }
 
-    fn decide(&mut self, obs: &socialdrive_sim::observation::Observation, priors: &Priors) -> candle_core::Result<Decision> {
+    fn decide(
+        &mut self,
+        obs: &socialdrive_sim::observation::Observation,
+        priors: &Priors,
+    ) -> candle_core::Result<Decision> {
         let cfg = &self.policy.net.config;
         let input = build_input(cfg, obs, priors);
         let batch = PolicyBatch::new(cfg, &[&input], &self.device)?;
@@ -317,7 +321,11 @@ impl LearnedPlanner {
                 use rand::Rng;
                 let q: Vec<f64> = logits.iter().map(|x| f64::from(*x)).collect();
                 let best = (0..q.len()).fold(0, |b, k| if q[k] > q[b] { k } else { b });
-                if self.rng.random::<f64>() < self.config.epsilon { self.rng.random_range(0..net::ACTIONS) } else { best }
+                if self.rng.random::<f64>() < self.config.epsilon {
+                    self.rng.random_range(0..net::ACTIONS)
+                } else {
+                    best
+                }
             }
         };
         let attention = match &out.attention {
@@ -341,7 +349,11 @@ impl LearnedPlanner {
 /// The planner's messages for one sub-step: the command (stamped like the states) and, at a
 /// decision, the high-level action.
 pub fn learned_messages(header: &Header, step: &LearnedStep) -> (ControlCommand, Option<HighLevelAction>) {
-    let cmd = ControlCommand { header: header.clone(), acceleration: step.control.acceleration, steering: step.control.steering };
+    let cmd = ControlCommand {
+        header: header.clone(),
+        acceleration: step.control.acceleration,
+        steering: step.control.steering,
+    };
     let action = step.decision.as_ref().map(|d| HighLevelAction {
         header: header.clone(),
         action: d.action as u8,

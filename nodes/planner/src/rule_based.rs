@@ -107,10 +107,7 @@ impl RuleBasedPlanner {
         }
         let route = self.layout.route(self.av_route);
         let p = Vec2::new(av.x, av.y);
-        let proj = match self.s_hint {
-            Some(h) => route.project(p, h),
-            None => route.project_anywhere(p),
-        };
+        let proj = route.project_near(p, self.s_hint);
         self.s_hint = Some(proj.s);
         let mut world = std::mem::take(&mut self.world);
         world.clear();

@@ -133,13 +133,16 @@ fn the_pipeline_with_a_learned_av_is_deterministic_and_publishes_decisions() {
     let (reports2, msgs2) = run();
     assert_eq!(reports, reports2);
     assert_eq!(msgs, msgs2, "same seeds, same messages");
-    let actions: Vec<_> = msgs.iter().filter_map(|m| if let PipelineMessage::Action(a) = m { Some(a) } else { None }).collect();
+    let actions: Vec<_> =
+        msgs.iter().filter_map(|m| if let PipelineMessage::Action(a) = m { Some(a) } else { None }).collect();
     let steps = reports.iter().map(|r| r.steps).sum::<u32>() as usize;
     assert_eq!(actions.len(), steps, "one decision per policy step");
     assert!(actions.iter().all(|a| a.policy_version == 7));
     let states: std::collections::HashSet<u64> = msgs
         .iter()
-        .filter_map(|m| if let PipelineMessage::VehicleStates(s) = m { Some(nanos_from_time(&s.header.stamp)) } else { None })
+        .filter_map(|m| {
+            if let PipelineMessage::VehicleStates(s) = m { Some(nanos_from_time(&s.header.stamp)) } else { None }
+        })
         .collect();
     assert!(actions.iter().all(|a| states.contains(&nanos_from_time(&a.header.stamp))), "stamped like the states");
 }

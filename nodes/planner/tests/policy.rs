@@ -4,7 +4,9 @@
 use candle_core::{D, Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use socialdrive_planner::policy::{PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyKind, PolicyNet, PriorsKind};
+use socialdrive_planner::policy::{
+    PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyKind, PolicyNet, PriorsKind,
+};
 
 fn config(kind: PolicyKind) -> PolicyConfig {
     PolicyConfig { kind, priors: PriorsKind::Latent, rows: 6, latent_size: 3, ..Default::default() }

@@ -7,11 +7,11 @@
 //! error naming the tensor and both shapes. A message the encoder cannot process is logged and
 //! skipped.
 
+use crate::args::RosArgs;
 use crate::context::{ContextConfig, RosNode, RosPublisher, RosSubscription};
 use crate::qos;
 use crate::shutdown::Shutdown;
 use anyhow::Context as _;
-use crate::args::RosArgs;
 use serde::{Deserialize, Serialize};
 use socialdrive_dpl::encoder::DplEncoder;
 use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray};

@@ -39,5 +39,5 @@ pub use planner_node::{PlannerNode, PlannerNodeConfig};
 pub use player::{PlayArgs, PlayConfig, PlayReport, play, play_command};
 pub use recorder::{RecordArgs, RecordConfig, record, record_command};
 pub use shutdown::Shutdown;
-pub use trainer_node::{TrainerNode, TrainerNodeConfig, run_trainer_node};
 pub use sim_node::{SimNode, SimNodeConfig, SimRunOptions, SimRunReport};
+pub use trainer_node::{TrainerNode, TrainerNodeConfig, run_trainer_node};

@@ -32,15 +32,15 @@ use socialdrive_msgs::msg::{
     ControlCommand, DrivingPriorArray, HighLevelAction, HvTrajectoryArray, StepOutcome, VehicleState, VehicleStateArray,
 };
 use socialdrive_params::{Validate, Validator};
+use socialdrive_planner::RuleBasedPlanner;
 use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner, learned_messages};
 use socialdrive_planner::policy::PolicyFile;
-use socialdrive_planner::RuleBasedPlanner;
 use socialdrive_planner::rule_based::command_messages;
-use std::path::PathBuf;
-use std::time::{Instant, SystemTime};
 use socialdrive_sim::SimConfig;
 use socialdrive_sim::convert::nanos_from_time;
+use std::path::PathBuf;
 use std::time::Duration;
+use std::time::{Instant, SystemTime};
 use tracing::{debug, info, warn};
 
 /// The node's default name.
@@ -153,7 +153,11 @@ pub fn load_policy(path: &std::path::Path, sim: &SimConfig) -> anyhow::Result<Po
     let policy = PolicyFile::load(path, &candle_core::Device::Cpu)?;
     policy.check_inputs(path, sim.observation.vehicles_count, None).or_else(|e| match e {
         // The latent size is checked per message (a mismatching latent counts as missing).
-        socialdrive_planner::policy::PolicyFileError::Mismatch { ref message, .. } if message.contains("no DPL model") => Ok(()),
+        socialdrive_planner::policy::PolicyFileError::Mismatch { ref message, .. }
+            if message.contains("no DPL model") =>
+        {
+            Ok(())
+        }
         e => Err(e),
     })?;
     Ok(policy)

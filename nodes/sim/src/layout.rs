@@ -287,7 +287,9 @@ impl Route {
         self.project_near(p, None)
     }
 
-    fn project_near(&self, p: Vec2, s_hint: Option<f64>) -> Projection {
+    /// [`Route::project`] near `s_hint` when there is one, else [`Route::project_anywhere`]:
+    /// what an observer that follows a vehicle from message to message calls.
+    pub fn project_near(&self, p: Vec2, s_hint: Option<f64>) -> Projection {
         // Only segments within reach of the hint can hold the answer (vehicles move < 1 m per
         // sub-step); skipping the others saves the arc's atan2 on most calls.
         const REACH: f64 = 10.0;

@@ -62,11 +62,8 @@ pub fn observe(config: &ObservationConfig, av: Observed, others: impl IntoIterat
     obs.rows[0] = [1.0, p0.x, p0.y, v0.x, v0.y];
     obs.ids[0] = Some(av.id);
     let range_sq = config.range.powi(2);
-    let mut near: Vec<(f64, Observed)> = others
-        .into_iter()
-        .map(|o| ((o.position - p0).norm_squared(), o))
-        .filter(|(d, _)| *d <= range_sq)
-        .collect();
+    let mut near: Vec<(f64, Observed)> =
+        others.into_iter().map(|o| ((o.position - p0).norm_squared(), o)).filter(|(d, _)| *d <= range_sq).collect();
     near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));
     for (row, (_, o)) in near.iter().take(count - 1).enumerate() {
         let dp = o.position - p0;

@@ -93,7 +93,9 @@ fn standing_still_times_out_and_earns_no_efficiency() {
     sim.reset(3);
     let mut driver = ActionDriver::new(&sim);
     let mut last = None;
-    for _ in 0..30 {
+    // 20 s at 5 decisions per second.
+    let steps = (sim.config().max_episode_time * sim.config().policy_rate_hz).round() as u32;
+    for _ in 0..steps + 10 {
         driver.set_action(HighLevelAction::SlowDown);
         let out = sim.step(&mut driver);
         let done = out.done;
@@ -104,7 +106,8 @@ fn standing_still_times_out_and_earns_no_efficiency() {
     }
     let out = last.unwrap();
     assert!(out.timed_out && out.done && !out.arrived && !out.collided, "{out:?}");
-    assert_eq!(out.step, 20);
+    assert_eq!(out.step, steps);
+    assert_eq!(steps, 100);
     assert_eq!(out.reward.r_e, 0.0);
     assert!(sim.av().unwrap().state.speed < 0.01);
 }
@@ -170,7 +173,15 @@ fn hv_buffers_hold_the_last_20_positions_sampled_every_200_ms() {
 /// How far the AV rolls from 9 m/s once the policy starts saying SLOW_DOWN, at a decision
 /// rate [m]: the ladder 9 → 4.5 → 0 m/s takes two decisions.
 fn stopping_distance(policy_rate_hz: f64) -> f64 {
-    let config = SimConfig { policy_rate_hz, traffic: socialdrive_sim::config::TrafficConfig { arrival_rate: 0.0, initial_attempts: 0, ..Default::default() }, ..Default::default() };
+    let config = SimConfig {
+        policy_rate_hz,
+        traffic: socialdrive_sim::config::TrafficConfig {
+            arrival_rate: 0.0,
+            initial_attempts: 0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let mut sim = Simulator::new(config).unwrap();
     let mut driver = ActionDriver::new(&sim);
     let start = sim.av().unwrap().s;

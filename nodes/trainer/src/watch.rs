@@ -59,7 +59,10 @@ impl BagDirTrainer {
 
     /// Writes the current weights (call once before the planner starts).
     pub fn publish_weights(&self) -> Result<(), TrainerError> {
-        self.trainer.policy_file(self.dpl_weights.clone())?.save(&self.weights).map_err(|e| TrainerError::Data(e.to_string()))
+        self.trainer
+            .policy_file(self.dpl_weights.clone())?
+            .save(&self.weights)
+            .map_err(|e| TrainerError::Data(e.to_string()))
     }
 
     /// Finished bags not trained on yet, in name order.

@@ -90,15 +90,22 @@ impl PolicyFile {
         };
         let format = key("format")?;
         if format != FORMAT {
-            return Err(PolicyFileError::Metadata { path: p(), key: "format".into(), message: format!("`{format}`, expected `{FORMAT}`") });
+            return Err(PolicyFileError::Metadata {
+                path: p(),
+                key: "format".into(),
+                message: format!("`{format}`, expected `{FORMAT}`"),
+            });
         }
         let version = key("version")?.parse::<u32>().map_err(|e| PolicyFileError::Metadata {
             path: p(),
             key: "version".into(),
             message: e.to_string(),
         })?;
-        let config: PolicyConfig = serde_json::from_str(&key("config")?)
-            .map_err(|e| PolicyFileError::Metadata { path: p(), key: "config".into(), message: e.to_string() })?;
+        let config: PolicyConfig = serde_json::from_str(&key("config")?).map_err(|e| PolicyFileError::Metadata {
+            path: p(),
+            key: "config".into(),
+            message: e.to_string(),
+        })?;
         let mut v = Validator::new();
         config.validate(&mut v);
         if let Err(errors) = v.finish("policy config") {
@@ -143,7 +150,10 @@ impl PolicyFile {
         if c.priors.uses_latent() {
             match latent_size {
                 Some(m) if m != c.latent_size => {
-                    return mismatch(format!("the policy reads latents of size {}, the DPL model gives {m}", c.latent_size));
+                    return mismatch(format!(
+                        "the policy reads latents of size {}, the DPL model gives {m}",
+                        c.latent_size
+                    ));
                 }
                 None => return mismatch("the policy reads DPL latents but no DPL model is configured".into()),
                 _ => {}

@@ -13,7 +13,8 @@ use std::collections::HashMap;
 /// values are left out.
 pub fn observation_from_states(config: &ObservationConfig, states: &VehicleStateArray) -> Option<Observation> {
     let finite = |v: &VehicleState| [v.x, v.y, v.vx, v.vy].iter().all(|x| x.is_finite());
-    let observed = |v: &VehicleState| Observed { id: v.id, position: Vec2::new(v.x, v.y), velocity: Vec2::new(v.vx, v.vy) };
+    let observed =
+        |v: &VehicleState| Observed { id: v.id, position: Vec2::new(v.x, v.y), velocity: Vec2::new(v.vx, v.vy) };
     let av = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV)?;
     if !finite(av) {
         return None;
@@ -34,9 +35,7 @@ pub struct Priors {
 impl Priors {
     /// From the DPL node's latents and/or the simulator's trajectories (either may be absent).
     pub fn from_messages(latents: Option<&DrivingPriorArray>, trajectories: Option<&HvTrajectoryArray>) -> Self {
-        let latents = latents
-            .map(|m| m.priors.iter().map(|p| (p.id, p.mu.clone())).collect())
-            .unwrap_or_default();
+        let latents = latents.map(|m| m.priors.iter().map(|p| (p.id, p.mu.clone())).collect()).unwrap_or_default();
         let features = trajectories
             .map(|m| {
                 (0..m.trajectories.len())

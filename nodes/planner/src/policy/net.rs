@@ -171,7 +171,8 @@ impl PolicyNet {
                 let e = self.linear("enc.l1", &e)?.relu()?; // (B·N, H)
                 let ego = e.reshape((b, n, hsz))?.narrow(1, 0, 1)?.reshape((b, hsz))?;
                 let q = self.linear("att.query", &ego)?.reshape((b, heads, 1, dk))?;
-                let split = |t: Tensor| -> Result<Tensor> { t.reshape((b, n, heads, dk))?.transpose(1, 2)?.contiguous() };
+                let split =
+                    |t: Tensor| -> Result<Tensor> { t.reshape((b, n, heads, dk))?.transpose(1, 2)?.contiguous() };
                 let k = split(self.linear("att.key", &e)?)?; // (B, heads, N, dk)
                 let v = split(self.linear("att.value", &e)?)?;
                 let scores = (q.matmul(&k.t()?.contiguous()?)? / (dk as f64).sqrt())?; // (B, heads, 1, N)

@@ -27,6 +27,9 @@
       clip_epsilon: 0.2
       # Discount γ per decision (paper: 0.95) [-].
       gamma: 0.95
+      # Rewards are multiplied by this before GAE and the critic see them (chosen: 0.1; the
+      # policy's advantages are normalised, so only the critic's scale changes) [-].
+      reward_scale: 0.1
       # GAE λ (chosen: 0.95) [-].
       gae_lambda: 0.95
       # Weight of the value loss, a mean squared error (paper: 0.5) [-].

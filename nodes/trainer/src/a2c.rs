@@ -18,7 +18,7 @@ pub fn a2c_update(
     config: &A2cConfig,
     episodes: &[&Episode],
 ) -> Result<UpdateMetrics, TrainerError> {
-    let r = prepare(net, episodes, config.gamma, config.gae_lambda)?;
+    let r = prepare(net, episodes, config.gamma, config.gae_lambda, 1.0)?;
     let idx: Vec<usize> = (0..r.len()).collect();
     let b = batch_of(net, &r.inputs, &idx)?;
     let actions = Tensor::from_vec(r.actions.clone(), r.len(), &Device::Cpu)?;

@@ -58,6 +58,12 @@ pub struct PpoConfig {
     pub clip_epsilon: f64,
     /// Discount γ per decision (paper: 0.95) [-].
     pub gamma: f64,
+    /// Rewards are multiplied by this before GAE and the critic see them (chosen: 0.1). The
+    /// policy's advantages are normalised, so only the critic feels it: returns of tens (a
+    /// crash is −25) make the value loss dominate the clipped gradient norm. Measured over
+    /// 10⁵ PA-PPO decisions: the critic's explained variance 0–0.1 at scale 1, 0.05–0.28 at
+    /// 0.1; the rollouts' collision rate (~30 %) did not change [-].
+    pub reward_scale: f64,
     /// GAE λ (chosen: 0.95, the value of the GAE paper and of CleanRL/SB3) [-].
     pub gae_lambda: f64,
     /// Weight of the value loss, a plain mean squared error (paper: 0.5) [-].
@@ -85,6 +91,7 @@ impl Default for PpoConfig {
             adam_epsilon: 1e-5,
             clip_epsilon: 0.2,
             gamma: 0.95,
+            reward_scale: 0.1,
             gae_lambda: 0.95,
             value_coef: 0.5,
             entropy_coef: 0.01,
@@ -103,6 +110,7 @@ impl Validate for PpoConfig {
         v.positive("adam_epsilon", self.adam_epsilon, "");
         v.in_range("clip_epsilon", self.clip_epsilon, 0.0, 1.0, "");
         v.in_range("gamma", self.gamma, 0.0, 1.0, "");
+        v.positive("reward_scale", self.reward_scale, "");
         v.in_range("gae_lambda", self.gae_lambda, 0.0, 1.0, "");
         v.non_negative("value_coef", self.value_coef, "");
         v.non_negative("entropy_coef", self.entropy_coef, "");

@@ -31,7 +31,7 @@ pub fn ppo_update(
     config: &PpoConfig,
     episodes: &[&Episode],
 ) -> Result<UpdateMetrics, TrainerError> {
-    let r = prepare(net, episodes, config.gamma, config.gae_lambda)?;
+    let r = prepare(net, episodes, config.gamma, config.gae_lambda, config.reward_scale)?;
     let mut means = Means::default();
     let mut order: Vec<usize> = (0..r.len()).collect();
     for _ in 0..config.epochs {

@@ -72,13 +72,15 @@ pub fn values_of(net: &PolicyNet, inputs: &[&PolicyInput]) -> candle_core::Resul
     Ok(out)
 }
 
-/// Flattens `episodes` and computes GAE(λ) with the current critic; a truncated episode is
+/// Flattens `episodes` and computes GAE(λ) with the current critic on the rewards times
+/// `reward_scale`; a truncated episode is
 /// bootstrapped from the critic's value of its last decision's input (see [`crate::gae`]).
 pub fn prepare<'a>(
     net: &PolicyNet,
     episodes: &[&'a Episode],
     gamma: f64,
     lambda: f64,
+    reward_scale: f64,
 ) -> Result<Rollout<'a>, TrainerError> {
     let inputs: Vec<&PolicyInput> = episodes.iter().flat_map(|e| e.transitions.iter().map(|t| &t.input)).collect();
     check_inputs(net, inputs.iter().copied())?;
@@ -87,7 +89,7 @@ pub fn prepare<'a>(
     let mut start = 0;
     for e in episodes {
         let v = &values[start..start + e.len()];
-        let rewards: Vec<f64> = e.transitions.iter().map(|t| t.reward).collect();
+        let rewards: Vec<f64> = e.transitions.iter().map(|t| reward_scale * t.reward).collect();
         let bootstrap = match e.end {
             EpisodeEnd::Truncated => v.last().copied().unwrap_or(0.0),
             EpisodeEnd::Terminal => 0.0,

@@ -8,12 +8,10 @@
 //! `metrics.csv` and `curves.png` (one row / point per update), `bags/uNNNNN_wK/` (the rollouts;
 //! only the last `--keep-bags` updates' are kept), `run.json` (the command's settings).
 
-use crate::policy_spec::DEFAULT_DPL_WEIGHTS;
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use socialdrive_bags::{BagWriter, WriterOptions};
 use socialdrive_dpl::DplEncoder;
-use socialdrive_msgs::msg;
 use socialdrive_planner::eval::training_seed;
 use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
 use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, dpl_seconds, run_episodes};
@@ -467,11 +465,3 @@ pub fn read_rows(path: &Path) -> Vec<serde_json::Value> {
         })
         .collect()
 }
-
-/// Default DPL weights for `train`.
-pub fn default_dpl_weights() -> PathBuf {
-    PathBuf::from(DEFAULT_DPL_WEIGHTS)
-}
-
-/// The topics a training bag needs for `msg` types (re-exported for tests).
-pub type Action = msg::HighLevelAction;

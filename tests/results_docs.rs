@@ -67,3 +67,21 @@ fn the_readme_quotes_the_planner_benchmark_as_measured() {
         );
     }
 }
+
+#[test]
+fn the_readme_quotes_the_training_benchmark_as_measured() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let b = json("bench_train.json");
+    let decisions = b["decisions"].as_u64().unwrap();
+    let grouped = decisions
+        .to_string()
+        .as_bytes()
+        .rchunks(3)
+        .rev()
+        .map(|c| std::str::from_utf8(c).unwrap())
+        .collect::<Vec<_>>()
+        .join(",");
+    let w = format!("{grouped} decisions in {:.1} s wall", b["wall_s"].as_f64().unwrap());
+    assert!(readme.contains(&w), "README.md should quote `{w}` (docs/results/bench_train.json)");
+    assert_eq!(b["met"], b["wall_s"].as_f64().unwrap() <= b["goal_wall_s"].as_f64().unwrap());
+}

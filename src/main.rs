@@ -560,9 +560,11 @@ fn real_main() -> Result<std::process::ExitCode> {
             let episodes = if over_dds {
                 let tmp = tempfile::tempdir().context("creating a temporary folder")?;
                 let bag = record.unwrap_or_else(|| tmp.path().join("eval"));
-                let mut ros = socialdrive_ros::RosArgs::default();
-                ros.params_files = params.params_files.clone();
-                ros.param_overrides = params.overrides.clone();
+                let ros = socialdrive_ros::RosArgs {
+                    params_files: params.params_files.clone(),
+                    param_overrides: params.overrides.clone(),
+                    ..Default::default()
+                };
                 socialdrive::launch::launch(&socialdrive::launch::LaunchOptions {
                     episodes,
                     seed: Some(seed),

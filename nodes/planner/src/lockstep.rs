@@ -65,14 +65,14 @@ impl PipelineMessage {
 /// The AV's planner in the pipeline.
 pub enum AvPlanner {
     /// The rule-based AV; `cruise_band` is its CRUISE band [m/s²].
-    Rule { planner: RuleBasedPlanner, cruise_band: f64 },
+    Rule { planner: Box<RuleBasedPlanner>, cruise_band: f64 },
     /// The learned policy.
     Learned(Box<LearnedPlanner>),
 }
 
 impl AvPlanner {
     pub fn rule(config: &SimConfig, cruise_band: f64) -> Self {
-        AvPlanner::Rule { planner: RuleBasedPlanner::new(config), cruise_band }
+        AvPlanner::Rule { planner: Box::new(RuleBasedPlanner::new(config)), cruise_band }
     }
 
     fn reset(&mut self) {

@@ -26,7 +26,10 @@ fn input(cfg: &PolicyConfig, present: usize, pad: f32, rng: &mut ChaCha8Rng) -> 
     PolicyInput { features, mask, rows_without_prior: 0 }
 }
 
-fn run(net: &PolicyNet, inputs: &[&PolicyInput]) -> (Vec<Vec<f32>>, Vec<f32>, Option<Vec<Vec<Vec<f32>>>>) {
+/// Action probabilities, values and (attention kind) attention weights per batch item.
+type Outputs = (Vec<Vec<f32>>, Vec<f32>, Option<Vec<Vec<Vec<f32>>>>);
+
+fn run(net: &PolicyNet, inputs: &[&PolicyInput]) -> Outputs {
     let batch = PolicyBatch::new(&net.config, inputs, &Device::Cpu).unwrap();
     let out = net.forward(&batch).unwrap();
     let probs = candle_nn::ops::softmax(&out.logits, D::Minus1).unwrap().to_vec2().unwrap();

@@ -140,7 +140,7 @@ pub struct PlannerRunReport {
 
 /// Which planner the node runs.
 enum Brain {
-    Rule(RuleBasedPlanner),
+    Rule(Box<RuleBasedPlanner>),
     Learned { planner: Box<LearnedPlanner>, weights: PathBuf, modified: Option<SystemTime>, checked: Instant },
 }
 
@@ -200,7 +200,7 @@ impl PlannerNode {
         let control = node.publisher("~/control", &qos::control())?;
         let action = node.publisher("~/action", &state)?;
         let brain = if config.policy == "rule" {
-            Brain::Rule(RuleBasedPlanner::new(&sim))
+            Brain::Rule(Box::new(RuleBasedPlanner::new(&sim)))
         } else {
             let weights = PathBuf::from(&config.policy);
             let policy = load_policy(&weights, &sim)

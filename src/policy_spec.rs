@@ -27,14 +27,7 @@ impl PolicySpec {
         }
         let path = PathBuf::from(arg);
         let policy = PolicyFile::load(&path, &candle_core::Device::Cpu).context("--policy")?;
-        let c = &policy.net.config;
-        anyhow::ensure!(
-            c.rows == sim.observation.vehicles_count,
-            "--policy {}: the policy reads {} rows, the scenario observes {} (observation.vehicles_count)",
-            path.display(),
-            c.rows,
-            sim.observation.vehicles_count
-        );
+        policy.check_inputs(&path, sim.observation.vehicles_count, None).context("--policy")?;
         Ok(PolicySpec::Learned { path, policy })
     }
 
@@ -80,12 +73,8 @@ impl PolicySpec {
     pub fn planner(&self, sim: &SimConfig, learned: LearnedConfig) -> anyhow::Result<AvPlanner> {
         Ok(match self {
             PolicySpec::Rule => AvPlanner::rule(sim, DEFAULT_CRUISE_BAND),
-            PolicySpec::Learned { path, policy } => {
-                policy.check_inputs(
-                    path,
-                    sim.observation.vehicles_count,
-                    policy.net.config.priors.uses_latent().then_some(policy.net.config.latent_size),
-                )?;
+            // `load` checked the policy against the scenario.
+            PolicySpec::Learned { policy, .. } => {
                 AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy.clone(), learned)))
             }
         })

@@ -83,7 +83,6 @@ pub struct Evaluator {
     av_speed: (f64, u64),
     all_speed: (f64, u64),
     returns: [f64; 3],
-    last_time: f64,
     /// Stamp of the last finished episode's end: the windows, ground truth and latents
     /// published at it belong to that episode, not to the next [ns].
     closed_at: Option<u64>,
@@ -114,7 +113,6 @@ impl Evaluator {
             av_speed: (0.0, 0),
             all_speed: (0.0, 0),
             returns: [0.0; 3],
-            last_time: 0.0,
             closed_at: None,
         }
     }
@@ -198,7 +196,6 @@ impl Evaluator {
         self.returns[0] += s.r_global;
         self.returns[1] += s.r_ego;
         self.returns[2] += s.r_coord;
-        self.last_time = t;
         if !s.done {
             return;
         }

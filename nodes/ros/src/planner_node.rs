@@ -151,15 +151,8 @@ fn modified(path: &std::path::Path) -> Option<SystemTime> {
 /// Loads policy weights for the node, checked against the scenario's observation.
 pub fn load_policy(path: &std::path::Path, sim: &SimConfig) -> anyhow::Result<PolicyFile> {
     let policy = PolicyFile::load(path, &candle_core::Device::Cpu)?;
-    policy.check_inputs(path, sim.observation.vehicles_count, None).or_else(|e| match e {
-        // The latent size is checked per message (a mismatching latent counts as missing).
-        socialdrive_planner::policy::PolicyFileError::Mismatch { ref message, .. }
-            if message.contains("no DPL model") =>
-        {
-            Ok(())
-        }
-        e => Err(e),
-    })?;
+    // The latent size is checked per message (a mismatching latent counts as missing).
+    policy.check_inputs(path, sim.observation.vehicles_count, None)?;
     Ok(policy)
 }
 

@@ -137,7 +137,8 @@ impl PolicyFile {
         Ok(PolicyFile { net: PolicyNet { config, vars }, version, dpl_weights: meta.get("dpl_weights").cloned() })
     }
 
-    /// Checks that the policy fits the scenario and the DPL model it will be fed by.
+    /// Checks that the policy fits the scenario and, when `latent_size` is known (`Some`), the
+    /// DPL model it will be fed by; a node that only sees latents per message checks them there.
     pub fn check_inputs(&self, path: &Path, rows: usize, latent_size: Option<usize>) -> Result<(), PolicyFileError> {
         let c = &self.net.config;
         let mismatch = |message: String| Err(PolicyFileError::Mismatch { path: path.to_owned(), message });
@@ -147,17 +148,11 @@ impl PolicyFile {
                 c.rows
             ));
         }
-        if c.priors.uses_latent() {
-            match latent_size {
-                Some(m) if m != c.latent_size => {
-                    return mismatch(format!(
-                        "the policy reads latents of size {}, the DPL model gives {m}",
-                        c.latent_size
-                    ));
-                }
-                None => return mismatch("the policy reads DPL latents but no DPL model is configured".into()),
-                _ => {}
-            }
+        if let Some(m) = latent_size
+            && c.priors.uses_latent()
+            && m != c.latent_size
+        {
+            return mismatch(format!("the policy reads latents of size {}, the DPL model gives {m}", c.latent_size));
         }
         Ok(())
     }

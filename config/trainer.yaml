@@ -25,8 +25,9 @@
       adam_epsilon: 1.0e-5
       # Clip range ε of the probability ratio (paper: 0.2) [-].
       clip_epsilon: 0.2
-      # Discount γ per decision (paper: 0.95) [-].
-      gamma: 0.95
+      # Discount γ per decision (0.95 per second in the paper's 1 Hz steps ≈ 0.99 per
+      # decision at our 5 Hz) [-].
+      gamma: 0.99
       # Rewards are multiplied by this before GAE and the critic see them (chosen: 0.1; the
       # policy's advantages are normalised, so only the critic's scale changes) [-].
       reward_scale: 0.1
@@ -47,13 +48,20 @@
       # Decisions of the current policy version per update, whole episodes (the paper's
       # "S_u = 30 forward steps" is ambiguous; see config.rs) [-].
       rollout_decisions: 1024
+      # Weight, at decision 0 of the run, of the cross-entropy pulling the policy towards
+      # the rule-based advisor's action (policies that read the advice) [-].
+      advisor_coef: 1.0
+      # The weight after advisor_decay_decisions decisions (linear in between) [-].
+      advisor_coef_end: 0.0
+      # Decisions over which the weight decays [-].
+      advisor_decay_decisions: 50000
     a2c:
       # Adam step size (SB3's A2C default) [-].
       learning_rate: 0.0007
       # Adam's ε [-].
       adam_epsilon: 1.0e-5
-      # Discount γ per decision [-].
-      gamma: 0.95
+      # Discount γ per decision (as PPO's) [-].
+      gamma: 0.99
       # GAE λ (1: n-step returns to the episode's end, bootstrapped at a time-out) [-].
       gae_lambda: 1.0
       # Weight of the value loss (mean squared error) [-].
@@ -71,8 +79,8 @@
       learning_rate: 0.0005
       # Adam's ε [-].
       adam_epsilon: 1.0e-8
-      # Discount γ per decision [-].
-      gamma: 0.95
+      # Discount γ per decision (as PPO's) [-].
+      gamma: 0.99
       # Decisions the replay buffer holds, oldest overwritten first [-].
       buffer_capacity: 15000
       # Decisions per gradient step [-].

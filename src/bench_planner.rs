@@ -5,7 +5,9 @@ use candle_core::Device;
 use serde::Serialize;
 use socialdrive_dpl::DplEncoder;
 use socialdrive_msgs::msg::DrivingPriorArray;
-use socialdrive_planner::policy::{PolicyBatch, PolicyConfig, PolicyNet, Priors, build_input, observation_from_states};
+use socialdrive_planner::policy::{
+    AvSelf, PolicyBatch, PolicyConfig, PolicyNet, Priors, build_input, observation_from_states,
+};
 use socialdrive_sim::{NoAv, SimConfig, Simulator, convert};
 use std::time::Instant;
 
@@ -71,7 +73,7 @@ pub fn bench_planner(dpl: &DplEncoder, iterations: usize) -> anyhow::Result<Plan
     let latents: DrivingPriorArray = dpl.latents(&traj15)?;
     let priors = Priors::from_messages(Some(&latents), None);
     let forward = time("policy forward (attention, latent priors), batch 1", 0.1, iterations, || {
-        let input = build_input(&config, &obs, &priors);
+        let input = build_input(&config, &obs, &priors, &AvSelf { set_speed: 9.0, advice: None });
         let batch = PolicyBatch::new(&config, &[&input], &Device::Cpu).expect("batch");
         let out = net.forward(&batch).expect("forward");
         let _ = out.logits.to_vec2::<f32>().expect("logits");
@@ -79,7 +81,7 @@ pub fn bench_planner(dpl: &DplEncoder, iterations: usize) -> anyhow::Result<Plan
     let full = time("DPL encoding of 15 windows + policy forward", 2.0, iterations, || {
         let latents = dpl.latents(&traj15).expect("latents");
         let priors = Priors::from_messages(Some(&latents), None);
-        let input = build_input(&config, &obs, &priors);
+        let input = build_input(&config, &obs, &priors, &AvSelf { set_speed: 9.0, advice: None });
         let batch = PolicyBatch::new(&config, &[&input], &Device::Cpu).expect("batch");
         let _ = net.forward(&batch).expect("forward").logits.to_vec2::<f32>().expect("logits");
     });

@@ -18,8 +18,8 @@ struct Cli {
 enum Command {
     /// Run episodes of the AV among human drivers and print each outcome.
     Run {
-        /// `rule` (the rule-based AV) or learned policy weights.
-        #[arg(long, default_value = "rule")]
+        /// `rule` (the rule-based AV), `advisor` (SPEED_UP unless the rule-based planner brakes) or learned policy weights.
+        #[arg(long, default_value = socialdrive::policy_spec::SHIPPED_POLICY)]
         policy: String,
         /// DPL weights for a policy with latent priors (default: those its file names, else
         /// models/dpl/dpl.safetensors).
@@ -40,7 +40,7 @@ enum Command {
     /// Measure a policy on unseen seeds: returns with 95 % intervals, success / collision /
     /// time-out rates, travel time, speeds, post-encroachment times.
     Eval {
-        /// `rule` (the rule-based AV) or learned policy weights.
+        /// `rule` (the rule-based AV), `advisor` (SPEED_UP unless the rule-based planner brakes) or learned policy weights.
         #[arg(long, default_value = "rule")]
         policy: String,
         /// DPL weights for a policy with latent priors (default: those its file names, else
@@ -73,7 +73,7 @@ enum Command {
     /// Simulator, DPL and planner in lockstep, in-process, written to a bag with the topics a
     /// `launch` recording has.
     Rollout {
-        /// `rule` (the rule-based AV) or learned policy weights.
+        /// `rule` (the rule-based AV), `advisor` (SPEED_UP unless the rule-based planner brakes) or learned policy weights.
         #[arg(long, default_value = "rule")]
         policy: String,
         /// DPL weights for a policy with latent priors.
@@ -104,7 +104,7 @@ enum Command {
     /// Simulator, planner (and DPL node for a policy with latents) as ROS 2 nodes
     /// (synchronous mode), recording every topic, printing each episode.
     Launch {
-        /// `rule` (the rule-based AV) or learned policy weights.
+        /// `rule` (the rule-based AV), `advisor` (SPEED_UP unless the rule-based planner brakes) or learned policy weights.
         #[arg(long, default_value = "rule")]
         policy: String,
         /// DPL weights for a policy with latent priors (default: those its file names, else
@@ -203,6 +203,10 @@ enum Command {
         /// Train without DPL latents (the ablation).
         #[arg(long, conflicts_with = "priors")]
         no_priors: bool,
+        /// Train without the rule-based advisor's advice in the input (and so without the
+        /// advisor term of PPO's loss): the ablation.
+        #[arg(long)]
+        no_advisor: bool,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -653,6 +657,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             let options = socialdrive::train::TrainOptions {
                 algo: socialdrive::train::Algo::PaPpo,
                 priors: None,
+                advisor: true,
                 phi: None,
                 steps: Some(steps),
                 workers,
@@ -710,6 +715,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             algo,
             phi,
             no_priors,
+            no_advisor,
             priors,
             steps,
             workers,
@@ -753,6 +759,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             let options = socialdrive::train::TrainOptions {
                 algo,
                 priors,
+                advisor: !no_advisor,
                 phi,
                 steps,
                 workers,

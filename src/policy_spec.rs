@@ -5,13 +5,19 @@ use anyhow::Context as _;
 use socialdrive_dpl::DplEncoder;
 use socialdrive_planner::learned::{LearnedConfig, LearnedPlanner};
 use socialdrive_planner::lockstep::AvPlanner;
-use socialdrive_planner::policy::PolicyFile;
+use socialdrive_planner::policy::{PolicyFile, PolicyKind};
 use socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND;
 use socialdrive_sim::SimConfig;
 use std::path::{Path, PathBuf};
 
 /// The DPL weights used when neither `--dpl-weights` nor the policy file names any.
 pub const DEFAULT_DPL_WEIGHTS: &str = "models/dpl/dpl.safetensors";
+
+/// The trained policy that ships with the repository, `run`'s default.
+pub const SHIPPED_POLICY: &str = "models/policy/pa-ppo/policy.safetensors";
+
+/// `--policy advisor`: the advisor's veto (`PolicyKind::Advisor`).
+pub const ADVISOR: &str = "advisor";
 
 /// A policy given on the command line.
 pub enum PolicySpec {
@@ -20,10 +26,20 @@ pub enum PolicySpec {
 }
 
 impl PolicySpec {
-    /// `rule`, or a weights file (loaded and checked against the scenario now).
+    /// `rule`, `advisor` (the advisor's veto, no weights) or a weights file (loaded and
+    /// checked against the scenario now).
     pub fn load(arg: &str, sim: &SimConfig) -> anyhow::Result<Self> {
         if arg == "rule" {
             return Ok(PolicySpec::Rule);
+        }
+        if arg == ADVISOR {
+            let mut config = socialdrive_planner::policy::PolicyConfig::advisor_veto();
+            config.rows = sim.observation.vehicles_count;
+            let net = socialdrive_planner::policy::PolicyNet::init(&config, 0, &candle_core::Device::Cpu)?;
+            return Ok(PolicySpec::Learned {
+                path: PathBuf::from(ADVISOR),
+                policy: PolicyFile { net, version: 0, dpl_weights: None },
+            });
         }
         let path = PathBuf::from(arg);
         let policy = PolicyFile::load(&path, &candle_core::Device::Cpu).context("--policy")?;
@@ -35,6 +51,7 @@ impl PolicySpec {
     pub fn name(&self) -> String {
         match self {
             PolicySpec::Rule => "rule".to_owned(),
+            PolicySpec::Learned { policy, .. } if policy.net.config.kind == PolicyKind::Advisor => ADVISOR.to_owned(),
             PolicySpec::Learned { path, policy } => format!("{} (v{})", path.display(), policy.version),
         }
     }

@@ -60,6 +60,9 @@ pub struct TrainOptions {
     pub algo: Algo,
     /// Per-HV priors, overriding the algorithm's (`--no-priors` is `none`).
     pub priors: Option<PriorsKind>,
+    /// The policy reads the rule-based advisor's advice (`--no-advisor`: not).
+    #[serde(default = "yes")]
+    pub advisor: bool,
     /// Coordination tendency φ [rad]; `None` keeps the trainer config's.
     pub phi: Option<f64>,
     /// Decision budget; `None` keeps the trainer config's.
@@ -134,7 +137,11 @@ fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConf
         priors = p;
     }
     let latent_size = dpl.map_or(PolicyConfig::default().latent_size, |d| d.model().config.latent_size);
-    PolicyConfig { kind, priors, latent_size, ..Default::default() }
+    PolicyConfig { kind, priors, latent_size, advisor: options.advisor, ..Default::default() }
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// One worker's rollout of at least `quota` decisions into the bag `dir`.

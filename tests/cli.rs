@@ -33,7 +33,8 @@ fn runs_are_reproducible_and_parameters_change_them() {
     let a = run_json(&["--episodes", "3"]);
     let b = run_json(&["--episodes", "3"]);
     assert_eq!(a, b);
-    // Coordination tendency φ = π/4 changes the returns but not the (rule-based) driving.
+    // Coordination tendency φ = π/4 changes the returns but not the driving (the shipped
+    // policy was trained for one φ; the simulator only scores with another).
     let c = run_json(&["--episodes", "3", "-p", "reward.phi:=0.7853981633974483"]);
     assert_ne!(a[0]["episode_return"], c[0]["episode_return"]);
     assert_eq!(a[0]["steps"], c[0]["steps"]);

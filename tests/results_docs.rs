@@ -18,11 +18,13 @@ fn pct(v: &serde_json::Value) -> String {
     format!("{:.1} %", 100.0 * v.as_f64().unwrap())
 }
 
-#[test]
-fn the_readme_quotes_the_rule_based_evaluation_as_measured() {
-    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
-    let s = &json("eval_rule.json")["summary"];
-    let want = [
+/// The figures an evaluation summary gives the README, as the README writes them.
+fn evaluation_phrases(s: &serde_json::Value) -> Vec<String> {
+    let mean_ci = |k: &str| (s[k]["mean"].as_f64().unwrap(), s[k]["ci95"].as_f64().unwrap());
+    let (travel, travel_ci) = mean_ci("travel_time");
+    let (re, re_ci) = mean_ci("return_ego");
+    let (rc, rc_ci) = mean_ci("return_coord");
+    vec![
         format!("{} unseen seeds", s["episodes"]),
         format!(
             "success {} [{:.1}, {:.1}]",
@@ -32,25 +34,61 @@ fn the_readme_quotes_the_rule_based_evaluation_as_measured() {
         ),
         format!("collisions {}", pct(&s["collision"]["rate"])),
         format!("time-outs {}", pct(&s["timeout"]["rate"])),
-        format!(
-            "travel {:.2} ± {:.2} s",
-            s["travel_time"]["mean"].as_f64().unwrap(),
-            s["travel_time"]["ci95"].as_f64().unwrap()
-        ),
-        format!(
-            "R_E {:.2} ± {:.2}",
-            s["return_ego"]["mean"].as_f64().unwrap(),
-            s["return_ego"]["ci95"].as_f64().unwrap()
-        ),
-        format!(
-            "R_C {:.2} ± {:.2}",
-            s["return_coord"]["mean"].as_f64().unwrap(),
-            s["return_coord"]["ci95"].as_f64().unwrap()
-        ),
-    ];
-    for w in &want {
-        assert!(readme.contains(w.as_str()), "README.md should quote `{w}` (docs/results/eval_rule.json)");
+        format!("travel {travel:.2} ± {travel_ci:.2} s"),
+        format!("R_E {re:.2} ± {re_ci:.2}"),
+        format!("R_C {rc:.2} ± {rc_ci:.2}"),
+    ]
+}
+
+/// The README's table row that names `docs/results/<file>` quotes its figures.
+fn check_evaluation_row(file: &str) {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let name = format!("docs/results/{file}");
+    let row = readme
+        .lines()
+        .find(|l| l.starts_with('|') && l.contains(&name))
+        .unwrap_or_else(|| panic!("README.md has no table row naming {name}"));
+    for w in evaluation_phrases(&json(file)["summary"]) {
+        assert!(row.contains(w.as_str()), "README.md's row for {name} should quote `{w}`: {row}");
     }
+}
+
+#[test]
+fn the_readme_quotes_the_rule_based_evaluation_as_measured() {
+    check_evaluation_row("eval_rule.json");
+}
+
+#[test]
+fn the_readme_quotes_the_shipped_policys_evaluation_as_measured() {
+    check_evaluation_row("eval_pa_ppo.json");
+    check_evaluation_row("eval_advisor.json");
+    check_evaluation_row("eval_pa_ppo_no_advisor.json");
+}
+
+#[test]
+fn the_shipped_policy_meets_the_learning_goal_its_evaluation_claims() {
+    // Issue goal: success ≥ 90 %, collisions ≤ 2 %, mean travel time below the rule-based AV's.
+    let learned = &json("eval_pa_ppo.json")["summary"];
+    let rule = &json("eval_rule.json")["summary"];
+    assert_eq!(learned["episodes"], 500);
+    assert!(learned["success"]["rate"].as_f64().unwrap() >= 0.90, "{}", learned["success"]);
+    assert!(learned["collision"]["rate"].as_f64().unwrap() <= 0.02, "{}", learned["collision"]);
+    assert!(
+        learned["travel_time"]["mean"].as_f64().unwrap() < rule["travel_time"]["mean"].as_f64().unwrap(),
+        "travel {} vs rule {}",
+        learned["travel_time"],
+        rule["travel_time"]
+    );
+    assert_eq!(learned["first_seed"], rule["first_seed"], "the same unseen seeds");
+    // And it is the shipped file, version for version.
+    let policy = learned["policy"].as_str().unwrap();
+    assert!(policy.starts_with("models/policy/pa-ppo/policy.safetensors"), "{policy}");
+    let shipped = socialdrive_planner::policy::PolicyFile::load(
+        &repo().join("models/policy/pa-ppo/policy.safetensors"),
+        &candle_core::Device::Cpu,
+    )
+    .unwrap();
+    assert!(policy.ends_with(&format!("(v{})", shipped.version)), "{policy} vs shipped v{}", shipped.version);
 }
 
 #[test]

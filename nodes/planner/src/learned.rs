@@ -3,7 +3,8 @@
 //! target-speed ladder and route tracker (PID) turn it into acceleration and steering at the
 //! physics rate. The planner node over DDS and the in-process loop run exactly this code.
 
-use crate::policy::{PolicyBatch, PolicyFile, Priors, build_input, net, observation_from_states};
+use crate::RuleBasedPlanner;
+use crate::policy::{Advice, AvSelf, PolicyBatch, PolicyFile, Priors, build_input, net, observation_from_states};
 use candle_core::Device;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -98,6 +99,16 @@ pub struct LearnedStep {
     pub decision: Option<Decision>,
 }
 
+/// The rule-based planner's advice on `states`, one decision period `period` [s] after the
+/// last (the planner and the trainer's bag replay both ask it this way, once per decision).
+pub fn advise(advisor: &mut RuleBasedPlanner, states: &VehicleStateArray, period: f64) -> Option<Advice> {
+    advisor.plan(states, period).map(|o| Advice {
+        acceleration: o.control.acceleration,
+        yielding: o.yielding,
+        committed: o.committed,
+    })
+}
+
 /// The learned planner.
 pub struct LearnedPlanner {
     policy: PolicyFile,
@@ -114,6 +125,8 @@ pub struct LearnedPlanner {
     device: Device,
     rng: ChaCha8Rng,
     controller: Option<AvController>,
+    /// The rule-based planner, asked at each decision for the policy's advice input.
+    advisor: RuleBasedPlanner,
     s_hint: Option<f64>,
     last_decision_ns: Option<u64>,
     logged: FallbackCounts,
@@ -141,6 +154,7 @@ impl LearnedPlanner {
             substep_ns,
             device: Device::Cpu,
             controller: None,
+            advisor: RuleBasedPlanner::new(sim),
             s_hint: None,
             last_decision_ns: None,
             logged: FallbackCounts::default(),
@@ -181,6 +195,7 @@ impl LearnedPlanner {
     /// Forgets the episode (call when a new one starts).
     pub fn reset(&mut self) {
         self.controller = None;
+        self.advisor.reset();
         self.s_hint = None;
         self.last_decision_ns = None;
         self.logged = FallbackCounts::default();
@@ -258,7 +273,8 @@ impl LearnedPlanner {
             let lat = self.fresh(stamp_ns, latents, |m| nanos_from_time(&m.header.stamp));
             let traj = self.fresh(stamp_ns, trajectories, |m| nanos_from_time(&m.header.stamp));
             let priors = Priors::from_messages(lat, traj);
-            let d = self.decide(&obs, &priors);
+            let me = self.av_self(states);
+            let d = self.decide(&obs, &priors, &me);
             match d {
                 Ok(d) => {
                     if d.rows_without_prior > 0 {
@@ -302,13 +318,22 @@ impl LearnedPlanner {
         LearnedStep { control, decision }
     }
 
+    /// The set speed and (for a policy that reads it) the advisor's advice on `states`.
+    fn av_self(&mut self, states: &VehicleStateArray) -> AvSelf {
+        let set_speed = self.controller.as_ref().map_or(0.0, AvController::target_speed);
+        let period = self.decision_period_ns as f64 * 1e-9;
+        let advice = if self.policy.net.config.advisor { advise(&mut self.advisor, states, period) } else { None };
+        AvSelf { set_speed, advice }
+    }
+
     fn decide(
         &mut self,
         obs: &socialdrive_sim::observation::Observation,
         priors: &Priors,
+        me: &AvSelf,
     ) -> candle_core::Result<Decision> {
         let cfg = &self.policy.net.config;
-        let input = build_input(cfg, obs, priors);
+        let input = build_input(cfg, obs, priors, me);
         let batch = PolicyBatch::new(cfg, &[&input], &self.device)?;
         let out = self.policy.net.forward(&batch)?;
         let logits: Vec<f32> = out.logits.squeeze(0)?.to_vec1()?;

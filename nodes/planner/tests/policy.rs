@@ -160,11 +160,43 @@ fn weights_round_trip_and_foreign_files_are_refused() {
     other.net.vars.insert("enc.l0.weight".into(), candle_core::Var::from_tensor(&bad).unwrap());
     other.save(&path).unwrap();
     let err = PolicyFile::load(&path, &Device::Cpu).unwrap_err().to_string();
-    assert!(err.contains("tensor `enc.l0.weight` has shape [64, 5], the config expects [64, 8]"), "{err}");
+    let want = format!("tensor `enc.l0.weight` has shape [64, 5], the config expects [64, {}]", cfg.row_width());
+    assert!(err.contains(&want), "{err}");
     assert!(err.contains("policy.safetensors"), "{err}");
     let missing = PolicyFile::load(&dir.path().join("none.safetensors"), &Device::Cpu).unwrap_err().to_string();
     assert!(missing.contains("none.safetensors: cannot read"), "{missing}");
     std::fs::write(&path, b"not a tensor file").unwrap();
     let garbage = PolicyFile::load(&path, &Device::Cpu).unwrap_err().to_string();
     assert!(garbage.contains("not a safetensors file"), "{garbage}");
+}
+
+#[test]
+fn the_advisor_kind_slows_down_exactly_when_the_advice_brakes() {
+    use socialdrive_planner::policy::{Advice, AvSelf, Priors, build_input};
+    use socialdrive_sim::observation::Observation;
+    let cfg = PolicyConfig { rows: 2, ..PolicyConfig::advisor_veto() };
+    assert!(socialdrive_planner::policy::net::parameter_shapes(&cfg).is_empty(), "no weights");
+    let net = PolicyNet::init(&cfg, 0, &Device::Cpu).unwrap();
+    let obs = Observation {
+        rows: vec![[1.0, 0.0, -30.0, 0.0, 9.0], [1.0, 5.0, 20.0, -9.0, -9.0]],
+        ids: vec![Some(0), Some(3)],
+    };
+    let decide = |acceleration: f64| {
+        let me = AvSelf { set_speed: 9.0, advice: Some(Advice { acceleration, yielding: false, committed: false }) };
+        let x = build_input(&cfg, &obs, &Priors::default(), &me);
+        let (p, v, _) = run(&net, &[&x]);
+        (p[0].clone(), v[0])
+    };
+    for (acc, want) in [(-3.0, 0), (-0.6, 0), (-0.4, 2), (0.0, 2), (1.5, 2)] {
+        let (p, v) = decide(acc);
+        assert!(p[want] > 0.999_999, "advice {acc} m/s²: probabilities {p:?}");
+        assert_eq!(v, 0.0);
+        let advised = Advice { acceleration: acc, yielding: false, committed: false }.action(cfg.advice_brake);
+        assert_eq!(advised as usize, want, "the trainer's advised action is the same rule");
+    }
+    let bad = PolicyConfig { advisor: false, ..cfg.clone() };
+    let mut v = socialdrive_params::Validator::new();
+    socialdrive_params::Validate::validate(&bad, &mut v);
+    let errors = format!("{:?}", v.finish("policy").unwrap_err());
+    assert!(errors.contains("advisor") && errors.contains("kind `advisor`"), "{errors}");
 }

@@ -18,6 +18,7 @@ use socialdrive_msgs::msg::TrainerStatus;
 use socialdrive_msgs::std_msgs::Header;
 use socialdrive_params::{Validate, Validator};
 use socialdrive_planner::policy::PolicyFile;
+use socialdrive_sim::SimConfig;
 use socialdrive_sim::observation::ObservationConfig;
 use socialdrive_trainer::{BagDirTrainer, BagOutcome, Trainer, TrainerConfig, TransitionConfig};
 use std::path::PathBuf;
@@ -44,6 +45,8 @@ pub struct TrainerNodeConfig {
     /// Vehicles farther than this from the AV are not observed: must be the scenario's
     /// `observation.range` [m].
     pub observation_range: f64,
+    /// The AV's target-speed ladder: must be the scenario's `av.target_speeds` [m/s].
+    pub target_speeds: Vec<f64>,
 }
 
 impl Default for TrainerNodeConfig {
@@ -55,6 +58,7 @@ impl Default for TrainerNodeConfig {
             state: PathBuf::from("models/live/trainer_state.bin"),
             poll_period: 0.5,
             observation_range: ObservationConfig::default().range,
+            target_speeds: socialdrive_sim::config::AvConfig::default().target_speeds,
         }
     }
 }
@@ -66,6 +70,13 @@ impl Validate for TrainerNodeConfig {
         }
         v.positive("poll_period", self.poll_period, "s");
         v.positive("observation_range", self.observation_range, "m");
+        v.check(
+            "target_speeds",
+            !self.target_speeds.is_empty()
+                && self.target_speeds.iter().all(|s| s.is_finite() && *s >= 0.0)
+                && self.target_speeds.windows(2).all(|w| w[0] < w[1]),
+            format!("= {:?}: must list finite speeds >= 0, strictly ascending [m/s]", self.target_speeds),
+        );
     }
 }
 
@@ -99,13 +110,15 @@ impl TrainerNode {
             Trainer::new(trainer_config, &policy)?
         };
         let pc = trainer.net().config.clone();
-        let observation = ObservationConfig { vehicles_count: pc.rows, range: config.observation_range };
-        let transitions = TransitionConfig {
-            phi: trainer.config().phi,
-            observation,
-            policy: pc,
-            reward_tolerance: trainer.config().reward_tolerance,
+        // The default scenario's geometry (the advisor's), with the observation and ladder the
+        // node's parameters give.
+        let mut scenario = SimConfig {
+            observation: ObservationConfig { vehicles_count: pc.rows, range: config.observation_range },
+            ..Default::default()
         };
+        scenario.av.target_speeds = config.target_speeds.clone();
+        let transitions =
+            TransitionConfig::for_scenario(trainer.config().phi, &pc, trainer.config().reward_tolerance, &scenario);
         if let Some(parent) = config.weights.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
         }

@@ -176,25 +176,25 @@ impl HighLevelAction {
     }
 }
 
-/// Maps high-level actions to a target speed: the target steps one entry down or up the
-/// ladder `target_speeds` per decision (as highway-env's discrete meta-actions), then the
-/// route tracker holds it.
+/// The target speed the high-level actions set: it steps one entry down or up the ladder
+/// `speeds` per decision (as highway-env's discrete meta-actions) and stays there. The planner
+/// and the trainer (replaying an episode's actions) both keep one, so the policy can be told
+/// where it stands.
 #[derive(Debug, Clone, PartialEq)]
-pub struct AvController {
-    target_speeds: Vec<f64>,
+pub struct SpeedLadder {
+    speeds: Vec<f64>,
     index: usize,
-    pub tracker: RouteTracker,
 }
 
-impl AvController {
-    /// `target_speeds` ascending [m/s]; the initial target is the entry nearest `speed`.
-    pub fn new(target_speeds: Vec<f64>, tracker: TrackerConfig, speed: f64) -> Self {
-        let index = nearest_index(&target_speeds, speed);
-        Self { target_speeds, index, tracker: RouteTracker::new(tracker) }
+impl SpeedLadder {
+    /// `speeds` ascending [m/s]; the initial target is the entry nearest `speed` [m/s].
+    pub fn new(speeds: Vec<f64>, speed: f64) -> Self {
+        let index = nearest_index(&speeds, speed);
+        Self { speeds, index }
     }
 
     pub fn apply(&mut self, action: HighLevelAction) {
-        let last = self.target_speeds.len().saturating_sub(1);
+        let last = self.speeds.len().saturating_sub(1);
         self.index = match action {
             HighLevelAction::SlowDown => self.index.saturating_sub(1),
             HighLevelAction::Cruise => self.index,
@@ -204,7 +204,31 @@ impl AvController {
 
     /// Current target speed [m/s].
     pub fn target_speed(&self) -> f64 {
-        self.target_speeds.get(self.index).copied().unwrap_or(0.0)
+        self.speeds.get(self.index).copied().unwrap_or(0.0)
+    }
+}
+
+/// Maps high-level actions to a target speed through a [`SpeedLadder`], then the route tracker
+/// holds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AvController {
+    pub ladder: SpeedLadder,
+    pub tracker: RouteTracker,
+}
+
+impl AvController {
+    /// `target_speeds` ascending [m/s]; the initial target is the entry nearest `speed`.
+    pub fn new(target_speeds: Vec<f64>, tracker: TrackerConfig, speed: f64) -> Self {
+        Self { ladder: SpeedLadder::new(target_speeds, speed), tracker: RouteTracker::new(tracker) }
+    }
+
+    pub fn apply(&mut self, action: HighLevelAction) {
+        self.ladder.apply(action);
+    }
+
+    /// Current target speed [m/s].
+    pub fn target_speed(&self) -> f64 {
+        self.ladder.target_speed()
     }
 
     pub fn control(&mut self, route: &Route, st: &TrackingState, dt: f64) -> Control {

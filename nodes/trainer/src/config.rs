@@ -56,7 +56,10 @@ pub struct PpoConfig {
     pub adam_epsilon: f64,
     /// Clip range ε of the probability ratio (paper: 0.2) [-].
     pub clip_epsilon: f64,
-    /// Discount γ per decision (paper: 0.95) [-].
+    /// Discount γ per decision (chosen: 0.99). The paper's 0.95 is per one-second step of
+    /// highway-env; we decide five times a second, and 0.95^(1/5) = 0.990 keeps its horizon of
+    /// ~20 s. At 0.95 per decision the horizon is 4 s, and a crash 2–3 s after the last chance
+    /// to yield is discounted to about half [-].
     pub gamma: f64,
     /// Rewards are multiplied by this before GAE and the critic see them (chosen: 0.1). The
     /// policy's advantages are normalised, so only the critic feels it: returns of tens (a
@@ -82,6 +85,33 @@ pub struct PpoConfig {
     /// Decisions of the current policy version collected before each update (whole episodes,
     /// so at least this many) [-].
     pub rollout_decisions: usize,
+    /// Weight, at the run's first decision, of a cross-entropy term that pulls the policy
+    /// towards the rule-based advisor's action (for policies that read the advice; chosen:
+    /// 1). Without it PA-PPO does not learn to yield within 10⁵ decisions: every variant we
+    /// measured (collision reward −25 to −500, γ 0.95/0.99, lr 1e-4/3e-4, 3·10⁵ decisions)
+    /// kept 8–30 % collisions on unseen seeds. The term decays so that the returns, not the
+    /// advisor, have the last word: the advisor's veto alone (always SPEED_UP unless it brakes)
+    /// arrives in ~95 % of episodes with ~5 % time-outs, and PPO learns to do better [-].
+    pub advisor_coef: f64,
+    /// The weight once `advisor_decay_decisions` decisions are done, linear in between
+    /// (chosen: 0, pure PPO for the second half: measured on 500 unseen seeds, PA-PPO then
+    /// arrived in 99.2 % of episodes against 94.4 % with a lasting weight of 0.1, which only
+    /// copied the advisor) [-].
+    pub advisor_coef_end: f64,
+    /// Decisions over which the weight goes from `advisor_coef` to `advisor_coef_end` (chosen:
+    /// half of N_t). The advisor's action is the policy config's (`advice_brake`) [-].
+    pub advisor_decay_decisions: u64,
+}
+
+impl PpoConfig {
+    /// The advisor term's weight after `decisions` decisions of the run [-].
+    pub fn advisor_coef_at(&self, decisions: u64) -> f64 {
+        if self.advisor_decay_decisions == 0 {
+            return self.advisor_coef_end;
+        }
+        let f = (decisions as f64 / self.advisor_decay_decisions as f64).min(1.0);
+        self.advisor_coef + (self.advisor_coef_end - self.advisor_coef) * f
+    }
 }
 
 impl Default for PpoConfig {
@@ -90,7 +120,7 @@ impl Default for PpoConfig {
             learning_rate: 1e-4,
             adam_epsilon: 1e-5,
             clip_epsilon: 0.2,
-            gamma: 0.95,
+            gamma: 0.99,
             reward_scale: 0.1,
             gae_lambda: 0.95,
             value_coef: 0.5,
@@ -100,6 +130,9 @@ impl Default for PpoConfig {
             max_grad_norm: 0.5,
             normalize_advantages: true,
             rollout_decisions: 1024,
+            advisor_coef: 1.0,
+            advisor_coef_end: 0.0,
+            advisor_decay_decisions: 50_000,
         }
     }
 }
@@ -118,6 +151,8 @@ impl Validate for PpoConfig {
         v.positive_int("minibatch_size", self.minibatch_size as u64);
         v.positive("max_grad_norm", self.max_grad_norm, "");
         v.positive_int("rollout_decisions", self.rollout_decisions as u64);
+        v.non_negative("advisor_coef", self.advisor_coef, "");
+        v.non_negative("advisor_coef_end", self.advisor_coef_end, "");
     }
 }
 
@@ -154,7 +189,7 @@ impl Default for A2cConfig {
         Self {
             learning_rate: 7e-4,
             adam_epsilon: 1e-5,
-            gamma: 0.95,
+            gamma: 0.99,
             gae_lambda: 1.0,
             value_coef: 0.5,
             entropy_coef: 0.01,
@@ -222,7 +257,7 @@ impl Default for DqnConfig {
         Self {
             learning_rate: 5e-4,
             adam_epsilon: 1e-8,
-            gamma: 0.95,
+            gamma: 0.99,
             buffer_capacity: 15_000,
             batch_size: 32,
             learning_starts: 200,

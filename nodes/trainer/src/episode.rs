@@ -1,7 +1,7 @@
 //! Training data: episodes of transitions, one per decision of the learned planner, and the
 //! filter that keeps only the current policy version's episodes for on-policy updates.
 
-use socialdrive_planner::policy::PolicyInput;
+use socialdrive_planner::policy::{Advice, PolicyInput};
 
 /// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,6 +35,8 @@ pub struct Transition {
     pub r_ego: f64,
     /// R_C, the coordination reward of the step [reward units].
     pub r_coord: f64,
+    /// The rule-based advisor's advice on the decision's states (policies that read it).
+    pub advice: Option<Advice>,
 }
 
 /// One episode's decisions, in order.

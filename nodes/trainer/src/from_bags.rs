@@ -14,10 +14,15 @@
 use crate::episode::{Episode, EpisodeEnd, Transition};
 use crate::error::TrainerError;
 use socialdrive_bags::{BagError, BagReader};
-use socialdrive_msgs::msg::{DrivingPriorArray, HighLevelAction, HvTrajectoryArray, StepOutcome, VehicleStateArray};
+use socialdrive_msgs::msg::{
+    DrivingPriorArray, HighLevelAction, HvTrajectoryArray, StepOutcome, VehicleState, VehicleStateArray,
+};
 use socialdrive_msgs::{RosMessage, from_cdr};
-use socialdrive_planner::policy::{PolicyConfig, Priors, build_input, observation_from_states};
+use socialdrive_planner::RuleBasedPlanner;
+use socialdrive_planner::learned::advise;
+use socialdrive_planner::policy::{AvSelf, PolicyConfig, Priors, build_input, observation_from_states};
 use socialdrive_sim::SimConfig;
+use socialdrive_sim::control::SpeedLadder;
 use socialdrive_sim::convert::nanos_from_time;
 use socialdrive_sim::observation::ObservationConfig;
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -34,7 +39,7 @@ pub const TRAJECTORIES_TOPIC: &str = "/simulator/hv_trajectories";
 const PENDING_STATES: usize = 256;
 
 /// How transitions are built.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct TransitionConfig {
     /// φ of the reward the trainer optimises [rad].
     pub phi: f64,
@@ -44,16 +49,32 @@ pub struct TransitionConfig {
     pub policy: PolicyConfig,
     /// Allowed |stored − recomputed| R_global when the φ values agree [reward units].
     pub reward_tolerance: f64,
+    /// The AV's target-speed ladder (the scenario's `av.target_speeds`), replayed from each
+    /// episode's actions for policies that read the set speed [m/s].
+    pub target_speeds: Vec<f64>,
+    /// The rule-based advisor as the planner builds it for the scenario (a fresh copy per
+    /// episode), for policies that read its advice.
+    pub advisor: RuleBasedPlanner,
+    /// The planner's decision period, the advisor's time step [s].
+    pub decision_period: f64,
 }
 
 impl TransitionConfig {
     /// For the trainer's φ and tolerance, the policy being trained and the scenario.
     pub fn new(trainer: &crate::TrainerConfig, policy: &PolicyConfig, sim: &SimConfig) -> Self {
+        Self::for_scenario(trainer.phi, policy, trainer.reward_tolerance, sim)
+    }
+
+    /// For φ [rad], the policy being trained, the reward tolerance and the scenario.
+    pub fn for_scenario(phi: f64, policy: &PolicyConfig, reward_tolerance: f64, sim: &SimConfig) -> Self {
         Self {
-            phi: trainer.phi,
+            phi,
             observation: sim.observation,
             policy: policy.clone(),
-            reward_tolerance: trainer.reward_tolerance,
+            reward_tolerance,
+            target_speeds: sim.av.target_speeds.clone(),
+            advisor: RuleBasedPlanner::new(sim),
+            decision_period: 1.0 / sim.policy_rate_hz,
         }
     }
 
@@ -272,6 +293,8 @@ pub fn read_bag(bag_dir: &Path, config: &TransitionConfig) -> Result<BagEpisodes
             next_step: 1,
             transitions: Vec::new(),
             fallback: false,
+            ladder: None,
+            advisor: config.policy.advisor.then(|| config.advisor.clone()),
         });
         let (stamp, action) = match decided.as_slice() {
             [one] => *one,
@@ -285,7 +308,7 @@ pub fn read_bag(bag_dir: &Path, config: &TransitionConfig) -> Result<BagEpisodes
             }
         };
         let reward = checked_reward(&path, *end_ns, step, config)?;
-        match transition(&path, &s, config, stamp, action, step, reward)? {
+        match transition(&path, &s, config, partial, stamp, action, step, reward)? {
             Some(t) => partial.transitions.push(t),
             None => partial.fallback = true,
         }
@@ -329,6 +352,10 @@ struct Partial {
     next_step: u32,
     transitions: Vec<Transition>,
     fallback: bool,
+    /// The target speed the episode's actions so far have set, as the planner keeps it.
+    ladder: Option<SpeedLadder>,
+    /// The episode's advisor, asked at each decision as the planner asks it.
+    advisor: Option<RuleBasedPlanner>,
 }
 
 fn inconsistent(path: &Path, stamp_ns: u64, message: String) -> TrainerError {
@@ -364,11 +391,15 @@ fn checked_reward(
 }
 
 /// The transition of the action stamped `stamp`, or `None` where its states hold no usable AV
-/// (a fallback decision).
+/// (a fallback decision). The episode's target speed before this decision (started, as the
+/// planner starts it, from the AV's speed at the first decision) and its advisor's advice go
+/// into the input as the planner puts them; then the action is applied to the target speed.
+#[allow(clippy::too_many_arguments)]
 fn transition(
     path: &Path,
     s: &Stamped,
     config: &TransitionConfig,
+    episode: &mut Partial,
     stamp: u64,
     action: &HighLevelAction,
     step: &StepOutcome,
@@ -382,7 +413,15 @@ fn transition(
         return Err(inconsistent(path, stamp, format!("action {} is not one of the 3 actions", action.action)));
     }
     let priors = Priors::from_messages(s.latents.get(&stamp), s.trajectories.get(&stamp));
-    let input = build_input(&config.policy, &obs, &priors);
+    let ladder = episode.ladder.get_or_insert_with(|| {
+        let speed = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map_or(0.0, |v| v.speed);
+        SpeedLadder::new(config.target_speeds.clone(), speed)
+    });
+    let advice = episode.advisor.as_mut().and_then(|a| advise(a, states, config.decision_period));
+    let input = build_input(&config.policy, &obs, &priors, &AvSelf { set_speed: ladder.target_speed(), advice });
+    if let Some(a) = socialdrive_sim::HighLevelAction::from_index(usize::from(action.action)) {
+        ladder.apply(a);
+    }
     Ok(Some(Transition {
         stamp_ns: stamp,
         input,
@@ -394,5 +433,6 @@ fn transition(
         reward,
         r_ego: step.r_ego,
         r_coord: step.r_coord,
+        advice,
     }))
 }

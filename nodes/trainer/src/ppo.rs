@@ -24,14 +24,24 @@ pub fn clipped_surrogate(ratio: &Tensor, advantages: &Tensor, clip_epsilon: f64)
 
 /// One PPO update of `net` on `episodes` (all of the version that `net` is), with GAE(λ)
 /// advantages from the critic before the update.
+///
+/// With `advisor_coef` > 0, the loss also holds `advisor_coef` times the mean cross-entropy
+/// −ln π(a_advisor | s) over the decisions that carry advice.
 pub fn ppo_update(
     net: &PolicyNet,
     adam: &mut Adam,
     rng: &mut ChaCha8Rng,
     config: &PpoConfig,
     episodes: &[&Episode],
+    advisor_coef: f64,
 ) -> Result<UpdateMetrics, TrainerError> {
     let r = prepare(net, episodes, config.gamma, config.gae_lambda, config.reward_scale)?;
+    // Per decision: the advised action and whether there is advice (weight 1) or not (0).
+    let advised: Vec<(u32, f32)> = episodes
+        .iter()
+        .flat_map(|e| e.transitions.iter())
+        .map(|t| t.advice.map_or((2, 0.0), |a| (a.action(net.config.advice_brake), 1.0)))
+        .collect();
     let mut means = Means::default();
     let mut order: Vec<usize> = (0..r.len()).collect();
     for _ in 0..config.epochs {
@@ -40,7 +50,7 @@ pub fn ppo_update(
             let b = batch_of(net, &r.inputs, idx)?;
             let actions =
                 Tensor::from_vec(idx.iter().map(|&i| r.actions[i]).collect::<Vec<u32>>(), idx.len(), &Device::Cpu)?;
-            let (logp, entropy, value) = net.evaluate(&b, &actions)?;
+            let (logp, entropy, value, all_logp) = net.evaluate_all(&b, &actions)?;
             let old = Tensor::from_vec(
                 idx.iter().map(|&i| r.old_log_probs[i]).collect::<Vec<f32>>(),
                 idx.len(),
@@ -57,7 +67,14 @@ pub fn ppo_update(
             let policy_loss = clipped_surrogate(&ratio, &adv, config.clip_epsilon)?.mean_all()?.neg()?;
             let value_loss = (value - gather_f32(&r.returns, idx)?)?.sqr()?.mean_all()?;
             let entropy = entropy.mean_all()?;
-            let loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
+            let mut loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
+            if advisor_coef > 0.0 {
+                let dev = &Device::Cpu;
+                let a = Tensor::from_vec(idx.iter().map(|&i| advised[i].0).collect::<Vec<u32>>(), (idx.len(), 1), dev)?;
+                let w = Tensor::from_vec(idx.iter().map(|&i| advised[i].1).collect::<Vec<f32>>(), idx.len(), dev)?;
+                let ce = (all_logp.gather(&a, 1)?.squeeze(1)? * w)?.sum_all()?.neg()? / (idx.len() as f64);
+                loss = (loss + (ce? * advisor_coef)?)?;
+            }
             let grad_norm = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
             let ratios: Vec<f32> = ratio.detach().to_vec1()?;
             let n = ratios.len() as f64;

@@ -123,7 +123,8 @@ impl Trainer {
                     });
                 }
                 let mut m = if s.config.algorithm == Algorithm::Ppo {
-                    ppo_update(&s.net, &mut s.adam, &mut s.rng, &s.config.ppo, &kept)?
+                    let advisor_coef = s.config.ppo.advisor_coef_at(s.decisions);
+                    ppo_update(&s.net, &mut s.adam, &mut s.rng, &s.config.ppo, &kept, advisor_coef)?
                 } else {
                     a2c_update(&s.net, &mut s.adam, &s.config.a2c, &kept)?
                 };

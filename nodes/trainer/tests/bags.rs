@@ -81,7 +81,7 @@ fn sim() -> SimConfig {
 fn transition_config(sim: &SimConfig, phi: f64) -> TransitionConfig {
     let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
     let policy = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
-    TransitionConfig { phi, observation: sim.observation, policy, reward_tolerance: 1e-9 }
+    TransitionConfig::for_scenario(phi, &policy, 1e-9, sim)
 }
 
 #[test]
@@ -125,6 +125,21 @@ fn a_pipeline_bag_gives_the_planners_decisions_and_the_steps_rewards() {
     for (k, t) in transitions.iter().enumerate() {
         assert!((logp[k] - t.log_prob).abs() < 1e-5, "decision {k}: log-prob {} vs published {}", logp[k], t.log_prob);
         assert!((value[k] - t.value).abs() < 1e-5, "decision {k}: value {} vs published {}", value[k], t.value);
+    }
+    // The AV row's set speed (column 8) follows the actions, and the advisor's advice
+    // (columns 9–11) was rebuilt for every decision, yielding at some of them.
+    let w = config.row_width();
+    let set_speeds: std::collections::BTreeSet<u32> =
+        transitions.iter().map(|t| (t.input.features[8] * 20.0).round() as u32).collect();
+    assert!(set_speeds.len() >= 2, "set speeds seen: {set_speeds:?}");
+    assert!(transitions.iter().all(|t| t.advice.is_some()), "every decision has advice");
+    let yielding = transitions.iter().filter(|t| t.advice.unwrap().yielding).count();
+    assert!(yielding > 0 && yielding < transitions.len(), "advisor yielding in {yielding} decisions");
+    for t in &transitions {
+        let a = t.advice.unwrap();
+        assert_eq!(t.input.features[9], (a.acceleration / config.advice_acceleration_scale) as f32);
+        assert_eq!(t.input.features[10..12], [f32::from(u8::from(a.yielding)), f32::from(u8::from(a.committed))]);
+        assert!(t.input.features[w + 8..w + 12].iter().all(|x| *x == 0.0), "HV rows carry neither");
     }
     let with_latents = transitions.iter().filter(|t| t.input.rows_without_prior == 0).count();
     assert!(

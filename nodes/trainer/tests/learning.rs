@@ -9,12 +9,23 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use socialdrive_planner::policy::net::{greedy, probabilities, sample};
 use socialdrive_planner::policy::{
-    PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyKind, PolicyNet, PriorsKind,
+    Advice, PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyKind, PolicyNet, PriorsKind, RowFrame,
 };
 use socialdrive_trainer::{Algorithm, Episode, EpisodeEnd, Trainer, TrainerConfig, TrainerState, Transition};
 
+/// Rows of [x, y, vx, vy] alone (no second frame, set speed or advice).
 fn small(kind: PolicyKind, rows: usize) -> PolicyConfig {
-    PolicyConfig { kind, priors: PriorsKind::None, rows, hidden_size: 32, attention_size: 32, ..Default::default() }
+    PolicyConfig {
+        kind,
+        priors: PriorsKind::None,
+        frame: RowFrame::Relative,
+        set_speed: false,
+        advisor: false,
+        rows,
+        hidden_size: 32,
+        attention_size: 32,
+        ..Default::default()
+    }
 }
 
 fn policy(config: &PolicyConfig, seed: u64) -> PolicyFile {
@@ -41,6 +52,7 @@ fn transition(input: PolicyInput, action: usize, logits: &[f32], value: f32, ver
         reward,
         r_ego: reward,
         r_coord: 0.0,
+        advice: None,
     }
 }
 
@@ -203,6 +215,7 @@ fn chain_rollout(trainer: &Trainer, decisions: usize, seed: u64) -> Vec<Episode>
 fn chain_config() -> TrainerConfig {
     let mut c = TrainerConfig { algorithm: Algorithm::Dqn, seed: 9, ..Default::default() };
     c.dqn.learning_rate = 1e-3;
+    c.dqn.gamma = 0.95;
     c.dqn.learning_starts = 100;
     c.dqn.epsilon_decay_decisions = 1500;
     c.dqn.epsilon_end = 0.1;
@@ -221,7 +234,7 @@ fn dqn_learns_a_five_state_chain() {
     eprintln!("DQN chain Q: {q:?}");
     for (s, row) in q.iter().enumerate() {
         assert_eq!(greedy(&probabilities(row)), 2, "state {s}: Q {row:?}");
-        let optimum = 0.95f32.powi(3 - s as i32);
+        let optimum = (chain_config().dqn.gamma as f32).powi(3 - s as i32);
         assert!((row[2] - optimum).abs() < 0.1, "state {s}: Q(right) {} vs {optimum}", row[2]);
     }
 }
@@ -281,4 +294,62 @@ fn a_damaged_state_file_is_refused_with_its_name() {
     std::fs::write(&path, b"not a state").unwrap();
     let e = TrainerState::load(&path).unwrap_err().to_string();
     assert!(e.contains("state.safetensors") && e.contains("not a safetensors file"), "{e}");
+}
+
+// ---- the advisor term ------------------------------------------------------------------------
+
+/// Episodes of one decision with reward 0 whose advice brakes (acceleration 6x m/s²) for the
+/// context x: the advised action is SLOW_DOWN below x = −1/12 (−0.5 m/s²), else SPEED_UP.
+fn advised_rollout(trainer: &Trainer, n: usize, seed: u64) -> Vec<Episode> {
+    let mut episodes = bandit_rollout(trainer, n, seed);
+    for e in &mut episodes {
+        let t = &mut e.transitions[0];
+        t.reward = 0.0;
+        let x = f64::from(t.input.features[4]);
+        t.advice = Some(Advice { acceleration: 6.0 * x, yielding: x < 0.0, committed: false });
+    }
+    episodes
+}
+
+fn advice_agreement(net: &PolicyNet) -> f64 {
+    let xs: Vec<f32> =
+        (0..400).map(|k| -0.999 + 1.998 * k as f32 / 399.0).filter(|x| (x + 1.0 / 12.0).abs() > 0.02).collect();
+    let inputs: Vec<PolicyInput> = xs.iter().map(|&x| bandit_input(x)).collect();
+    let (logits, _) = forward(net, &inputs);
+    let want = |x: f32| Advice { acceleration: 6.0 * f64::from(x), yielding: false, committed: false }.action(0.5);
+    xs.iter().zip(&logits).filter(|(x, l)| greedy(&probabilities(l)) as u32 == want(**x)).count() as f64
+        / xs.len() as f64
+}
+
+#[test]
+fn the_advisor_term_teaches_the_advised_action_and_only_while_it_weighs() {
+    let run = |coef: f64| {
+        let mut config = bandit_config(Algorithm::Ppo);
+        config.ppo.advisor_coef = coef;
+        config.ppo.advisor_coef_end = coef;
+        let mut trainer = Trainer::new(config, &policy(&small(PolicyKind::Mlp, 3), 11)).unwrap();
+        let before = advice_agreement(trainer.net());
+        for u in 0..15 {
+            let episodes = advised_rollout(&trainer, 256, 300 + u);
+            trainer.update(&episodes).unwrap();
+        }
+        (before, advice_agreement(trainer.net()))
+    };
+    let (before, with) = run(1.0);
+    let (_, without) = run(0.0);
+    eprintln!("advice agreement: untrained {before:.3}, with the term {with:.3}, without {without:.3}");
+    assert!(before < 0.7, "the untrained policy does not already follow the advice ({before})");
+    assert!(with >= 0.95, "with the term the greedy action is the advised one ({with})");
+    assert!(without < 0.7, "rewards of 0 alone teach nothing ({without})");
+}
+
+#[test]
+fn the_advisor_weight_decays_linearly_then_stays() {
+    let mut c = TrainerConfig::default().ppo;
+    (c.advisor_coef, c.advisor_coef_end, c.advisor_decay_decisions) = (1.0, 0.2, 1000);
+    for (d, want) in [(0, 1.0), (500, 0.6), (1000, 0.2), (5000, 0.2)] {
+        assert!((c.advisor_coef_at(d) - want).abs() < 1e-12, "after {d}: {}", c.advisor_coef_at(d));
+    }
+    c.advisor_decay_decisions = 0;
+    assert_eq!(c.advisor_coef_at(0), 0.2, "no decay: the end weight throughout");
 }

@@ -32,6 +32,7 @@ fn episodes(config: &PolicyConfig, decisions: usize, seed: u64) -> Vec<Episode> 
                     reward: rng.random_range(-1.0..1.0),
                     r_ego: 0.0,
                     r_coord: 0.0,
+                    advice: None,
                 }
             })
             .collect();

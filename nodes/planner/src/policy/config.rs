@@ -13,6 +13,10 @@ pub enum PolicyKind {
     Attention,
     /// An MLP over the flattened observation, no attention (the plain-PPO baseline's network).
     Mlp,
+    /// No weights: SPEED_UP unless the advisor (the rule-based planner, see `advisor`) brakes
+    /// harder than `advice_brake`, then SLOW_DOWN — the advisor's veto alone, the baseline a
+    /// learned policy with advice has to beat.
+    Advisor,
 }
 
 /// What each HV row carries besides its kinematics.
@@ -49,6 +53,31 @@ impl PriorsKind {
     }
 }
 
+/// In which frame each row gives positions and velocities.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RowFrame {
+    /// The simulator's observation as it is: the AV row absolute, the HV rows relative to the AV.
+    Relative,
+    /// Each row relative to the AV (the AV row: zeros) followed by the same row in the
+    /// intersection frame. The row encoder sees one vehicle at a time, so only the absolute
+    /// part tells it where an HV is with respect to the conflict zones and how fast it goes.
+    Both,
+}
+
+impl RowFrame {
+    /// Kinematic entries per row [-].
+    pub fn width(self) -> usize {
+        match self {
+            RowFrame::Relative => 4,
+            RowFrame::Both => 8,
+        }
+    }
+}
+
+/// Columns of the advisor's advice in the AV row: acceleration, yielding, committed [-].
+pub const ADVICE_WIDTH: usize = 3;
+
 /// The policy network and its inputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -57,6 +86,23 @@ pub struct PolicyConfig {
     pub kind: PolicyKind,
     /// Per-HV priors: `none`, `latent`, `features` or `latent+features`.
     pub priors: PriorsKind,
+    /// Frame of the kinematic entries: `relative` or `both` (relative, then absolute).
+    pub frame: RowFrame,
+    /// The AV row carries the target speed its previous actions set (scaled like velocities),
+    /// in one more column that HV rows leave at zero. At 5 decisions a second the speed lags
+    /// the target by several decisions, so without it the policy cannot tell what it has
+    /// already asked for.
+    pub set_speed: bool,
+    /// The AV row carries the rule-based planner's advice for the same states (its
+    /// acceleration scaled by `advice_acceleration_scale`, whether it yields, whether it has
+    /// committed) in three more columns. The advisor reads only what the policy reads
+    /// (observed states); the policy learns when to follow it.
+    pub advisor: bool,
+    /// The advisor's acceleration is divided by this [m/s²].
+    pub advice_acceleration_scale: f64,
+    /// The advisor's action (the `advisor` kind's, and the target of the trainer's advisor
+    /// term) is SLOW_DOWN when it brakes harder than this, else SPEED_UP [m/s²].
+    pub advice_brake: f64,
     /// Rows of the observation, the AV's included (the simulator's `observation.vehicles_count`) [-].
     pub rows: usize,
     /// Entries of each HV's DPL latent μ (the DPL model's `latent_size`) [-].
@@ -76,6 +122,18 @@ pub struct PolicyConfig {
     pub attention_size: usize,
 }
 
+impl PolicyConfig {
+    /// The `advisor` kind: no network, the advisor's veto (see [`PolicyKind::Advisor`]).
+    pub fn advisor_veto() -> Self {
+        PolicyConfig { kind: PolicyKind::Advisor, priors: PriorsKind::None, advisor: true, ..Default::default() }
+    }
+
+    /// Column of the AV row holding the advisor's acceleration (with `advisor`) [-].
+    pub fn advice_column(&self) -> usize {
+        self.frame.width() + usize::from(self.set_speed)
+    }
+}
+
 impl Default for PolicyConfig {
     /// The paper's network (§V-C): encoder 64×64, 2 heads, attention size 128, decoder 64×64;
     /// scales as highway-env's observation normalisation (±100 m, ±20 m/s).
@@ -83,6 +141,11 @@ impl Default for PolicyConfig {
         Self {
             kind: PolicyKind::Attention,
             priors: PriorsKind::Latent,
+            frame: RowFrame::Both,
+            set_speed: true,
+            advisor: true,
+            advice_acceleration_scale: 6.0,
+            advice_brake: 0.5,
             rows: 15,
             latent_size: 16,
             position_scale: 100.0,
@@ -108,11 +171,16 @@ impl PolicyConfig {
         w
     }
 
-    /// Features per row: x, y, vx, vy, the priors, and (with priors) a flag set when the row
-    /// has none (the AV row, an HV without a window yet, or missing latents).
+    /// Features per row: x, y, vx, vy (in the frames of `frame`), the set speed, the priors, and (with priors) a
+    /// flag set when the row has none (the AV row, an HV without a window yet, or missing latents).
     pub fn row_width(&self) -> usize {
         let p = self.prior_width();
-        4 + p + usize::from(p > 0)
+        self.kinematic_width() + p + usize::from(p > 0)
+    }
+
+    /// Entries before the priors: the kinematics in `frame`, the set speed, the advice [-].
+    pub fn kinematic_width(&self) -> usize {
+        self.frame.width() + usize::from(self.set_speed) + if self.advisor { ADVICE_WIDTH } else { 0 }
     }
 }
 
@@ -124,6 +192,13 @@ impl Validate for PolicyConfig {
         }
         v.positive("position_scale", self.position_scale, "m");
         v.positive("velocity_scale", self.velocity_scale, "m/s");
+        v.positive("advice_acceleration_scale", self.advice_acceleration_scale, "m/s²");
+        v.non_negative("advice_brake", self.advice_brake, "m/s²");
+        v.check(
+            "advisor",
+            self.kind != PolicyKind::Advisor || self.advisor,
+            "must be true for kind `advisor` (it acts on the advice)",
+        );
         for (k, s) in self.feature_scales.iter().enumerate() {
             v.positive(&format!("feature_scales[{k}]"), *s, "");
         }

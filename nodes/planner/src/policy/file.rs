@@ -9,8 +9,8 @@ use socialdrive_params::{Validate, Validator};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-/// Value of the `format` metadata key.
-pub const FORMAT: &str = "socialdrive-policy/1";
+/// Value of the `format` metadata key (2: rows in both frames, set speed and advice).
+pub const FORMAT: &str = "socialdrive-policy/2";
 
 /// What is wrong with a policy file.
 #[derive(Debug, thiserror::Error)]

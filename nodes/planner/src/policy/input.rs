@@ -3,7 +3,7 @@
 //! features (`HvTrajectoryArray`). The planner, its in-process twin and the trainer (reading
 //! bags) all build it here, so training and deployment see the same numbers.
 
-use super::config::PolicyConfig;
+use super::config::{PolicyConfig, RowFrame};
 use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray, VehicleState, VehicleStateArray};
 use socialdrive_sim::geometry::Vec2;
 use socialdrive_sim::observation::{self, Observation, ObservationConfig, Observed};
@@ -47,6 +47,35 @@ impl Priors {
     }
 }
 
+/// The rule-based planner's view of the same states (see `PolicyConfig::advisor`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Advice {
+    /// Acceleration it would command [m/s²].
+    pub acceleration: f64,
+    /// It is giving way to someone.
+    pub yielding: bool,
+    /// It has claimed its way through the intersection.
+    pub committed: bool,
+}
+
+impl Advice {
+    /// The high-level action that carries the advice out through the target-speed ladder:
+    /// SLOW_DOWN (0) when the advisor brakes harder than `brake` [m/s²], else SPEED_UP (2)
+    /// (the `advisor` policy kind's rule).
+    pub fn action(&self, brake: f64) -> u32 {
+        if self.acceleration < -brake { 0 } else { 2 }
+    }
+}
+
+/// What the planner knows of its own AV beyond the observation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AvSelf {
+    /// The target speed the previous actions set [m/s].
+    pub set_speed: f64,
+    /// The advisor's advice (`None`: no usable AV for it; zeros).
+    pub advice: Option<Advice>,
+}
+
 /// One decision's input: `rows × row_width` features (row-major) and a presence mask.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolicyInput {
@@ -57,29 +86,57 @@ pub struct PolicyInput {
     pub rows_without_prior: usize,
 }
 
-/// The input for `obs` with `priors` (an HV without one gets zeros and the flag).
-pub fn build_input(config: &PolicyConfig, obs: &Observation, priors: &Priors) -> PolicyInput {
+/// The input for `obs` with `priors` (an HV without one gets zeros and the flag) and what the
+/// planner knows of its AV (`me`: set speed and advice, read as `config` says).
+pub fn build_input(config: &PolicyConfig, obs: &Observation, priors: &Priors, me: &AvSelf) -> PolicyInput {
     let width = config.row_width();
     let prior_width = config.prior_width();
     let mut features = vec![0.0f32; config.rows * width];
     let mut mask = vec![0.0f32; config.rows];
     let mut rows_without_prior = 0;
     let (ps, vs) = (config.position_scale, config.velocity_scale);
+    let kin = config.kinematic_width();
+    let av = obs.rows.first().copied().unwrap_or([0.0; 5]);
     for (r, (row, id)) in obs.rows.iter().zip(&obs.ids).take(config.rows).enumerate() {
         if row[0] == 0.0 {
             continue;
         }
         mask[r] = 1.0;
         let out = &mut features[r * width..(r + 1) * width];
-        out[0] = (row[1] / ps) as f32;
-        out[1] = (row[2] / ps) as f32;
-        out[2] = (row[3] / vs) as f32;
-        out[3] = (row[4] / vs) as f32;
+        let scaled = |k: usize, x: f64| (x / if k < 2 { ps } else { vs }) as f32;
+        match config.frame {
+            RowFrame::Relative => {
+                for k in 0..4 {
+                    out[k] = scaled(k, row[k + 1]);
+                }
+            }
+            RowFrame::Both => {
+                for k in 0..4 {
+                    // The AV row is absolute in the observation, HV rows are relative to it.
+                    let (relative, absolute) =
+                        if r == 0 { (0.0, row[k + 1]) } else { (row[k + 1], row[k + 1] + av[k + 1]) };
+                    out[k] = scaled(k, relative);
+                    out[4 + k] = scaled(k, absolute);
+                }
+            }
+        }
+        if r == 0 {
+            let mut c = config.frame.width();
+            if config.set_speed {
+                out[c] = (me.set_speed / vs) as f32;
+                c += 1;
+            }
+            if let (true, Some(a)) = (config.advisor, me.advice) {
+                out[c] = (a.acceleration / config.advice_acceleration_scale) as f32;
+                out[c + 1] = f32::from(u8::from(a.yielding));
+                out[c + 2] = f32::from(u8::from(a.committed));
+            }
+        }
         if prior_width == 0 {
             continue;
         }
         let mut have = r > 0; // the AV row carries no prior
-        let mut k = 4;
+        let mut k = kin;
         if have && config.priors.uses_latent() {
             match id.and_then(|id| priors.latents.get(&id)).filter(|mu| mu.len() == config.latent_size) {
                 Some(mu) => out[k..k + mu.len()].copy_from_slice(mu),
@@ -101,8 +158,8 @@ pub fn build_input(config: &PolicyConfig, obs: &Observation, priors: &Priors) ->
         }
         if !have {
             // Partial priors are not mixed in: the row is flagged and its prior zeroed.
-            out[4..4 + prior_width].fill(0.0);
-            out[4 + prior_width] = 1.0;
+            out[kin..kin + prior_width].fill(0.0);
+            out[kin + prior_width] = 1.0;
             if r > 0 {
                 rows_without_prior += 1;
             }
@@ -129,29 +186,49 @@ mod tests {
 
     #[test]
     fn rows_are_scaled_and_priors_placed_with_a_flag() {
-        let cfg = PolicyConfig { rows: 3, latent_size: 2, priors: PriorsKind::Latent, ..Default::default() };
+        let cfg = PolicyConfig { rows: 3, latent_size: 2, priors: PriorsKind::Latent, ..relative() };
         let mut p = Priors::default();
         p.latents.insert(7, vec![0.5, -0.25]);
-        let inp = build_input(&cfg, &obs(), &p);
+        let inp = build_input(&cfg, &obs(), &p, &AvSelf::default());
         assert_eq!(cfg.row_width(), 7);
         assert_eq!(&inp.features[0..7], &[0.0, -0.3, 0.0, 0.45, 0.0, 0.0, 1.0], "the AV row: absolute, flagged");
         assert_eq!(&inp.features[7..14], &[0.1, 0.2, -0.4, -0.45, 0.5, -0.25, 0.0]);
         assert_eq!(inp.mask, vec![1.0, 1.0, 0.0]);
         assert_eq!(inp.rows_without_prior, 0);
-        let none = build_input(&cfg, &obs(), &Priors::default());
+        let none = build_input(&cfg, &obs(), &Priors::default(), &AvSelf::default());
         assert_eq!(&none.features[7..14], &[0.1, 0.2, -0.4, -0.45, 0.0, 0.0, 1.0], "missing latent → zeros, flag");
         assert_eq!(none.rows_without_prior, 1);
     }
 
     #[test]
     fn features_prior_is_scaled_and_none_has_no_flag() {
-        let cfg = PolicyConfig { rows: 3, priors: PriorsKind::Features, ..Default::default() };
+        let cfg = PolicyConfig { rows: 3, priors: PriorsKind::Features, ..relative() };
         let mut p = Priors::default();
         p.features.insert(7, [5.0, 1.0, 25.0, 0.0]);
-        let inp = build_input(&cfg, &obs(), &p);
+        let inp = build_input(&cfg, &obs(), &p, &AvSelf::default());
         assert_eq!(&inp.features[9..18], &[0.1, 0.2, -0.4, -0.45, 0.5, 0.2, 0.5, 0.0, 0.0]);
-        let plain = PolicyConfig { rows: 3, priors: PriorsKind::None, ..Default::default() };
+        let plain = PolicyConfig { rows: 3, priors: PriorsKind::None, ..relative() };
         assert_eq!(plain.row_width(), 4);
-        assert_eq!(build_input(&plain, &obs(), &p).features.len(), 12);
+        assert_eq!(build_input(&plain, &obs(), &p, &AvSelf::default()).features.len(), 12);
+    }
+
+    /// The simulator's frames as they are, without set speed or advice.
+    fn relative() -> PolicyConfig {
+        PolicyConfig { frame: RowFrame::Relative, set_speed: false, advisor: false, ..Default::default() }
+    }
+
+    #[test]
+    fn both_frames_then_set_speed_and_advice_in_the_av_row() {
+        let cfg = PolicyConfig { rows: 3, priors: PriorsKind::None, ..Default::default() };
+        assert_eq!(cfg.row_width(), 8 + 1 + 3);
+        let me =
+            AvSelf { set_speed: 4.5, advice: Some(Advice { acceleration: -3.0, yielding: true, committed: false }) };
+        let inp = build_input(&cfg, &obs(), &Priors::default(), &me);
+        // AV row: relative part zero, absolute (0, −30) m, (0, 9) m/s; set speed 4.5/20; advice.
+        assert_eq!(&inp.features[0..12], &[0.0, 0.0, 0.0, 0.0, 0.0, -0.3, 0.0, 0.45, 0.225, -0.5, 1.0, 0.0]);
+        // HV row: relative (10, 20) m, (−8, −9) m/s; absolute = AV + relative; no set speed or advice.
+        assert_eq!(&inp.features[12..24], &[0.1, 0.2, -0.4, -0.45, 0.1, -0.1, -0.4, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let no_advice = build_input(&cfg, &obs(), &Priors::default(), &AvSelf { set_speed: 9.0, advice: None });
+        assert_eq!(&no_advice.features[8..12], &[0.45, 0.0, 0.0, 0.0], "no advisor output: zeros");
     }
 }

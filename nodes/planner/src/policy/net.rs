@@ -61,6 +61,9 @@ pub struct PolicyOutput {
 
 /// Every parameter of a network of `config`, with its shape, in a fixed order.
 pub fn parameter_shapes(config: &PolicyConfig) -> Vec<(String, Vec<usize>)> {
+    if config.kind == PolicyKind::Advisor {
+        return Vec::new(); // a fixed rule on the input
+    }
     let h = config.hidden_size;
     let mut out = Vec::new();
     let mut linear = |name: &str, o: usize, i: usize, bias: bool| {
@@ -81,7 +84,7 @@ pub fn parameter_shapes(config: &PolicyConfig) -> Vec<(String, Vec<usize>)> {
             h
         }
         // The flat observation: every row's features plus its presence.
-        PolicyKind::Mlp | PolicyKind::Rule => config.rows * (config.row_width() + 1),
+        PolicyKind::Mlp | PolicyKind::Rule | PolicyKind::Advisor => config.rows * (config.row_width() + 1),
     };
     for head in ["pi", "v"] {
         linear(&format!("{head}.l0"), h, input, true);
@@ -183,6 +186,7 @@ impl PolicyNet {
                 let z = (self.linear("att.combine", &out)? + ego)?;
                 (z, Some(att.reshape((b, heads, n))?))
             }
+            PolicyKind::Advisor => return self.advisor_veto(batch),
             PolicyKind::Mlp | PolicyKind::Rule => {
                 let presence = batch.mask.unsqueeze(2)?;
                 let flat = Tensor::cat(&[&presence, &batch.rows], 2)?.reshape((b, n * (w + 1)))?;
@@ -194,13 +198,35 @@ impl PolicyNet {
         Ok(PolicyOutput { logits, value, attention })
     }
 
+    /// The `advisor` kind: logits that put all but e^−30 of the probability on SLOW_DOWN where
+    /// the AV row's advised acceleration is below −`advice_brake`, else on SPEED_UP; value 0.
+    fn advisor_veto(&self, batch: &PolicyBatch) -> Result<PolicyOutput> {
+        let (b, _, _) = batch.rows.dims3()?;
+        let c = &self.config;
+        let acc = batch.rows.narrow(1, 0, 1)?.narrow(2, c.advice_column(), 1)?.reshape(b)?;
+        let threshold = (-c.advice_brake / c.advice_acceleration_scale) as f32;
+        let brake: Vec<f32> = acc.to_vec1::<f32>()?.iter().map(|&a| f32::from(u8::from(a < threshold))).collect();
+        let logits: Vec<f32> = brake.iter().flat_map(|&k| [30.0 * k - 30.0, -30.0, -30.0 * k]).collect();
+        Ok(PolicyOutput {
+            logits: Tensor::from_vec(logits, (b, ACTIONS), batch.rows.device())?,
+            value: Tensor::zeros(b, candle_core::DType::F32, batch.rows.device())?,
+            attention: None,
+        })
+    }
+
     /// Log-probabilities of `actions` (B,) u32, the entropy of each distribution and the values.
     pub fn evaluate(&self, batch: &PolicyBatch, actions: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
+        let (chosen, entropy, value, _) = self.evaluate_all(batch, actions)?;
+        Ok((chosen, entropy, value))
+    }
+
+    /// As [`PolicyNet::evaluate`], plus the (B, 3) log-probabilities of every action.
+    pub fn evaluate_all(&self, batch: &PolicyBatch, actions: &Tensor) -> Result<(Tensor, Tensor, Tensor, Tensor)> {
         let out = self.forward(batch)?;
         let logp = candle_nn::ops::log_softmax(&out.logits, D::Minus1)?;
         let chosen = logp.gather(&actions.unsqueeze(1)?, 1)?.squeeze(1)?;
         let entropy = (logp.exp()? * &logp)?.sum(1)?.neg()?;
-        Ok((chosen, entropy, out.value))
+        Ok((chosen, entropy, out.value, logp))
     }
 
     /// The number of scalars in the network.

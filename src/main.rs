@@ -105,7 +105,7 @@ enum Command {
     /// (synchronous mode), recording every topic, printing each episode.
     Launch {
         /// `rule` (the rule-based AV), `advisor` (SPEED_UP unless the rule-based planner brakes) or learned policy weights.
-        #[arg(long, default_value = "rule")]
+        #[arg(long, default_value = socialdrive::policy_spec::SHIPPED_POLICY)]
         policy: String,
         /// DPL weights for a policy with latent priors (default: those its file names, else
         /// models/dpl/dpl.safetensors).
@@ -257,6 +257,45 @@ enum Command {
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+    /// The paper's experiments over training seeds (resumable).
+    Experiment {
+        #[command(subcommand)]
+        what: ExperimentCommand,
+    },
+    /// Figures and a Markdown report from an experiment's folder.
+    Report {
+        /// The experiment's output folder (`experiment paper --out`).
+        dir: std::path::PathBuf,
+        /// Where the report (report.md and the PNG figures) goes.
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum ExperimentCommand {
+    /// The DPL ablation, the algorithms and the φ sweep, each over `--seeds` training seeds,
+    /// every trained policy then evaluated on unseen seeds. Continues a stopped run in `--out`.
+    Paper {
+        /// Training seeds per variant (the report's intervals are over them).
+        #[arg(long, default_value_t = 5)]
+        seeds: u32,
+        /// The reduced preset (2 seeds, 2,048 decisions per run, 20 evaluation episodes):
+        /// minutes, for CI; its numbers mean nothing.
+        #[arg(long)]
+        quick: bool,
+        /// Only these variants (repeat; names as `report` prints them).
+        #[arg(long)]
+        only: Vec<String>,
+        /// Output folder (one subfolder per run; re-running continues).
+        #[arg(short, long)]
+        out: std::path::PathBuf,
+        /// DPL weights the latents come from.
+        #[arg(long, default_value = socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS)]
+        dpl_weights: std::path::PathBuf,
+        #[command(flatten)]
+        params: ParamsArgs,
     },
 }
 
@@ -429,6 +468,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             | Command::Train { .. }
             | Command::Rollout { .. }
             | Command::Launch { .. }
+            | Command::Experiment { .. }
             | Command::Bench { what: BenchCommand::Planner { .. } | BenchCommand::Train { .. } }
     ) && std::env::var_os("RAYON_NUM_THREADS").is_none()
     {
@@ -517,6 +557,23 @@ fn real_main() -> Result<std::process::ExitCode> {
             tracing::info!(episodes, seed = config.seed, policy = %spec.name(), "running");
             let bar = indicatif::ProgressBar::new(episodes as u64);
             let mut planner = spec.planner(&config, socialdrive_planner::LearnedConfig::default())?;
+            // A learned policy is shown beside the rule-based AV on the same seeds.
+            let baseline = if matches!(spec, PolicySpec::Rule) {
+                None
+            } else {
+                let mut rule = socialdrive_planner::lockstep::AvPlanner::rule(
+                    &config,
+                    socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND,
+                );
+                let r = socialdrive_planner::lockstep::run_pipeline(
+                    config.clone(),
+                    episodes as u32,
+                    &mut rule,
+                    None,
+                    |_| {},
+                )?;
+                Some(run::summarize(&r))
+            };
             let reports = socialdrive_planner::lockstep::run_pipeline(
                 config,
                 episodes as u32,
@@ -538,9 +595,16 @@ fn real_main() -> Result<std::process::ExitCode> {
             }
             let summary = run::summarize(&reports);
             if json {
-                writeln!(out, "{}", serde_json::to_string(&summary)?)?;
+                let mut doc = serde_json::to_value(&summary)?;
+                if let Some(b) = &baseline {
+                    doc["rule_based_same_seeds"] = serde_json::to_value(b)?;
+                }
+                writeln!(out, "{}", serde_json::to_string(&doc)?)?;
             } else {
-                writeln!(out, "{}", run::format_summary(&summary))?;
+                writeln!(out, "{}: {}", spec.name(), run::format_summary(&summary))?;
+                if let Some(b) = &baseline {
+                    writeln!(out, "rule-based AV, same seeds: {}", run::format_summary(b))?;
+                }
             }
         }
         Command::Eval { policy, dpl_weights, episodes, seed, json, quiet, over_dds, record, params } => {
@@ -710,6 +774,24 @@ fn real_main() -> Result<std::process::ExitCode> {
             } else {
                 print!("{}", socialdrive::bench_planner::format_table(&report));
             }
+        }
+        Command::Experiment { what: ExperimentCommand::Paper { seeds, quick, only, out, dpl_weights, params } } => {
+            let sim: SimConfig = params.load("/simulator")?;
+            let mut options = if quick {
+                socialdrive::experiment::ExperimentOptions::quick(dpl_weights)
+            } else {
+                socialdrive::experiment::ExperimentOptions::full(seeds, dpl_weights)
+            };
+            options.only = only;
+            let started = std::time::Instant::now();
+            socialdrive::experiment::run(&options, &out, sim, Default::default(), |v, seed, status, wall| {
+                println!("{:<18} seed {seed}: {status:?} in {wall:.1} s", v.name);
+            })?;
+            println!("experiment done in {:.1} s wall: {}", started.elapsed().as_secs_f64(), out.display());
+        }
+        Command::Report { dir, out } => {
+            let report = socialdrive::report::write_report(&dir, &out)?;
+            println!("{}", report.display());
         }
         Command::Train {
             algo,

@@ -1,9 +1,10 @@
 //! `curves.png` of a training run: one panel per figure (return R_global, R_E and R_C; success
 //! and collision rate; approx-KL; entropy; explained variance; decisions/s) against the
-//! decisions trained on, drawn with tiny-skia. Each panel's y-range is printed at its left
-//! edge (bottom and top); the numbers themselves are in `metrics.csv`.
+//! decisions trained on, drawn with tiny-skia. Each panel has a title and a legend, its
+//! y-range printed at its left edge (bottom and top); the numbers themselves are in
+//! `metrics.csv`.
 
-use socialdrive_dpl::plot::{label, text};
+use socialdrive_dpl::plot::{label, text, text_coloured, text_width};
 use std::path::Path;
 use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
@@ -12,18 +13,26 @@ const PANEL_H: f32 = 220.0;
 const COLS: usize = 2;
 const PAD: f32 = 50.0;
 
-/// Panels: title-less groups of (column, colour) drawn together.
-const PANELS: &[&[(&str, [u8; 3])]] = &[
-    &[
-        ("charts/return_global", [31, 119, 180]),
-        ("charts/return_ego", [44, 160, 44]),
-        ("charts/return_coord", [255, 127, 14]),
-    ],
-    &[("charts/success_rate", [44, 160, 44]), ("charts/collision_rate", [214, 39, 40])],
-    &[("losses/approx_kl", [148, 103, 189])],
-    &[("losses/entropy", [140, 86, 75])],
-    &[("losses/explained_variance", [23, 190, 207])],
-    &[("charts/SPS", [127, 127, 127])],
+/// A panel: its title and the (column, legend, colour) series drawn together.
+type Panel = (&'static str, &'static [(&'static str, &'static str, [u8; 3])]);
+
+const PANELS: &[Panel] = &[
+    (
+        "episode return",
+        &[
+            ("charts/return_global", "R_global", [31, 119, 180]),
+            ("charts/return_ego", "R_E", [44, 160, 44]),
+            ("charts/return_coord", "R_C", [255, 127, 14]),
+        ],
+    ),
+    (
+        "outcome rates",
+        &[("charts/success_rate", "success", [44, 160, 44]), ("charts/collision_rate", "collision", [214, 39, 40])],
+    ),
+    ("approx. KL", &[("losses/approx_kl", "KL", [148, 103, 189])]),
+    ("policy entropy [nats]", &[("losses/entropy", "entropy", [140, 86, 75])]),
+    ("critic explained variance", &[("losses/explained_variance", "EV", [23, 190, 207])]),
+    ("decisions per second", &[("charts/SPS", "SPS", [127, 127, 127])]),
 ];
 
 fn paint(rgb: [u8; 3]) -> Paint<'static> {
@@ -41,11 +50,11 @@ pub fn plot_curves(rows: &[serde_json::Value], path: &Path) -> anyhow::Result<()
     pm.fill(Color::WHITE);
     let x: Vec<f64> = rows.iter().map(|r| r.get("decisions_total").and_then(|v| v.as_f64()).unwrap_or(0.0)).collect();
     let (x0, x1) = (0.0, x.iter().copied().fold(1.0, f64::max));
-    for (i, panel) in PANELS.iter().enumerate() {
+    for (i, (title, panel)) in PANELS.iter().enumerate() {
         let (ox, oy) = (PAD + (i % COLS) as f32 * (PANEL_W + PAD), PAD / 2.0 + (i / COLS) as f32 * (PANEL_H + PAD));
         let series: Vec<(Vec<Option<f64>>, [u8; 3])> = panel
             .iter()
-            .map(|(col, rgb)| {
+            .map(|(col, _, rgb)| {
                 (rows.iter().map(|r| r.get(*col).and_then(|v| v.as_f64()).filter(|v| v.is_finite())).collect(), *rgb)
             })
             .collect();
@@ -70,6 +79,13 @@ pub fn plot_curves(rows: &[serde_json::Value], path: &Path) -> anyhow::Result<()
         text(&mut pm, &label(y1), ox - PAD + 2.0, oy, 2.0);
         text(&mut pm, &label(y0), ox - PAD + 2.0, oy + PANEL_H - 10.0, 2.0);
         text(&mut pm, &label(x1), ox + PANEL_W - 40.0, oy + PANEL_H + 6.0, 2.0);
+        text(&mut pm, "decisions", ox + PANEL_W / 2.0 - 36.0, oy + PANEL_H + 6.0, 2.0);
+        text(&mut pm, title, ox + 6.0, oy - 12.0, 2.0);
+        let mut lx = ox + PANEL_W;
+        for (_, name, rgb) in panel.iter().rev() {
+            lx -= text_width(name, 2.0) + 12.0;
+            text_coloured(&mut pm, name, lx, oy - 12.0, 2.0, *rgb);
+        }
         for (s, rgb) in &series {
             let mut pb = PathBuilder::new();
             let mut started = false;

@@ -26,6 +26,15 @@ fn run_prints_one_record_per_episode_and_a_summary() {
     let rates: f64 =
         ["arrival_rate", "collision_rate", "timeout_rate"].iter().map(|k| summary[k].as_f64().unwrap()).sum();
     assert!((rates - 1.0).abs() < 1e-12);
+    // The shipped policy drives by default, beside the rule-based AV on the same seeds.
+    let rule = &summary["rule_based_same_seeds"];
+    assert_eq!(rule["episodes"], 4);
+    let alone = run_json(&["--episodes", "4", "--seed", "10", "--policy", "rule"]);
+    assert_eq!(alone.len(), 5);
+    assert!(alone[4].get("rule_based_same_seeds").is_none(), "no baseline beside the baseline");
+    for k in ["arrival_rate", "collision_rate", "mean_return"] {
+        assert_eq!(rule[k], alone[4][k], "{k}: the baseline is the rule-based run on the same seeds");
+    }
 }
 
 #[test]

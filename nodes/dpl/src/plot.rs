@@ -22,42 +22,45 @@ fn paint(rgb: [u8; 3], alpha: u8) -> Paint<'static> {
     p
 }
 
-/// Glyph rows (3 bits each, top to bottom) of the characters the axes need.
-fn glyph(c: char) -> Option<[u8; 5]> {
-    Some(match c {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 3, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 2, 2],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '.' => [0, 0, 0, 0, 2],
-        '-' => [0, 0, 7, 0, 0],
-        'e' => [0, 7, 7, 4, 7],
-        _ => return None,
-    })
+/// The 8×8 bitmap of `c` (ASCII and Greek, from the public-domain font8x8), rows top to
+/// bottom, bit 0 the leftmost dot.
+fn glyph(c: char) -> Option<[u8; 8]> {
+    let code = c as usize;
+    match code {
+        0..=127 => Some(font8x8::legacy::BASIC_LEGACY[code]),
+        0x390..=0x3C9 => Some(font8x8::legacy::GREEK_LEGACY[code - 0x390]),
+        _ => None,
+    }
 }
 
-/// Draws `s` (digits, `.`, `-`, `e`) with the built-in font, `px` pixels per font dot.
+/// Draws `s` with the built-in 8×8 font in dark grey; one font dot is `px / 2` pixels (at the
+/// usual `px = 2`, characters 8 pixels wide and tall).
 pub fn text(pm: &mut Pixmap, s: &str, x: f32, y: f32, px: f32) {
-    let p = paint([40, 40, 40], 255);
+    text_coloured(pm, s, x, y, px, [40, 40, 40]);
+}
+
+/// [`text`] in colour `rgb`.
+pub fn text_coloured(pm: &mut Pixmap, s: &str, x: f32, y: f32, px: f32, rgb: [u8; 3]) {
+    let p = paint(rgb, 255);
+    let dot = px / 2.0;
     for (i, c) in s.chars().enumerate() {
         let Some(rows) = glyph(c) else { continue };
         for (r, bits) in rows.iter().enumerate() {
-            for col in 0..3 {
-                if bits & (4 >> col) != 0 {
-                    let gx = x + (i as f32 * 4.0 + col as f32) * px;
-                    if let Some(rect) = Rect::from_xywh(gx, y + r as f32 * px, px, px) {
+            for col in 0..8 {
+                if bits & (1 << col) != 0 {
+                    let gx = x + (i as f32 * 8.0 + col as f32) * dot;
+                    if let Some(rect) = Rect::from_xywh(gx, y + r as f32 * dot, dot, dot) {
                         pm.fill_rect(rect, &p, Transform::identity(), None);
                     }
                 }
             }
         }
     }
+}
+
+/// Width of `s` drawn by [`text`] at `px` [pixels].
+pub fn text_width(s: &str, px: f32) -> f32 {
+    s.chars().count() as f32 * 4.0 * px
 }
 
 /// A tick label: 3 decimals, or scientific for very small or large values.

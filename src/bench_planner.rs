@@ -78,10 +78,13 @@ pub fn bench_planner(dpl: &DplEncoder, iterations: usize) -> anyhow::Result<Plan
         let out = net.forward(&batch).expect("forward");
         let _ = out.logits.to_vec2::<f32>().expect("logits");
     });
-    let full = time("DPL encoding of 15 windows + policy forward", 2.0, iterations, || {
+    // A whole decision as the planner takes it: latents, the advisor's plan, the policy.
+    let mut advisor = socialdrive_planner::RuleBasedPlanner::new(&sim_config);
+    let full = time("DPL encoding of 15 windows + advisor + policy forward", 2.0, iterations, || {
         let latents = dpl.latents(&traj15).expect("latents");
         let priors = Priors::from_messages(Some(&latents), None);
-        let input = build_input(&config, &obs, &priors, &AvSelf { set_speed: 9.0, advice: None });
+        let advice = socialdrive_planner::learned::advise(&mut advisor, &states, 0.2);
+        let input = build_input(&config, &obs, &priors, &AvSelf { set_speed: 9.0, advice });
         let batch = PolicyBatch::new(&config, &[&input], &Device::Cpu).expect("batch");
         let _ = net.forward(&batch).expect("forward").logits.to_vec2::<f32>().expect("logits");
     });

@@ -126,10 +126,13 @@ pub struct TrainReport {
     pub time: TimeSplit,
     pub final_version: u32,
     pub last: Option<RolloutStats>,
+    pub machine: Machine,
 }
 
 pub const POLICY_FILE: &str = "policy.safetensors";
 pub const STATE_FILE: &str = "trainer_state.bin";
+/// The run's [`TrainReport`] (wall time, its split, the machine), written when it finishes.
+pub const REPORT_FILE: &str = "train_report.json";
 
 fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConfig {
     let (kind, mut priors) = options.algo.network();
@@ -380,14 +383,46 @@ pub fn train(
         last = Some(stats);
     }
     bar.finish_and_clear();
-    Ok(TrainReport {
+    let report = TrainReport {
         updates: trainer.state.updates,
         decisions: trainer.state.decisions,
         wall_s: run_start.elapsed().as_secs_f64(),
         time: total,
         final_version: trainer.version(),
         last,
-    })
+        machine: Machine::here(),
+    };
+    // Beside the weights: how long this sitting took, and where (a resumed run: its last part).
+    std::fs::write(options.out.join(REPORT_FILE), serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", options.out.join(REPORT_FILE).display()))?;
+    Ok(report)
+}
+
+/// Where a run ran: enough to compare wall times.
+#[derive(Debug, Clone, Serialize)]
+pub struct Machine {
+    /// Logical CPUs the process could use [-].
+    pub cpus: usize,
+    /// `/proc/cpuinfo`'s model name (Linux), else empty.
+    pub cpu_model: String,
+    pub os: String,
+    /// The project version that trained.
+    pub socialdrive_version: String,
+}
+
+impl Machine {
+    pub fn here() -> Self {
+        let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|t| t.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_owned()))
+            .unwrap_or_default();
+        Machine {
+            cpus: std::thread::available_parallelism().map_or(1, usize::from),
+            cpu_model,
+            os: std::env::consts::OS.to_owned(),
+            socialdrive_version: env!("CARGO_PKG_VERSION").to_owned(),
+        }
+    }
 }
 
 /// Deletes the bag folders of updates older than the last `keep`.

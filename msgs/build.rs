@@ -16,6 +16,9 @@ const PACKAGES: &[(&str, &str)] = &[
     ("std_msgs", "std_interfaces/std_msgs/msg"),
     ("builtin_interfaces", "std_interfaces/builtin_interfaces/msg"),
     ("rosgraph_msgs", "std_interfaces/rosgraph_msgs/msg"),
+    ("geometry_msgs", "std_interfaces/geometry_msgs/msg"),
+    ("sensor_msgs", "std_interfaces/sensor_msgs/msg"),
+    ("visualization_msgs", "std_interfaces/visualization_msgs/msg"),
 ];
 
 fn msg_files(dir: &Path) -> Result<Vec<PathBuf>, String> {

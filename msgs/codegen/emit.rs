@@ -3,7 +3,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
-use crate::parse::{Arity, BaseType, Field, MsgSpec};
+use crate::parse::{Arity, BaseType, Field, MsgSpec, rust_field_name};
 
 /// rosbag2's separator line before each appended dependency: exactly 80 `=`.
 const SEPARATOR: &str = "================================================================================";
@@ -18,6 +18,9 @@ pub fn module_of(package: &str) -> Result<&'static str, String> {
         "std_msgs" => Ok("crate::std_msgs"),
         "builtin_interfaces" => Ok("crate::builtin_interfaces"),
         "rosgraph_msgs" => Ok("crate::rosgraph_msgs"),
+        "geometry_msgs" => Ok("crate::geometry_msgs"),
+        "sensor_msgs" => Ok("crate::sensor_msgs"),
+        "visualization_msgs" => Ok("crate::visualization_msgs"),
         other => Err(format!("no Rust module for ROS package `{other}`")),
     }
 }
@@ -96,16 +99,36 @@ fn emit_struct(out: &mut String, spec: &MsgSpec, specs: &Specs) -> Result<(), St
         doc_attr(out, "", "");
     }
     doc_attr(out, "", &format!("ROS 2 type `{type_name}`, generated from `{}.msg`.", spec.name));
-    out.push_str("#[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]\n");
+    // A type with `.msg` default values gets its own `Default` (upstream's, e.g. a unit
+    // quaternion); the others derive it (zeros, empty strings and sequences).
+    let has_defaults = spec.fields.iter().any(|f| f.default.is_some());
+    if has_defaults {
+        out.push_str("#[derive(Debug, Clone, PartialEq, ::serde::Serialize, ::serde::Deserialize)]\n");
+    } else {
+        out.push_str("#[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]\n");
+    }
     let _ = writeln!(out, "pub struct {} {{", spec.name);
     for field in &spec.fields {
         for line in &field.doc {
             doc_attr(out, "    ", line);
         }
-        doc_attr(out, "    ", &format!("`.msg`: `{} {}`", field.type_text, field.name));
-        let _ = writeln!(out, "    pub {}: {},", field.name, rust_type(field)?);
+        match &field.default {
+            Some(d) => doc_attr(out, "    ", &format!("`.msg`: `{} {} {d}`", field.type_text, field.name)),
+            None => doc_attr(out, "    ", &format!("`.msg`: `{} {}`", field.type_text, field.name)),
+        }
+        let _ = writeln!(out, "    pub {}: {},", rust_field_name(&field.name), rust_type(field)?);
     }
     out.push_str("}\n\n");
+
+    if has_defaults {
+        let _ = writeln!(out, "impl ::core::default::Default for {} {{", spec.name);
+        out.push_str("    fn default() -> Self {\n        Self {\n");
+        for field in &spec.fields {
+            let value = field.default.clone().unwrap_or_else(|| "::core::default::Default::default()".to_string());
+            let _ = writeln!(out, "            {}: {value},", rust_field_name(&field.name));
+        }
+        out.push_str("        }\n    }\n}\n\n");
+    }
 
     if !spec.constants.is_empty() {
         let _ = writeln!(out, "impl {} {{", spec.name);

@@ -2,8 +2,11 @@
 //!
 //! Supported: primitive fields, `string`, nested message types (`Type` for the same package or
 //! `pkg/Type`), unbounded sequences `T[]`, bounded sequences `T[<=N]`, fixed arrays `T[N]`,
-//! and constants of integer, float and bool type. Default values, `wstring` and bounded strings
-//! are rejected with an error rather than silently mis-generated.
+//! constants of integer, float and bool type, and default values of integer, float and bool
+//! fields (upstream `geometry_msgs/Quaternion` has `float64 w 1`). Other default values,
+//! `wstring` and bounded strings are rejected with an error rather than silently
+//! mis-generated. Field names that are Rust keywords (`visualization_msgs/Marker` has `type`)
+//! become raw identifiers (`r#type`) in Rust; serde still calls them by their `.msg` name.
 
 use std::fmt;
 
@@ -31,13 +34,21 @@ const PRIMITIVES: &[(&str, &str)] = &[
     ("float64", "f64"),
 ];
 
-/// Rust keywords that may not be used as field names (the generator does not emit `r#`).
-const RUST_KEYWORDS: &[&str] = &[
+/// Rust keywords: such a field name is emitted as a raw identifier (`r#type`).
+pub const RUST_KEYWORDS: &[&str] = &[
     "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern", "false", "fn",
     "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self",
     "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where", "while", "yield", "abstract",
     "become", "box", "do", "final", "macro", "override", "priv", "try", "typeof", "unsized", "virtual",
 ];
+
+/// Keywords that cannot be raw identifiers, so cannot be field names at all.
+const NOT_RAW: &[&str] = &["crate", "self", "super"];
+
+/// The Rust spelling of a field name: raw (`r#type`) when it is a keyword.
+pub fn rust_field_name(name: &str) -> String {
+    if RUST_KEYWORDS.contains(&name) { format!("r#{name}") } else { name.to_string() }
+}
 
 fn primitive(name: &str) -> Option<Primitive> {
     PRIMITIVES.iter().find(|(m, _)| *m == name).map(|&(msg, rust)| Primitive { msg, rust })
@@ -72,6 +83,8 @@ pub struct Field {
     pub type_text: String,
     pub base: BaseType,
     pub arity: Arity,
+    /// A Rust literal for the field's default value, when the `.msg` gives one (`float64 w 1`).
+    pub default: Option<String>,
     pub doc: Vec<String>,
 }
 
@@ -294,22 +307,37 @@ pub fn parse_msg(package: &str, name: &str, text: &str, file: &str) -> Result<Ms
             continue;
         }
 
-        if rest.split_whitespace().count() != 1 {
-            return Err(err(format!("default values are not supported: `{code}`")));
-        }
-        let fname = rest;
+        let mut words = rest.split_whitespace();
+        let fname = words.next().unwrap_or_default();
+        let default_text: Vec<&str> = words.collect();
         if !is_field_name(fname) {
             return Err(err(format!("`{fname}` is not a valid field name")));
         }
-        if RUST_KEYWORDS.contains(&fname) {
-            return Err(err(format!("field name `{fname}` is a Rust keyword")));
+        if NOT_RAW.contains(&fname) {
+            return Err(err(format!("field name `{fname}` is a Rust keyword that cannot be a raw identifier")));
         }
         if !seen_names.insert(fname.to_string()) {
             return Err(err(format!("duplicate name `{fname}`")));
         }
         let (elem, arity) = parse_arity(type_text).map_err(err)?;
         let base = parse_base(elem, package).map_err(err)?;
-        spec.fields.push(Field { name: fname.to_string(), type_text: type_text.to_string(), base, arity, doc });
+        let default = match (default_text.as_slice(), &base, arity) {
+            ([], _, _) => None,
+            ([value], BaseType::Primitive(p), Arity::Single) => Some(constant_literal(*p, value).map_err(err)?),
+            _ => {
+                return Err(err(format!(
+                    "default values are supported only for single integer, float and bool fields: `{code}`"
+                )));
+            }
+        };
+        spec.fields.push(Field {
+            name: fname.to_string(),
+            type_text: type_text.to_string(),
+            base,
+            arity,
+            default,
+            doc,
+        });
     }
     Ok(spec)
 }

@@ -2,8 +2,9 @@
 //!
 //! The `.msg` files in `msgs/msg/` are the single source of truth: `build.rs` generates the
 //! structs of [`msg`] from them, and the standard types this package needs ([`std_msgs`],
-//! [`builtin_interfaces`], [`rosgraph_msgs`]) from verbatim upstream copies in
-//! `msgs/std_interfaces/`. Every struct derives serde `Serialize`/`Deserialize` with fields in
+//! [`builtin_interfaces`], [`rosgraph_msgs`], and for the scene markers
+//! [`visualization_msgs`] with the [`geometry_msgs`] and [`sensor_msgs`] types it uses) from
+//! verbatim upstream copies in `msgs/std_interfaces/`. Every struct derives serde `Serialize`/`Deserialize` with fields in
 //! `.msg` order, which is CDR wire order (`Vec<T>` = sequence, `[T; N]` = fixed array), so it
 //! works directly as a `ros2-client` message and with [`to_cdr`]/[`from_cdr`].
 //!
@@ -24,12 +25,12 @@ pub mod msg {
     include!(concat!(env!("OUT_DIR"), "/socialdrive_msgs.rs"));
 }
 
-/// The standard type `std_msgs/msg/Header`.
+/// The standard types `std_msgs/msg/Header` and `std_msgs/msg/ColorRGBA`.
 pub mod std_msgs {
     include!(concat!(env!("OUT_DIR"), "/std_msgs.rs"));
 }
 
-/// The standard type `builtin_interfaces/msg/Time`.
+/// The standard types `builtin_interfaces/msg/Time` and `builtin_interfaces/msg/Duration`.
 pub mod builtin_interfaces {
     include!(concat!(env!("OUT_DIR"), "/builtin_interfaces.rs"));
 }
@@ -37,6 +38,22 @@ pub mod builtin_interfaces {
 /// The standard type `rosgraph_msgs/msg/Clock` (the `/clock` topic).
 pub mod rosgraph_msgs {
     include!(concat!(env!("OUT_DIR"), "/rosgraph_msgs.rs"));
+}
+
+/// The standard types `geometry_msgs/msg/{Point, Pose, Quaternion, Vector3}` (for markers).
+pub mod geometry_msgs {
+    include!(concat!(env!("OUT_DIR"), "/geometry_msgs.rs"));
+}
+
+/// The standard type `sensor_msgs/msg/CompressedImage` (a field of `Marker`).
+pub mod sensor_msgs {
+    include!(concat!(env!("OUT_DIR"), "/sensor_msgs.rs"));
+}
+
+/// The standard types `visualization_msgs/msg/{Marker, MarkerArray, MeshFile, UVCoordinate}`
+/// (`/simulator/markers` and the other scene topics; RViz and Foxglove draw them).
+pub mod visualization_msgs {
+    include!(concat!(env!("OUT_DIR"), "/visualization_msgs.rs"));
 }
 
 mod registry {

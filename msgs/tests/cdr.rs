@@ -5,7 +5,11 @@ mod support;
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::msg::*;
 use socialdrive_msgs::rosgraph_msgs::Clock;
-use socialdrive_msgs::std_msgs::Header;
+use socialdrive_msgs::builtin_interfaces::Duration;
+use socialdrive_msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
+use socialdrive_msgs::sensor_msgs::CompressedImage;
+use socialdrive_msgs::std_msgs::{ColorRGBA, Header};
+use socialdrive_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use socialdrive_msgs::{
     CdrError, ENCAPSULATION_CDR_LE, RosMessage, from_cdr, from_cdr_payload, from_cdr_payload_be, to_cdr, to_cdr_payload,
 };
@@ -157,6 +161,91 @@ impl Sample for TrainerStatus {
             approx_kl: 0.004,
         }
     }
+}
+
+impl Sample for Duration {
+    fn sample() -> Self {
+        Duration { sec: 1, nanosec: 700_000_000 }
+    }
+}
+impl Sample for ColorRGBA {
+    fn sample() -> Self {
+        ColorRGBA { r: 0.25, g: 0.5, b: 0.75, a: 1.0 }
+    }
+}
+impl Sample for Point {
+    fn sample() -> Self {
+        Point { x: 1.0, y: -2.0, z: 0.75 }
+    }
+}
+impl Sample for Quaternion {
+    fn sample() -> Self {
+        Quaternion { x: 0.0, y: 0.0, z: 0.5f64.sin(), w: 0.5f64.cos() }
+    }
+}
+impl Sample for Pose {
+    fn sample() -> Self {
+        Pose { position: Point::sample(), orientation: Quaternion::sample() }
+    }
+}
+impl Sample for Vector3 {
+    fn sample() -> Self {
+        Vector3 { x: 4.5, y: 2.0, z: 1.5 }
+    }
+}
+impl Sample for CompressedImage {
+    fn sample() -> Self {
+        CompressedImage { header: header(), format: "png".into(), data: vec![0x89, b'P', b'N', b'G'] }
+    }
+}
+impl Sample for UVCoordinate {
+    fn sample() -> Self {
+        UVCoordinate { u: 0.25, v: 0.5 }
+    }
+}
+impl Sample for MeshFile {
+    fn sample() -> Self {
+        MeshFile { filename: "car.stl".into(), data: vec![1, 2, 3] }
+    }
+}
+impl Sample for Marker {
+    fn sample() -> Self {
+        Marker {
+            header: header(),
+            ns: "hv_style_ground_truth".into(),
+            id: 7,
+            r#type: Marker::CUBE,
+            action: Marker::ADD,
+            pose: Pose::sample(),
+            scale: Vector3::sample(),
+            color: ColorRGBA::sample(),
+            lifetime: Duration::sample(),
+            frame_locked: true,
+            points: vec![Point::sample(), Point::default()],
+            colors: vec![ColorRGBA::sample(), ColorRGBA::default()],
+            texture_resource: "embedded://t".into(),
+            texture: CompressedImage::sample(),
+            uv_coordinates: vec![UVCoordinate::sample()],
+            text: "HV 7".into(),
+            mesh_resource: "embedded://m".into(),
+            mesh_file: MeshFile::sample(),
+            mesh_use_embedded_materials: true,
+        }
+    }
+}
+impl Sample for MarkerArray {
+    fn sample() -> Self {
+        MarkerArray { markers: vec![Marker::sample(), Marker { id: 8, ..Marker::default() }] }
+    }
+}
+
+#[test]
+fn upstream_defaults_hold_in_rust() {
+    // `float64 w 1` in geometry_msgs/Quaternion: the default is the identity rotation, so a
+    // default marker pose is valid for RViz.
+    assert_eq!(Quaternion::default(), Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 });
+    assert_eq!(Marker::default().pose.orientation.w, 1.0);
+    assert_eq!((Marker::CUBE, Marker::LINE_LIST, Marker::TEXT_VIEW_FACING, Marker::DELETEALL), (1, 5, 9, 3));
 }
 
 fn roundtrip<T: RosMessage + Sample + PartialEq + std::fmt::Debug + Default>() {

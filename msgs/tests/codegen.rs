@@ -37,10 +37,13 @@ fn parses_fields_constants_and_arrays() {
 #[test]
 fn rejects_what_it_cannot_generate() {
     for (text, why) in [
-        ("uint8 x 3\n", "default values"),
+        ("string s abc\n", "default values are supported only"),
+        ("uint8[] xs [1]\n", "default values are supported only"),
+        ("uint8 x 3 4\n", "default values are supported only"),
+        ("uint8 x 256\n", "does not fit uint8"),
         ("uint8 UPPER_field\n", "not a valid field name"),
         ("uint8 bad__name\n", "not a valid field name"),
-        ("uint8 type\n", "Rust keyword"),
+        ("uint8 self\n", "cannot be a raw identifier"),
         ("uint8 X=256\n", "does not fit uint8"),
         ("uint32 X=-1\n", "does not fit uint32"),
         ("string S=abc\n", "not supported"),
@@ -56,4 +59,15 @@ fn rejects_what_it_cannot_generate() {
         assert!(err.contains(why), "{text:?}: {err}");
         assert!(err.starts_with("Thing.msg:"), "{err}");
     }
+}
+
+#[test]
+fn defaults_and_keyword_fields() {
+    // As upstream `geometry_msgs/Quaternion` and `visualization_msgs/Marker` write them.
+    let spec = parse("float64 x 0\nfloat64 w 1\nbool on true\nint32 type\n").unwrap();
+    let defaults: Vec<Option<&str>> = spec.fields.iter().map(|f| f.default.as_deref()).collect();
+    assert_eq!(defaults, [Some("0.0"), Some("1.0"), Some("true"), None]);
+    assert_eq!(spec.fields[3].name, "type");
+    assert_eq!(parse::rust_field_name("type"), "r#type");
+    assert_eq!(parse::rust_field_name("x"), "x");
 }

@@ -9,10 +9,23 @@ pub mod shape;
 #[macro_export]
 macro_rules! for_each_type {
     ($f:ident) => {{
-        use socialdrive_msgs::{builtin_interfaces, msg, rosgraph_msgs, std_msgs};
+        use socialdrive_msgs::{
+            builtin_interfaces, geometry_msgs, msg, rosgraph_msgs, sensor_msgs, std_msgs, visualization_msgs,
+        };
         vec![
             $f::<builtin_interfaces::Time>(),
+            $f::<builtin_interfaces::Duration>(),
             $f::<std_msgs::Header>(),
+            $f::<std_msgs::ColorRGBA>(),
+            $f::<geometry_msgs::Point>(),
+            $f::<geometry_msgs::Quaternion>(),
+            $f::<geometry_msgs::Pose>(),
+            $f::<geometry_msgs::Vector3>(),
+            $f::<sensor_msgs::CompressedImage>(),
+            $f::<visualization_msgs::UVCoordinate>(),
+            $f::<visualization_msgs::MeshFile>(),
+            $f::<visualization_msgs::Marker>(),
+            $f::<visualization_msgs::MarkerArray>(),
             $f::<rosgraph_msgs::Clock>(),
             $f::<msg::VehicleState>(),
             $f::<msg::VehicleStateArray>(),

@@ -51,7 +51,8 @@ fn read_dir(package: &str, dir: &Path, out: &mut BTreeMap<String, MsgFile>) {
                 let cname = lhs.next().unwrap();
                 constants.push((ty.to_string(), cname.to_string(), value.trim().to_string()));
             } else {
-                assert_eq!(words.len(), 2, "{package}/{name}: unexpected line `{line}`");
+                // `type name`, or `type name default` (upstream's `float64 w 1`).
+                assert!(matches!(words.len(), 2 | 3), "{package}/{name}: unexpected line `{line}`");
                 fields.push((words[1].to_string(), words[0].to_string()));
             }
         }
@@ -65,7 +66,7 @@ pub fn all_msg_files() -> BTreeMap<String, MsgFile> {
     let root = manifest_dir();
     let mut out = BTreeMap::new();
     read_dir("socialdrive_msgs", &root.join("msg"), &mut out);
-    for pkg in ["std_msgs", "builtin_interfaces", "rosgraph_msgs"] {
+    for pkg in ["std_msgs", "builtin_interfaces", "rosgraph_msgs", "geometry_msgs", "sensor_msgs", "visualization_msgs"] {
         read_dir(pkg, &root.join("std_interfaces").join(pkg).join("msg"), &mut out);
     }
     out

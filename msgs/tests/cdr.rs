@@ -2,11 +2,11 @@
 
 mod support;
 
+use socialdrive_msgs::builtin_interfaces::Duration;
 use socialdrive_msgs::builtin_interfaces::Time;
+use socialdrive_msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
 use socialdrive_msgs::msg::*;
 use socialdrive_msgs::rosgraph_msgs::Clock;
-use socialdrive_msgs::builtin_interfaces::Duration;
-use socialdrive_msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
 use socialdrive_msgs::sensor_msgs::CompressedImage;
 use socialdrive_msgs::std_msgs::{ColorRGBA, Header};
 use socialdrive_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};

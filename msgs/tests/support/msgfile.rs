@@ -66,7 +66,8 @@ pub fn all_msg_files() -> BTreeMap<String, MsgFile> {
     let root = manifest_dir();
     let mut out = BTreeMap::new();
     read_dir("socialdrive_msgs", &root.join("msg"), &mut out);
-    for pkg in ["std_msgs", "builtin_interfaces", "rosgraph_msgs", "geometry_msgs", "sensor_msgs", "visualization_msgs"] {
+    for pkg in ["std_msgs", "builtin_interfaces", "rosgraph_msgs", "geometry_msgs", "sensor_msgs", "visualization_msgs"]
+    {
         read_dir(pkg, &root.join("std_interfaces").join(pkg).join("msg"), &mut out);
     }
     out

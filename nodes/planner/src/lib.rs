@@ -6,6 +6,7 @@
 pub mod eval;
 pub mod learned;
 pub mod lockstep;
+pub mod markers;
 pub mod observed;
 pub mod policy;
 pub mod rule_based;

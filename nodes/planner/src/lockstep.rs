@@ -5,17 +5,23 @@
 //! the learned one at each decision) `/planner/action`; at each episode's start and after every
 //! policy step `/simulator/hv_trajectories` and `/simulator/ground_truth` (plus
 //! `/simulator/step` after a step), each followed by the DPL node's `/dpl/latents` when an
-//! encoder is present. It is how bags are made without DDS (`socialdrive rollout`), what
+//! encoder is present. With [`PipelineOptions::markers`] it also emits the scene the nodes
+//! publish for RViz and Foxglove: `/simulator/map_markers` once at the start,
+//! `/simulator/markers` after each sub-step's states, and `/planner/attention_markers` after
+//! each learned decision's action. It is how bags are made without DDS (`socialdrive rollout`), what
 //! `run` and `eval` measure, and what bag regression tests compare recordings with; tests hold
 //! it to the DDS nodes.
 
 use crate::learned::{LearnedPlanner, learned_messages};
+use crate::markers::{AttentionMarkerConfig, attention_markers};
 use crate::rule_based::{RuleBasedPlanner, command_messages};
 use socialdrive_dpl::DplEncoder;
 use socialdrive_msgs::msg;
 use socialdrive_msgs::rosgraph_msgs::Clock;
+use socialdrive_msgs::visualization_msgs::MarkerArray;
 use socialdrive_params::ParamsErrors;
 use socialdrive_sim::convert::{self, nanos_from_time, time_from_secs};
+use socialdrive_sim::markers::{self, MarkerConfig};
 use socialdrive_sim::metrics::{EpisodeReport, EpisodeTally};
 use socialdrive_sim::{AvCommand, SimConfig, Simulator};
 
@@ -30,6 +36,26 @@ pub enum PipelineMessage {
     HvTrajectories(msg::HvTrajectoryArray),
     GroundTruth(msg::GroundTruthArray),
     Latents(msg::DrivingPriorArray),
+    /// The vehicles, `/simulator/markers`.
+    Markers(MarkerArray),
+    /// Lane edges and conflict zones, `/simulator/map_markers`.
+    MapMarkers(MarkerArray),
+    /// The learned policy's attention, `/planner/attention_markers`.
+    AttentionMarkers(MarkerArray),
+}
+
+/// The stamp of a marker array: its first marker's (every array the pipeline makes has one).
+fn markers_stamp(m: &MarkerArray) -> u64 {
+    m.markers.first().map_or(0, |k| nanos_from_time(&k.header.stamp))
+}
+
+/// What the pipeline emits beyond the messages every run needs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PipelineOptions {
+    /// Emit the scene markers, as the simulator and planner nodes publish them by default
+    /// (`node.publish_markers`, `node.publish_attention_markers`). Off for training and
+    /// evaluation, which do not look at them.
+    pub markers: bool,
 }
 
 impl PipelineMessage {
@@ -44,11 +70,20 @@ impl PipelineMessage {
             PipelineMessage::HvTrajectories(_) => "/simulator/hv_trajectories",
             PipelineMessage::GroundTruth(_) => "/simulator/ground_truth",
             PipelineMessage::Latents(_) => "/dpl/latents",
+            PipelineMessage::Markers(_) => "/simulator/markers",
+            PipelineMessage::MapMarkers(_) => "/simulator/map_markers",
+            PipelineMessage::AttentionMarkers(_) => "/planner/attention_markers",
         }
     }
 
     /// Its stamp (simulated time) [ns].
     pub fn stamp_ns(&self) -> u64 {
+        match self {
+            PipelineMessage::Markers(m) | PipelineMessage::MapMarkers(m) | PipelineMessage::AttentionMarkers(m) => {
+                return markers_stamp(m);
+            }
+            _ => {}
+        }
         nanos_from_time(match self {
             PipelineMessage::Clock(m) => &m.clock,
             PipelineMessage::VehicleStates(m) => &m.header.stamp,
@@ -58,6 +93,9 @@ impl PipelineMessage {
             PipelineMessage::HvTrajectories(m) => &m.header.stamp,
             PipelineMessage::GroundTruth(m) => &m.header.stamp,
             PipelineMessage::Latents(m) => &m.header.stamp,
+            PipelineMessage::Markers(_) | PipelineMessage::MapMarkers(_) | PipelineMessage::AttentionMarkers(_) => {
+                unreachable!("returned above")
+            }
         })
     }
 }
@@ -132,9 +170,21 @@ pub fn run_pipeline(
     dpl: Option<&DplEncoder>,
     sink: impl FnMut(PipelineMessage),
 ) -> Result<Vec<EpisodeReport>, ParamsErrors> {
+    run_pipeline_with(config, episodes, planner, dpl, PipelineOptions::default(), sink)
+}
+
+/// [`run_pipeline`] with `options` (the scene markers).
+pub fn run_pipeline_with(
+    config: SimConfig,
+    episodes: u32,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
+    options: PipelineOptions,
+    sink: impl FnMut(PipelineMessage),
+) -> Result<Vec<EpisodeReport>, ParamsErrors> {
     let base = config.seed;
     let mut seeds = (0..u64::from(episodes)).map(|k| base.wrapping_add(k));
-    run_episodes(config, &mut seeds, planner, dpl, sink, |_| true)
+    run_episodes_with(config, &mut seeds, planner, dpl, options, sink, |_| true)
 }
 
 /// Runs one episode per seed of `seeds` until they run out or `keep_going` (called with each
@@ -145,11 +195,28 @@ pub fn run_episodes(
     seeds: &mut dyn Iterator<Item = u64>,
     planner: &mut AvPlanner,
     dpl: Option<&DplEncoder>,
+    sink: impl FnMut(PipelineMessage),
+    keep_going: impl FnMut(&EpisodeReport) -> bool,
+) -> Result<Vec<EpisodeReport>, ParamsErrors> {
+    run_episodes_with(config, seeds, planner, dpl, PipelineOptions::default(), sink, keep_going)
+}
+
+/// [`run_episodes`] with `options` (the scene markers).
+pub fn run_episodes_with(
+    config: SimConfig,
+    seeds: &mut dyn Iterator<Item = u64>,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
+    options: PipelineOptions,
     mut sink: impl FnMut(PipelineMessage),
     mut keep_going: impl FnMut(&EpisodeReport) -> bool,
 ) -> Result<Vec<EpisodeReport>, ParamsErrors> {
     let Some(first) = seeds.next() else { return Ok(Vec::new()) };
     let mut sim = Simulator::new(SimConfig { seed: first, ..config })?;
+    let (scene, attention) = (MarkerConfig::default(), AttentionMarkerConfig::default());
+    if options.markers {
+        sink(PipelineMessage::MapMarkers(markers::sim_map_markers(&sim, &time_from_secs(0.0), &scene)));
+    }
     let spp = sim.config().substeps_per_step() as u64;
     let dt = sim.config().dt();
     let phi = sim.config().reward.phi;
@@ -177,7 +244,8 @@ pub fn run_episodes(
         loop {
             let stamp = time_from_secs(offset + sim.time());
             sink(PipelineMessage::Clock(Clock { clock: stamp.clone() }));
-            let states = convert::vehicle_states(&sim, stamp);
+            let states = convert::vehicle_states(&sim, stamp.clone());
+            let mut attention_lines = None;
             let cmd = sim.av().is_some().then(|| match planner {
                 AvPlanner::Rule { planner, cruise_band } => {
                     let (control, _) = planner.control_or_brake(&states, dt);
@@ -187,15 +255,25 @@ pub fn run_episodes(
                 AvPlanner::Learned(p) => {
                     let step = p.step(&states, latents.as_ref(), Some(&trajectories), dt);
                     let (command, action) = learned_messages(&states.header, &step);
+                    if options.markers {
+                        attention_lines =
+                            step.decision.as_ref().and_then(|d| attention_markers(&states, d, &attention));
+                    }
                     (step.control, command, action)
                 }
             });
             sink(PipelineMessage::VehicleStates(states));
+            if options.markers {
+                sink(PipelineMessage::Markers(markers::vehicle_markers(&sim, &stamp, &scene)));
+            }
             if let Some((_, command, action)) = &cmd {
                 sink(PipelineMessage::Control(command.clone()));
                 if let Some(a) = action {
                     sink(PipelineMessage::Action(a.clone()));
                 }
+            }
+            if let Some(m) = attention_lines {
+                sink(PipelineMessage::AttentionMarkers(m));
             }
             sim.substep(cmd.map(|(control, _, _)| AvCommand { control, committed: None }));
             substep += 1;
@@ -252,5 +330,30 @@ mod tests {
         }
         let clocks: Vec<u64> = msgs.iter().filter(|m| m.topic() == "/clock").map(|m| m.stamp_ns()).collect();
         assert!(clocks.windows(2).all(|w| w[0] < w[1]), "sim time is monotonic across episodes");
+        assert!(msgs.iter().all(|m| !m.topic().contains("markers")), "no markers unless asked for");
+    }
+
+    #[test]
+    fn markers_when_asked_for_the_same_run_otherwise() {
+        let config = SimConfig { seed: 3, ..Default::default() };
+        let mut plain = Vec::new();
+        run_lockstep(config.clone(), 1, 0.1, |m| plain.push(m)).unwrap();
+        let mut planner = AvPlanner::rule(&config, 0.1);
+        let mut with = Vec::new();
+        run_pipeline_with(config, 1, &mut planner, None, PipelineOptions { markers: true }, |m| with.push(m)).unwrap();
+        let (markers, rest): (Vec<_>, Vec<_>) = with.into_iter().partition(|m| m.topic().contains("markers"));
+        assert_eq!(rest, plain, "markers change nothing else");
+        let count = |t: &str| markers.iter().filter(|m| m.topic() == t).count();
+        assert_eq!(count("/simulator/map_markers"), 1);
+        assert_eq!(count("/simulator/markers"), plain.iter().filter(|m| m.topic() == "/clock").count());
+        assert_eq!(count("/planner/attention_markers"), 0, "the rule-based AV has no attention");
+        // Each vehicle frame: stamped like the states of its sub-step, one box per vehicle.
+        let states =
+            plain.iter().filter_map(|m| if let PipelineMessage::VehicleStates(s) = m { Some(s) } else { None });
+        let frames = markers.iter().filter_map(|m| if let PipelineMessage::Markers(a) = m { Some(a) } else { None });
+        for (s, f) in states.zip(frames) {
+            assert_eq!(f.markers.len(), 1 + 2 * s.vehicles.len());
+            assert!(f.markers.iter().all(|k| k.header.stamp == s.header.stamp));
+        }
     }
 }

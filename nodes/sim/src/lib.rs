@@ -13,6 +13,7 @@ pub mod geometry;
 pub mod idm;
 pub mod kinematics;
 pub mod layout;
+pub mod markers;
 pub mod metrics;
 pub mod mobil;
 pub mod observation;

@@ -36,3 +36,6 @@
       seed: 0
       # How often the weights file is checked for a new version [s] (wall clock).
       reload_period: 0.5
+      # Learned policy: publish ~/attention_markers at each decision (lines from the AV to each
+      # observed HV, as wide as its attention weight) for RViz / Foxglove.
+      publish_attention_markers: true

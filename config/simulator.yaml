@@ -23,3 +23,6 @@
       control_topic: /planner/control
       # Publish ~/ground_truth (HV styles and intentions, for evaluating the DPL only).
       publish_ground_truth: true
+      # Publish the scene for RViz / Foxglove: ~/markers (vehicle boxes, HVs coloured by their
+      # ground-truth style) every sub-step, ~/map_markers (lane edges, conflict zones) once.
+      publish_markers: true

@@ -21,6 +21,8 @@ pub const RECORDED_TOPICS: &[&str] = &[
     "/simulator/ground_truth",
     "/planner/control",
     "/planner/action",
+    "/simulator/markers",
+    "/simulator/map_markers",
 ];
 
 /// How long the recorder keeps listening after the simulator finished, so that the last
@@ -86,6 +88,9 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
     planner_args.param_overrides.push(("node.policy".into(), options.policy.clone()));
     planner_args.param_overrides.extend(options.planner_overrides.iter().cloned());
     let mut topics: Vec<String> = RECORDED_TOPICS.iter().map(|t| t.to_string()).collect();
+    if options.policy != "rule" {
+        topics.push("/planner/attention_markers".into());
+    }
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     // The DPL node first: its reader must hear the windows of the first decision.
     let dpl_stop = Shutdown::new();

@@ -1,6 +1,7 @@
 //! `socialdrive rollout`: the simulator, the DPL encoder (for a policy with latents) and the
 //! planner in lockstep, in-process, written to a bag with exactly the topics, types, stamps and
-//! QoS a recording of `socialdrive launch` holds (the log time of each message is its stamp).
+//! QoS a recording of `socialdrive launch` holds, the scene markers included (the log time of
+//! each message is its stamp).
 
 use anyhow::Context as _;
 use socialdrive_bags::{BagSummary, BagWriter, QosProfile, WriterOptions};
@@ -8,7 +9,8 @@ use socialdrive_dpl::DplEncoder;
 use socialdrive_msgs::RosMessage;
 use socialdrive_msgs::msg;
 use socialdrive_msgs::rosgraph_msgs::Clock;
-use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, run_pipeline};
+use socialdrive_msgs::visualization_msgs::MarkerArray;
+use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, PipelineOptions, run_pipeline_with};
 use socialdrive_ros::recorder::qos_map::socialdrive_bag_qos;
 use socialdrive_sim::SimConfig;
 use socialdrive_sim::metrics::EpisodeReport;
@@ -20,8 +22,25 @@ fn add<M: RosMessage>(w: &mut BagWriter, topic: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Adds the topics of a recording (`/dpl/latents` too when a DPL encoder runs).
+/// What a recording holds besides the topics every run has.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RecordingTopics {
+    /// `/dpl/latents` (a DPL encoder runs).
+    pub latents: bool,
+    /// The scene: `/simulator/markers`, `/simulator/map_markers`.
+    pub markers: bool,
+    /// `/planner/attention_markers` (a learned policy, with `markers`).
+    pub attention: bool,
+}
+
+/// Adds the topics of a recording without the scene (`/dpl/latents` too when a DPL encoder
+/// runs): what training rollouts write.
 pub fn add_topics(w: &mut BagWriter, with_latents: bool) -> anyhow::Result<()> {
+    add_recording_topics(w, RecordingTopics { latents: with_latents, ..Default::default() })
+}
+
+/// Adds the topics of a recording.
+pub fn add_recording_topics(w: &mut BagWriter, topics: RecordingTopics) -> anyhow::Result<()> {
     add::<Clock>(w, "/clock")?;
     add::<msg::VehicleStateArray>(w, "/simulator/vehicle_states")?;
     add::<msg::ControlCommand>(w, "/planner/control")?;
@@ -29,8 +48,15 @@ pub fn add_topics(w: &mut BagWriter, with_latents: bool) -> anyhow::Result<()> {
     add::<msg::StepOutcome>(w, "/simulator/step")?;
     add::<msg::HvTrajectoryArray>(w, "/simulator/hv_trajectories")?;
     add::<msg::GroundTruthArray>(w, "/simulator/ground_truth")?;
-    if with_latents {
+    if topics.latents {
         add::<msg::DrivingPriorArray>(w, "/dpl/latents")?;
+    }
+    if topics.markers {
+        add::<MarkerArray>(w, "/simulator/markers")?;
+        add::<MarkerArray>(w, "/simulator/map_markers")?;
+        if topics.attention {
+            add::<MarkerArray>(w, "/planner/attention_markers")?;
+        }
     }
     Ok(())
 }
@@ -47,10 +73,14 @@ pub fn write_message(w: &mut BagWriter, m: &PipelineMessage) -> Result<(), socia
         PipelineMessage::HvTrajectories(x) => w.write(topic, t, x),
         PipelineMessage::GroundTruth(x) => w.write(topic, t, x),
         PipelineMessage::Latents(x) => w.write(topic, t, x),
+        PipelineMessage::Markers(x) | PipelineMessage::MapMarkers(x) | PipelineMessage::AttentionMarkers(x) => {
+            w.write(topic, t, x)
+        }
     }
 }
 
-/// Runs `episodes` episodes from `config.seed` and writes them to the bag directory `out`.
+/// Runs `episodes` episodes from `config.seed` and writes them to the bag directory `out`,
+/// with the scene markers, as a launch records them.
 pub fn rollout(
     config: SimConfig,
     episodes: u32,
@@ -60,9 +90,10 @@ pub fn rollout(
     options: WriterOptions,
 ) -> anyhow::Result<(Vec<EpisodeReport>, BagSummary)> {
     let mut w = BagWriter::create(out, options).with_context(|| format!("creating the bag {}", out.display()))?;
-    add_topics(&mut w, dpl.is_some())?;
+    let attention = matches!(planner, AvPlanner::Learned(_));
+    add_recording_topics(&mut w, RecordingTopics { latents: dpl.is_some(), markers: true, attention })?;
     let mut error = None;
-    let reports = run_pipeline(config, episodes, planner, dpl, |m| {
+    let reports = run_pipeline_with(config, episodes, planner, dpl, PipelineOptions { markers: true }, |m| {
         if error.is_none() {
             error = write_message(&mut w, &m).err();
         }

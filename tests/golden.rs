@@ -4,7 +4,8 @@
 use socialdrive_bags::BagReader;
 use socialdrive_msgs::RosMessage;
 use socialdrive_msgs::msg;
-use socialdrive_planner::lockstep::{PipelineMessage, run_lockstep};
+use socialdrive_msgs::visualization_msgs::MarkerArray;
+use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, PipelineOptions, run_lockstep, run_pipeline_with};
 use socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND;
 use socialdrive_ros::testing::in_loopback_netns;
 use socialdrive_ros::{ContextConfig, PlayConfig, RosArgs, RosNode, Shutdown};
@@ -44,6 +45,9 @@ fn lockstep(seed: u64, episodes: u32) -> Streams {
         PipelineMessage::HvTrajectories(x) => s.trajectories.push(x),
         PipelineMessage::GroundTruth(x) => s.ground_truth.push(x),
         PipelineMessage::Latents(_) => unreachable!("the rule-based pipeline runs no DPL encoder"),
+        PipelineMessage::Markers(_) | PipelineMessage::MapMarkers(_) | PipelineMessage::AttentionMarkers(_) => {
+            unreachable!("run_lockstep emits no markers")
+        }
     })
     .unwrap();
     s
@@ -140,6 +144,19 @@ fn a_dds_launch_recording_equals_the_in_process_pipeline() {
     assert_same("/simulator/hv_trajectories", &topic(&bag, "/simulator/hv_trajectories"), &want.trajectories);
     assert_same("/simulator/ground_truth", &topic(&bag, "/simulator/ground_truth"), &want.ground_truth);
     assert_same("/clock", &dedup(topic(&bag, "/clock")), &want.clock);
+    // The scene the simulator node publishes is the pipeline's, marker for marker.
+    let (mut vehicles, mut map) = (Vec::new(), Vec::new());
+    let config = SimConfig { seed: 3, ..Default::default() };
+    let mut planner = AvPlanner::rule(&config, DEFAULT_CRUISE_BAND);
+    run_pipeline_with(config, 2, &mut planner, None, PipelineOptions { markers: true }, |m| match m {
+        PipelineMessage::Markers(x) => vehicles.push(x),
+        PipelineMessage::MapMarkers(x) => map.push(x),
+        _ => {}
+    })
+    .unwrap();
+    assert_eq!(vehicles.len(), want.states.len());
+    assert_same("/simulator/markers", &topic::<MarkerArray>(&bag, "/simulator/markers"), &vehicles);
+    assert_same("/simulator/map_markers", &topic::<MarkerArray>(&bag, "/simulator/map_markers"), &map);
     // And the QoS the recorder stored is what in-process bags store.
     for t in bag.topics() {
         let expected = socialdrive_ros::recorder::qos_map::socialdrive_bag_qos(&t.name, &t.type_name).unwrap();

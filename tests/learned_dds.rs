@@ -7,8 +7,9 @@ use socialdrive_bags::BagReader;
 use socialdrive_dpl::DplEncoder;
 use socialdrive_msgs::RosMessage;
 use socialdrive_msgs::msg;
+use socialdrive_msgs::visualization_msgs::MarkerArray;
 use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
-use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, run_pipeline};
+use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, PipelineOptions, run_pipeline_with};
 use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyNet, PriorsKind};
 use socialdrive_ros::RosArgs;
 use socialdrive_ros::testing::in_loopback_netns;
@@ -79,11 +80,13 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy, learned.clone())));
     let dpl = DplEncoder::from_checkpoint(&dpl_weights()).unwrap();
     let (mut actions, mut latents, mut steps, mut control) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    run_pipeline(config, 2, &mut planner, Some(&dpl), |m| match m {
+    let mut attention = Vec::new();
+    run_pipeline_with(config, 2, &mut planner, Some(&dpl), PipelineOptions { markers: true }, |m| match m {
         PipelineMessage::Action(a) => actions.push(a),
         PipelineMessage::Latents(l) => latents.push(l),
         PipelineMessage::Step(s) => steps.push(s),
         PipelineMessage::Control(c) => control.push(c),
+        PipelineMessage::AttentionMarkers(m) => attention.push(m),
         _ => {}
     })
     .unwrap();
@@ -95,6 +98,10 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     assert_same("/dpl/latents", &topic(&bag, "/dpl/latents"), &latents);
     assert_same("/simulator/step", &topic(&bag, "/simulator/step"), &steps);
     assert_same("/planner/control", &dedup(topic(&bag, "/planner/control")), &control);
+    // The attention lines: one array per decision, the same from the node as in-process.
+    assert!(!attention.is_empty() && attention.len() <= actions.len(), "{} of {}", attention.len(), actions.len());
+    let got_attention: Vec<MarkerArray> = topic(&bag, "/planner/attention_markers");
+    assert_same("/planner/attention_markers", &got_attention, &attention);
 
     // The trainer reads the same transitions from the DDS recording as from an in-process bag.
     let policy = PolicyFile::load(&weights, &Device::Cpu).unwrap();

@@ -10,9 +10,14 @@ use std::process::Command;
 
 use common::*;
 use serde_json::Value;
-use socialdrive_bags::{BagReader, Compression, History, QosProfile};
+use socialdrive_bags::{BagReader, BagWriter, Compression, History, QosProfile, WriterOptions};
+use socialdrive_msgs::builtin_interfaces::{Duration, Time};
+use socialdrive_msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
 use socialdrive_msgs::msg::ControlCommand;
 use socialdrive_msgs::rosgraph_msgs::Clock;
+use socialdrive_msgs::sensor_msgs::CompressedImage;
+use socialdrive_msgs::std_msgs::{ColorRGBA, Header};
+use socialdrive_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 
 fn python() -> String {
     std::env::var("SOCIALDRIVE_PYTHON").unwrap_or_else(|_| "python3".into())
@@ -127,4 +132,80 @@ fn a_bag_written_by_rosbags_is_read_with_values_and_info() {
     let text = info.to_string();
     assert!(text.contains("Messages:          8"), "{text}");
     assert!(text.contains("Count: 5"), "{text}");
+}
+
+/// A scene as the markers topics carry it, with values JSON round-trips exactly (f32 colours
+/// that are binary fractions): a DELETEALL, a box, a line list and a text, and every other
+/// field of `Marker` (texture, mesh file, UV coordinates) set once.
+fn scene() -> MarkerArray {
+    let header = Header { stamp: Time { sec: 2, nanosec: 400_000_000 }, frame_id: "intersection".into() };
+    let base = Marker { header: header.clone(), scale: Vector3 { x: 1.0, y: 1.0, z: 1.0 }, ..Marker::default() };
+    let cube = Marker {
+        ns: "hv_style_ground_truth".into(),
+        id: 7,
+        r#type: Marker::CUBE,
+        pose: Pose {
+            position: Point { x: 2.0, y: -30.0, z: 0.75 },
+            orientation: Quaternion { x: 0.0, y: 0.0, z: 0.5, w: 0.75 },
+        },
+        scale: Vector3 { x: 5.0, y: 2.0, z: 1.5 },
+        color: ColorRGBA { r: 0.75, g: 0.25, b: 0.125, a: 1.0 },
+        lifetime: Duration { sec: 1, nanosec: 500 },
+        frame_locked: true,
+        ..base.clone()
+    };
+    let lines = Marker {
+        ns: "lane_edges".into(),
+        r#type: Marker::LINE_LIST,
+        points: vec![Point { x: 4.0, y: -11.0, z: 0.0 }, Point { x: 4.0, y: -111.0, z: 0.0 }],
+        colors: vec![ColorRGBA { r: 1.0, g: 1.0, b: 1.0, a: 0.5 }; 2],
+        texture_resource: "embedded://t".into(),
+        texture: CompressedImage { header: header.clone(), format: "png".into(), data: vec![137, 80, 78, 71] },
+        uv_coordinates: vec![UVCoordinate { u: 0.25, v: 0.75 }],
+        mesh_resource: "embedded://m".into(),
+        mesh_file: MeshFile { filename: "car.stl".into(), data: vec![1, 2, 3] },
+        mesh_use_embedded_materials: true,
+        ..base.clone()
+    };
+    let text = Marker {
+        ns: "labels".into(),
+        id: 7,
+        r#type: Marker::TEXT_VIEW_FACING,
+        text: "HV 7 aggressive (ground truth)".into(),
+        ..base.clone()
+    };
+    let clear = Marker { action: Marker::DELETEALL, ..base };
+    MarkerArray { markers: vec![clear, cube, lines, text] }
+}
+
+#[test]
+fn rosbags_and_mcap_ros2_decode_the_scene_markers() {
+    require_modules(&["rosbags", "mcap", "mcap_ros2"]);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("scene");
+    let mut w = BagWriter::create(&dir, WriterOptions::default()).unwrap();
+    w.add_topic::<MarkerArray>("/simulator/map_markers", &QosProfile::transient_local(1)).unwrap();
+    w.add_topic::<MarkerArray>("/simulator/markers", &QosProfile::reliable(10)).unwrap();
+    let scene = scene();
+    w.write("/simulator/map_markers", 1, &scene).unwrap();
+    w.write("/simulator/markers", 2, &MarkerArray { markers: scene.markers[..2].to_vec() }).unwrap();
+    w.finish().unwrap();
+    let want = [serde_json::to_value(&scene).unwrap(), serde_json::to_value(&scene.markers[..2]).unwrap()];
+    assert_eq!(want[0]["markers"][1]["type"], 1, "serde names the field `type`");
+
+    let by_rosbags = run_script("read_rosbags.py", &[&dir]);
+    assert_eq!(by_rosbags["topics"]["/simulator/markers"], "visualization_msgs/msg/MarkerArray");
+    let mcap = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .unwrap();
+    let by_mcap = run_script("read_mcap_ros2.py", &[&mcap]);
+    for (who, out) in [("rosbags", &by_rosbags), ("mcap_ros2", &by_mcap)] {
+        let messages = out["messages"].as_array().unwrap();
+        assert_eq!(messages.len(), 2, "{who}");
+        assert_eq!(messages[0]["msg"], want[0], "{who}: /simulator/map_markers");
+        assert_eq!(messages[1]["msg"]["markers"], want[1], "{who}: /simulator/markers");
+    }
+    assert_eq!(by_mcap["messages"][0]["schema"], "visualization_msgs/msg/MarkerArray");
 }

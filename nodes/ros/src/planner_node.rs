@@ -31,9 +31,11 @@ use serde::{Deserialize, Serialize};
 use socialdrive_msgs::msg::{
     ControlCommand, DrivingPriorArray, HighLevelAction, HvTrajectoryArray, StepOutcome, VehicleState, VehicleStateArray,
 };
+use socialdrive_msgs::visualization_msgs::MarkerArray;
 use socialdrive_params::{Validate, Validator};
 use socialdrive_planner::RuleBasedPlanner;
 use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner, learned_messages};
+use socialdrive_planner::markers::{AttentionMarkerConfig, attention_markers};
 use socialdrive_planner::policy::PolicyFile;
 use socialdrive_planner::rule_based::command_messages;
 use socialdrive_sim::SimConfig;
@@ -79,6 +81,9 @@ pub struct PlannerNodeConfig {
     pub seed: u64,
     /// How often the weights file is checked for a new version [s] (wall clock).
     pub reload_period: f64,
+    /// Learned policy: publish `~/attention_markers` at each decision, lines from the AV to
+    /// each observed HV as wide as its attention weight (for RViz / Foxglove) [-].
+    pub publish_attention_markers: bool,
 }
 
 impl Default for PlannerNodeConfig {
@@ -98,6 +103,7 @@ impl Default for PlannerNodeConfig {
             epsilon: LearnedConfig::default().epsilon,
             seed: 0,
             reload_period: 0.5,
+            publish_attention_markers: true,
         }
     }
 }
@@ -171,6 +177,7 @@ pub struct PlannerNode {
     last_trajectories: Option<HvTrajectoryArray>,
     control: RosPublisher<ControlCommand>,
     action: RosPublisher<HighLevelAction>,
+    attention: Option<RosPublisher<MarkerArray>>,
     last_stamp: Option<u64>,
     last_command: Option<ControlCommand>,
     last_av: Option<(f64, f64)>,
@@ -219,6 +226,12 @@ impl PlannerNode {
             ),
             Brain::Rule(_) => (None, None),
         };
+        let attention = match &brain {
+            Brain::Learned { .. } if config.publish_attention_markers => {
+                Some(node.publisher("~/attention_markers", &state)?)
+            }
+            _ => None,
+        };
         info!(node = %node.fqn(), states = %states.topic(), control = %control.topic(), "planner node ready");
         Ok(Self {
             brain,
@@ -234,6 +247,7 @@ impl PlannerNode {
             last_trajectories: None,
             control,
             action,
+            attention,
             last_stamp: None,
             last_command: None,
             last_av: None,
@@ -306,6 +320,7 @@ impl PlannerNode {
         }
         self.last_av = av.or(self.last_av);
         let dt = self.sim.dt();
+        let mut attention = None;
         let (cmd, action) = match &self.brain {
             Brain::Rule(_) => {
                 let Brain::Rule(planner) = &mut self.brain else { unreachable!() };
@@ -324,6 +339,12 @@ impl PlannerNode {
                 self.report.fallbacks += after.missing_states - before.missing_states;
                 self.report.missing_priors += after.missing_priors - before.missing_priors;
                 self.report.decisions += u64::from(step.decision.is_some());
+                if self.attention.is_some() {
+                    attention = step
+                        .decision
+                        .as_ref()
+                        .and_then(|d| attention_markers(&states, d, &AttentionMarkerConfig::default()));
+                }
                 learned_messages(&states.header, &step)
             }
         };
@@ -331,6 +352,9 @@ impl PlannerNode {
         self.control.publish(cmd.clone())?;
         if let Some(action) = action {
             self.action.publish(action)?;
+        }
+        if let (Some(publisher), Some(m)) = (&self.attention, attention) {
+            publisher.publish(m)?;
         }
         self.last_stamp = Some(stamp);
         self.last_command = Some(cmd);

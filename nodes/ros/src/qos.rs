@@ -11,7 +11,7 @@ use std::time::Duration;
 pub const PUBLISH_BLOCK: Duration = Duration::from_millis(100);
 
 /// State topics (`~/vehicle_states`, `~/hv_trajectories`, `~/step`, `~/ground_truth`,
-/// `~/latents`, `~/action`): reliable, volatile, keep-last 10 — ROS 2's default profile
+/// `~/latents`, `~/action`, and the per-frame scenes `~/markers`, `~/attention_markers`): reliable, volatile, keep-last 10 — ROS 2's default profile
 /// ("reliable, volatile, keep last 10"), so rclcpp / rclpy nodes with default QoS match and a
 /// slow reader may lag up to 10 messages without losing any.
 pub fn state() -> QosProfile {
@@ -38,6 +38,16 @@ pub fn control() -> QosProfile {
     state()
 }
 
+/// Static scenes (`~/map_markers`: lane edges and conflict zones, published once): reliable,
+/// transient-local, keep-last 1 — the ROS convention for latched topics, so RViz or a recorder
+/// that joins later still gets the one message.
+pub fn latched() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Wait(PUBLISH_BLOCK))
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
 /// Every topic the socialdrive nodes publish, `(topic relative to its node, profile)`, for
 /// tools such as the bag recorder.
 pub fn profiles() -> Vec<(&'static str, QosProfile)> {
@@ -50,5 +60,8 @@ pub fn profiles() -> Vec<(&'static str, QosProfile)> {
         ("~/latents", state()),
         ("~/control", control()),
         ("~/action", state()),
+        ("~/markers", state()),
+        ("~/map_markers", latched()),
+        ("~/attention_markers", state()),
     ]
 }

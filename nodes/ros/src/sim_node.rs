@@ -8,6 +8,10 @@
 //! in the same order, as the in-process loop `Simulator::step`, so a synchronous run is
 //! bit-identical to it.
 //!
+//! With `node.publish_markers` (the default) it also publishes the scene for RViz and
+//! Foxglove (`socialdrive_sim::markers`): `~/map_markers` once at start (transient-local) and
+//! `~/markers` with the vehicles after each sub-step's states, stamped like them.
+//!
 //! Sim time is monotonic over the whole run: episode k+1 starts one sub-step after episode k
 //! ended.
 //!
@@ -28,9 +32,11 @@ use serde::{Deserialize, Serialize};
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::msg::{ControlCommand, GroundTruthArray, HvTrajectoryArray, StepOutcome, VehicleStateArray};
 use socialdrive_msgs::rosgraph_msgs::Clock;
+use socialdrive_msgs::visualization_msgs::MarkerArray;
 use socialdrive_params::{Validate, Validator};
 use socialdrive_sim::convert::{self, time_from_secs};
 use socialdrive_sim::kinematics::Control;
+use socialdrive_sim::markers::{self, MarkerConfig};
 use socialdrive_sim::{AvCommand, SimConfig, Simulator};
 use std::time::{Duration, Instant};
 use tracing::{debug, info, warn};
@@ -63,6 +69,10 @@ pub struct SimNodeConfig {
     pub control_topic: String,
     /// Publish `~/ground_truth` (HV styles and intentions, for evaluating the DPL) [-].
     pub publish_ground_truth: bool,
+    /// Publish the scene for RViz / Foxglove: `~/markers` (vehicles, HVs coloured by their
+    /// ground-truth style) every sub-step and `~/map_markers` (lane edges, conflict zones)
+    /// once [-].
+    pub publish_markers: bool,
 }
 
 impl Default for SimNodeConfig {
@@ -76,6 +86,7 @@ impl Default for SimNodeConfig {
             startup_timeout: 10.0,
             control_topic: "/planner/control".to_owned(),
             publish_ground_truth: true,
+            publish_markers: true,
         }
     }
 }
@@ -131,6 +142,8 @@ struct Io {
     trajectories: RosPublisher<HvTrajectoryArray>,
     step: RosPublisher<StepOutcome>,
     ground_truth: RosPublisher<GroundTruthArray>,
+    /// `~/markers` and `~/map_markers`, with `publish_markers`.
+    markers: Option<(RosPublisher<MarkerArray>, RosPublisher<MarkerArray>)>,
     control: RosSubscription<ControlCommand>,
 }
 
@@ -168,6 +181,11 @@ impl SimNode {
             trajectories: node.publisher("~/hv_trajectories", &state)?,
             step: node.publisher("~/step", &state)?,
             ground_truth: node.publisher("~/ground_truth", &state)?,
+            markers: if config.publish_markers {
+                Some((node.publisher("~/markers", &state)?, node.publisher("~/map_markers", &qos::latched())?))
+            } else {
+                None
+            },
             control: node.subscription(&config.control_topic, &qos::control())?,
         };
         info!(
@@ -214,6 +232,10 @@ impl SimNode {
         let spp = self.sim.config().substeps_per_step() as u64;
         let dt = self.sim.config().dt();
         let phi = self.sim.config().reward.phi;
+        let scene = MarkerConfig::default();
+        if let Some((_, map)) = &self.io.markers {
+            map.publish(markers::sim_map_markers(&self.sim, &time_from_secs(0.0), &scene))?;
+        }
         let start = Instant::now();
         let mut offset = 0.0; // sim time at the start of the current episode [s]
         let mut episode = 0u32;
@@ -239,6 +261,9 @@ impl SimNode {
                 self.io.clock.publish(Clock { clock: stamp.clone() })?;
                 let states = convert::vehicle_states(&self.sim, stamp.clone());
                 self.io.states.publish(states.clone())?;
+                if let Some((vehicles, _)) = &self.io.markers {
+                    vehicles.publish(markers::vehicle_markers(&self.sim, &stamp, &scene))?;
+                }
                 let cmd = if self.sim.av().is_none() {
                     None
                 } else if self.config.synchronous {

@@ -65,13 +65,15 @@ pub fn offered_qos(writer: &PublicationBuiltinTopicData) -> QosProfile {
 }
 
 /// The profile the socialdrive nodes publish `topic` of type `type_name` with, if it is one of
-/// theirs (`/clock`, or a `socialdrive_msgs` type on a topic whose last segment is one of
-/// `crate::qos::profiles()`'s `~/name`s).
+/// theirs (`/clock`, or a `socialdrive_msgs` type — or the scenes' `MarkerArray` — on a topic
+/// whose last segment is one of `crate::qos::profiles()`'s `~/name`s).
+const MARKER_ARRAY: &str = "visualization_msgs/msg/MarkerArray";
+
 pub fn socialdrive_profile(topic: &str, type_name: &str) -> Option<rq::QosProfile> {
     let last = topic.rsplit('/').next().unwrap_or(topic);
     crate::qos::profiles().into_iter().find_map(|(name, profile)| {
         let matches = match name.strip_prefix("~/") {
-            Some(rel) => rel == last && type_name.starts_with("socialdrive_msgs/"),
+            Some(rel) => rel == last && (type_name.starts_with("socialdrive_msgs/") || type_name == MARKER_ARRAY),
             None => name == topic && type_name == "rosgraph_msgs/msg/Clock",
         };
         matches.then_some(profile)

@@ -1,4 +1,5 @@
 //! The `socialdrive` command line: one binary with a subcommand per job.
+pub mod animate;
 pub mod bench;
 pub mod bench_planner;
 pub mod eval;

@@ -2,7 +2,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use socialdrive::params_args::ParamsArgs;
 use socialdrive::policy_spec::PolicySpec;
-use socialdrive::{bench, render, run};
+use socialdrive::{animate, bench, render, run};
 use socialdrive_sim::SimConfig;
 use std::io::Write;
 
@@ -153,20 +153,31 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
-    /// Draw an episode of the rule-based AV top-down, a panel per time, to a PNG.
+    /// Draw an episode top-down: a panel per time to a PNG, or with `--gif` an animation.
+    /// The episode is the rule-based AV's on `--seed`, or the one recorded in `--bag`.
     Render {
-        /// Episode seed.
-        #[arg(long, default_value_t = 0)]
+        /// Episode seed (the rule-based AV).
+        #[arg(long, default_value_t = 0, conflicts_with = "bag")]
         seed: u64,
-        /// Times to draw [s], comma-separated.
+        /// Draw the episode of this bag (its /simulator/vehicle_states, styles from
+        /// /simulator/ground_truth; times from its first states) instead of simulating one.
+        #[arg(long)]
+        bag: Option<std::path::PathBuf>,
+        /// Times to draw [s], comma-separated (PNG).
         #[arg(long, value_delimiter = ',', default_values_t = [0.0, 3.0, 6.0, 9.0, 12.0, 15.0])]
         times: Vec<f64>,
-        /// Panels per row.
+        /// Panels per row (PNG).
         #[arg(long, default_value_t = 3)]
         columns: usize,
-        /// Output PNG.
-        #[arg(long, default_value = "episode.png")]
-        out: std::path::PathBuf,
+        /// Write an animated GIF, one frame every `--frame-period`, in real time.
+        #[arg(long)]
+        gif: bool,
+        /// Simulated time between GIF frames [s]; a multiple of 0.01 s.
+        #[arg(long, default_value_t = 0.2)]
+        frame_period: f64,
+        /// Output file [default: episode.png, or episode.gif with --gif].
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
         #[command(flatten)]
         params: ParamsArgs,
     },
@@ -604,13 +615,34 @@ fn real_main() -> Result<std::process::ExitCode> {
                 write!(out, "{}", socialdrive_planner::eval::format_summary(&summary))?;
             }
         }
-        Command::Render { seed, times, columns, out, params } => {
+        Command::Render { seed, bag, times, columns, gif, frame_period, out, params } => {
             anyhow::ensure!(times.iter().all(|t| t.is_finite() && *t >= 0.0), "--times must be finite and >= 0");
             let config: SimConfig = params.load("/simulator")?;
-            let frames = run::capture_episode(config.clone(), seed, &times)?;
-            let options = render::RenderOptions { columns, ..Default::default() };
-            let pixmap = render::render_strip(&socialdrive_sim::layout::Layout::new(config.layout), &frames, &options)?;
-            render::save_png(&pixmap, &out)?;
+            let layout = socialdrive_sim::layout::Layout::new(config.layout.clone());
+            let out = out.unwrap_or_else(|| if gif { "episode.gif".into() } else { "episode.png".into() });
+            let frames = match (&bag, gif) {
+                (Some(bag), true) => animate::frames_from_bag(bag, frame_period)?,
+                (Some(bag), false) => {
+                    // The bag's frames nearest each time (every states message is a candidate).
+                    let all = animate::frames_from_bag(bag, 0.02)?;
+                    let mut wanted = times.clone();
+                    wanted.sort_by(f64::total_cmp);
+                    wanted.iter().filter_map(|&t| all.iter().find(|f| f.time + 1e-9 >= t).cloned()).collect::<Vec<_>>()
+                }
+                (None, true) => {
+                    let duration = config.max_episode_time;
+                    run::capture_episode(config.clone(), seed, &animate::frame_times(duration, frame_period)?)?
+                }
+                (None, false) => run::capture_episode(config.clone(), seed, &times)?,
+            };
+            if gif {
+                let options = animate::GifOptions { frame_period, ..Default::default() };
+                animate::save_gif(&layout, &frames, &options, &out)?;
+            } else {
+                let options = render::RenderOptions { columns, ..Default::default() };
+                let pixmap = render::render_strip(&layout, &frames, &options)?;
+                render::save_png(&pixmap, &out)?;
+            }
             tracing::info!(path = %out.display(), frames = frames.len(), "wrote");
         }
         Command::Params { params } => {

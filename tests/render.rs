@@ -286,3 +286,116 @@ fn renders_an_actual_episode() {
         save_png(&pic, sample).unwrap();
     }
 }
+
+// ---- Animations (`socialdrive render --gif`) ----
+
+use socialdrive::animate::{self, AnimateError, GifOptions};
+
+/// Decodes a GIF: (width, height, per frame (delay [cs], RGBA pixels)).
+fn decode_gif(bytes: &[u8]) -> (u16, u16, Vec<(u16, Vec<u8>)>) {
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options.read_info(bytes).expect("a GIF");
+    let (w, h) = (decoder.width(), decoder.height());
+    let mut frames = Vec::new();
+    while let Some(f) = decoder.read_next_frame().unwrap() {
+        assert_eq!((f.width, f.height, f.left, f.top), (w, h, 0, 0), "full frames");
+        frames.push((f.delay, f.buffer.to_vec()));
+    }
+    (w, h, frames)
+}
+
+fn close_to(pixels: &[u8], width: u16, (x, y): (f32, f32), want: Rgb) -> bool {
+    let i = 4 * (y as usize * width as usize + x as usize);
+    let got = &pixels[i..i + 3];
+    got.iter().zip([want.r, want.g, want.b]).all(|(&g, w)| (i16::from(g) - i16::from(w)).abs() <= 16)
+}
+
+#[test]
+fn a_gif_has_one_frame_per_period_in_real_time_and_shows_the_av() {
+    let config = SimConfig::default();
+    let times = animate::frame_times(4.0, 0.2).unwrap();
+    assert_eq!(times.len(), 21);
+    let frames = socialdrive::run::capture_episode(config.clone(), 0, &times).unwrap();
+    let options = GifOptions::default();
+    let bytes = animate::encode_gif(&Layout::new(config.layout), &frames, &options).unwrap();
+    let (w, h, decoded) = decode_gif(&bytes);
+    let strip = StripLayout::new(1, &options.render).unwrap();
+    assert_eq!((u32::from(w), u32::from(h)), (strip.width, strip.height));
+    assert_eq!(decoded.len(), frames.len());
+    assert!(decoded.iter().all(|(delay, _)| *delay == 20), "0.2 s a frame");
+    // The AV is where each frame says, in its colour (after colour quantisation).
+    for (frame, (_, pixels)) in frames.iter().zip(&decoded).step_by(5) {
+        let av = frame.vehicles.iter().find(|v| v.role == Role::Av).unwrap();
+        let (x, y) = strip.world_to_pixel(0, av.position).unwrap();
+        assert!(close_to(pixels, w, (x, y), palette::AV), "AV at t = {}", frame.time);
+    }
+    // The frames differ: the traffic moves.
+    assert_ne!(decoded[0].1, decoded[20].1);
+}
+
+#[test]
+fn a_bag_animates_the_episode_it_recorded() {
+    use socialdrive_planner::lockstep::AvPlanner;
+    use socialdrive_planner::rule_based::DEFAULT_CRUISE_BAND;
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let config = SimConfig { seed: 2, ..SimConfig::default() };
+    let mut planner = AvPlanner::rule(&config, DEFAULT_CRUISE_BAND);
+    let (reports, _) =
+        socialdrive::rollout::rollout(config.clone(), 1, &mut planner, None, &bag, Default::default()).unwrap();
+    let from_bag = animate::frames_from_bag(&bag, 0.4).unwrap();
+    // A frame every 0.4 s of the episode's states (the last states precede its end).
+    let duration = f64::from(reports[0].steps) * 0.2;
+    assert_eq!(from_bag.len(), (duration / 0.4 - 1e-9).ceil() as usize);
+    let times: Vec<f64> = from_bag.iter().map(|f| f.time).collect();
+    let simulated = socialdrive::run::capture_episode(config, 2, &times).unwrap();
+    for (b, s) in from_bag.iter().zip(&simulated) {
+        assert!((b.time - s.time).abs() < 1e-6, "{} vs {}", b.time, s.time);
+        assert_eq!(b.vehicles.len(), s.vehicles.len(), "t = {}", b.time);
+        for (vb, vs) in b.vehicles.iter().zip(&s.vehicles) {
+            assert_eq!((vb.id, vb.role, vb.style), (vs.id, vs.role, vs.style), "t = {}", b.time);
+            assert_eq!((vb.position, vb.heading), (vs.position, vs.heading));
+        }
+    }
+    let out = dir.path().join("episode.gif");
+    animate::save_gif(&Layout::new(LayoutConfig::default()), &from_bag, &GifOptions::default(), &out).unwrap();
+    assert_eq!(decode_gif(&std::fs::read(&out).unwrap()).2.len(), from_bag.len());
+}
+
+#[test]
+fn animation_input_errors_say_what_is_wrong() {
+    for period in [0.0, -0.2, 0.015, f64::NAN, 1e9] {
+        let err = animate::frame_times(10.0, period).unwrap_err();
+        assert!(matches!(err, AnimateError::InvalidOptions(_)), "{period}: {err}");
+        assert!(err.to_string().contains("frame period"), "{err}");
+    }
+    let err = animate::frame_times(1000.0, 0.02).unwrap_err();
+    assert!(err.to_string().contains("raise the frame period"), "{err}");
+    let missing = std::path::Path::new("/nonexistent/bag");
+    let err = animate::frames_from_bag(missing, 0.2).unwrap_err();
+    assert!(matches!(err, AnimateError::Bag { .. }) && err.to_string().contains("/nonexistent/bag"), "{err}");
+    let layout = layout();
+    assert!(matches!(
+        animate::encode_gif(&layout, &[], &GifOptions::default()),
+        Err(AnimateError::Render(RenderError::NoFrames))
+    ));
+    let slow = GifOptions { quantiser_speed: 0, ..GifOptions::default() };
+    assert!(matches!(animate::encode_gif(&layout, &[empty_frame(0.0)], &slow), Err(AnimateError::InvalidOptions(_))));
+    let dir = tempfile::tempdir().unwrap();
+    let nowhere = dir.path().join("no/such/dir/x.gif");
+    let err = animate::save_gif(&layout, &[empty_frame(0.0)], &GifOptions::default(), &nowhere).unwrap_err();
+    assert!(err.to_string().contains("no/such/dir/x.gif"), "{err}");
+}
+
+#[test]
+fn the_scene_markers_use_the_pictures_colours() {
+    use socialdrive_sim::markers;
+    let rgb = |c: socialdrive_msgs::std_msgs::ColorRGBA| {
+        Rgb::new((c.r * 255.0).round() as u8, (c.g * 255.0).round() as u8, (c.b * 255.0).round() as u8)
+    };
+    assert_eq!(rgb(markers::colours::AV), render::vehicle_colour(Role::Av, Style::Moderate));
+    for style in Style::ALL {
+        assert_eq!(rgb(markers::style_colour(style)), render::style_colour(style), "{style:?}");
+    }
+}

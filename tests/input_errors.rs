@@ -110,3 +110,23 @@ fn params_on_a_closed_pipe_ends_quietly() {
     use std::os::unix::process::ExitStatusExt;
     assert!(out.status.success() || out.status.signal() == Some(libc::SIGPIPE), "{:?}", out.status);
 }
+
+#[test]
+fn render_gif_inputs_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.gif");
+    let o = out.to_str().unwrap();
+    let refused = socialdrive(&["render", "--gif", "--frame-period", "0.015", "--out", o]);
+    assert_refused(&refused, &["frame period", "0.01 s"]);
+    let refused = socialdrive(&["render", "--gif", "--bag", "/nonexistent/bag", "--out", o]);
+    assert_refused(&refused, &["/nonexistent/bag"]);
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let refused = socialdrive(&["render", "--gif", "--bag", empty.to_str().unwrap(), "--out", o]);
+    assert_refused(&refused, &["empty"]);
+    assert!(!out.exists(), "nothing written on a refusal");
+    // And the real thing: a looping GIF.
+    let made = socialdrive(&["render", "--gif", "--seed", "1", "--frame-period", "1", "--out", o]);
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    assert_eq!(&std::fs::read(&out).unwrap()[..6], b"GIF89a");
+}

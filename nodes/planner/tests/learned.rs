@@ -146,3 +146,47 @@ fn the_pipeline_with_a_learned_av_is_deterministic_and_publishes_decisions() {
         .collect();
     assert!(actions.iter().all(|a| states.contains(&nanos_from_time(&a.header.stamp))), "stamped like the states");
 }
+
+#[test]
+fn the_pipeline_draws_the_attention_of_every_decision() {
+    use socialdrive_planner::lockstep::{PipelineOptions, run_pipeline_with};
+    use socialdrive_planner::markers::{NS_ATTENTION, NS_ATTENTION_LABELS};
+    let config = SimConfig { seed: 7, ..Default::default() };
+    let mut planner =
+        AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy(1, 9, PriorsKind::None), Default::default())));
+    let mut msgs = Vec::new();
+    run_pipeline_with(config, 1, &mut planner, None, PipelineOptions { markers: true }, |m| msgs.push(m)).unwrap();
+    let (mut drawn, mut total_lines) = (0, 0);
+    for (k, m) in msgs.iter().enumerate() {
+        let PipelineMessage::AttentionMarkers(a) = m else { continue };
+        drawn += 1;
+        // Right after the decision's action, with its stamp, over the states it was taken on.
+        let PipelineMessage::Action(action) = &msgs[k - 1] else { panic!("attention follows the action") };
+        assert_eq!(m.stamp_ns(), nanos_from_time(&action.header.stamp));
+        let states = msgs[..k]
+            .iter()
+            .rev()
+            .find_map(|m| if let PipelineMessage::VehicleStates(s) = m { Some(s) } else { None })
+            .unwrap();
+        let hvs = states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV).count();
+        let lines = a.markers.iter().filter(|l| l.ns == NS_ATTENTION).count();
+        assert!(lines <= hvs, "{lines} lines for {hvs} HVs");
+        total_lines += lines;
+        assert_eq!(a.markers.iter().filter(|l| l.ns == NS_ATTENTION_LABELS).count(), lines);
+        // Wider lines for larger weights (the label holds the weight).
+        let mut pairs: Vec<(f64, f64)> = a
+            .markers
+            .iter()
+            .filter(|l| l.ns == NS_ATTENTION)
+            .map(|l| {
+                let label = a.markers.iter().find(|t| t.ns == NS_ATTENTION_LABELS && t.id == l.id).unwrap();
+                (label.text.parse::<f64>().unwrap(), l.scale.x)
+            })
+            .collect();
+        pairs.sort_by(|x, y| x.1.total_cmp(&y.1));
+        assert!(pairs.windows(2).all(|w| w[0].0 <= w[1].0 + 0.005), "{pairs:?}");
+    }
+    let decisions = msgs.iter().filter(|m| matches!(m, PipelineMessage::Action(_))).count();
+    assert!(drawn > 0 && drawn == decisions, "{drawn} of {decisions} decisions drawn");
+    assert!(total_lines > drawn, "lines to the traffic: {total_lines} over {drawn} decisions");
+}

@@ -355,6 +355,18 @@ fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
         }
     }
     assert!(speeds[0] > 3.0 && speeds[n as usize - 1] == 0.0, "braking stops the AV: {speeds:?}");
+    // The scene decoded by Cyclone too: per sub-step a DELETEALL, a box and a label per vehicle,
+    // stamped like the states. The simulator waits only for the peer's state reader, so the
+    // (volatile) markers reader may match a few sub-steps late: the arrays it got are the last
+    // ones, in order.
+    let marker_counts: Vec<u64> = v["marker_counts"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    let marker_stamps: Vec<u64> = v["marker_stamps"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    let missed = (n as usize).checked_sub(marker_counts.len()).expect("no more arrays than sub-steps");
+    assert!(missed <= 10, "the peer decoded {} marker arrays of {n}: {line}", marker_counts.len());
+    assert_eq!(marker_stamps, stamps[missed..]);
+    for (m, c) in marker_counts.iter().zip(&counts[missed..]) {
+        assert_eq!(*m, 1 + 2 * c, "{line}");
+    }
 }
 
 /// `cargo test --release -p socialdrive_ros --test dds -- --ignored --nocapture bench`

@@ -1,8 +1,10 @@
 """A Cyclone DDS peer of the socialdrive simulator: it decodes rt/simulator/vehicle_states
 with types generated from the .msg files and answers every state with a full-braking
 ControlCommand on rt/planner/control stamped with the state's stamp (and its frame_id).
-Prints one JSON line: how many states it received, and per state the AV's speed, the vehicle
-count and the stamp [ns], and the distinct frame_ids it decoded.
+It also decodes rt/simulator/markers (visualization_msgs/MarkerArray). Prints one JSON line:
+how many states it received, and per state the AV's speed, the vehicle count and the stamp
+[ns], and the distinct frame_ids it decoded; per marker array, its marker count and the stamp
+of its first marker [ns].
 
 usage: cyclone_peer.py MSGS_ROOT N_STATES TIMEOUT_S BRAKE_MPS2
 """
@@ -30,6 +32,17 @@ def main():
     dp = DomainParticipant(0)
     reader = DataReader(dp, Topic(dp, "rt/simulator/vehicle_states", States, qos=qos), qos=qos)
     writer = DataWriter(dp, Topic(dp, "rt/planner/control", Command, qos=qos), qos=qos)
+    Markers = types["visualization_msgs/MarkerArray"]
+    scene = DataReader(dp, Topic(dp, "rt/simulator/markers", Markers, qos=qos), qos=qos)
+    marker_counts, marker_stamps = [], []
+
+    def take_markers():
+        for m in scene.take(N=16):
+            if isinstance(m, Markers):
+                marker_counts.append(len(m.markers))
+                first = m.markers[0].header.stamp if m.markers else None
+                marker_stamps.append(first.sec * 10**9 + first.nanosec if first else None)
+
     speeds, counts, stamps, frame_ids = [], [], [], []
     end = time.time() + timeout
     while len(speeds) < n and time.time() < end:
@@ -44,9 +57,16 @@ def main():
                 frame_ids.append(s.header.frame_id)
             writer.write(Command(header=Header(stamp=s.header.stamp, frame_id=s.header.frame_id),
                                  acceleration=-brake, steering=0.0))
+        take_markers()
         time.sleep(0.0005)
+    # The simulator publishes each sub-step's markers before it waits for that sub-step's
+    # command, so all of them are on their way once every state is answered.
+    drain = time.time() + 2.0
+    while len(marker_counts) < len(speeds) and time.time() < drain:
+        take_markers()
+        time.sleep(0.001)
     print(json.dumps({"received": len(speeds), "speeds": speeds, "counts": counts, "stamps": stamps,
-                      "frame_ids": frame_ids}))
+                      "frame_ids": frame_ids, "marker_counts": marker_counts, "marker_stamps": marker_stamps}))
 
 
 if __name__ == "__main__":

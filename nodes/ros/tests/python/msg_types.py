@@ -17,7 +17,9 @@ PRIMITIVES = {
     "int64": t.int64, "uint64": t.uint64, "float32": t.float32, "float64": t.float64,
     "string": str,
 }
-FIELD = re.compile(r"^([A-Za-z0-9_/]+)(\[(\d*)\])?\s+([a-z][a-z0-9_]*)\s*$")
+# `type name`, optionally followed by a default value (upstream's `float64 w 1`), which is
+# not on the wire.
+FIELD = re.compile(r"^([A-Za-z0-9_/]+)(\[(\d*)\])?\s+([a-z][a-z0-9_]*)(\s+[^=\s]+)?\s*$")
 
 
 def parse(path):
@@ -27,7 +29,7 @@ def parse(path):
         if not line:
             continue
         m = FIELD.match(line)
-        if not m:  # constants (`uint8 X=1`) and defaults are not wire fields
+        if not m:  # constants (`uint8 X=1`) are not wire fields
             if "=" in line:
                 continue
             raise ValueError(f"{path}: cannot parse `{line}`")

@@ -54,6 +54,9 @@ pub fn bench_dds(config: &DdsBenchConfig) -> anyhow::Result<DdsBenchReport> {
             p("node.episodes", "0".into()),
             p("node.real_time_factor", "0".into()),
             p("node.synchronous", "true".into()),
+            // The round trip is timed from after the states are sent: the scene markers,
+            // published in between, would hide part of it.
+            p("node.publish_markers", "false".into()),
         ],
         ..Default::default()
     };

@@ -21,9 +21,21 @@ pub const RECORDED_TOPICS: &[&str] = &[
     "/simulator/ground_truth",
     "/planner/control",
     "/planner/action",
-    "/simulator/markers",
-    "/simulator/map_markers",
 ];
+
+/// The scene topics a launch records when its simulator publishes them (`node.publish_markers`).
+pub const SCENE_TOPICS: &[&str] = &["/simulator/markers", "/simulator/map_markers"];
+
+/// The node settings the launch's nodes will load from `args` (their params files and `-p`
+/// overrides) under the node name `fqn`: the recorder waits only for topics that will appear.
+fn node_config<C>(args: &RosArgs, fqn: &str) -> anyhow::Result<C>
+where
+    C: serde::de::DeserializeOwned + Default + socialdrive_params::Validate,
+{
+    let (params, _): (socialdrive_ros::params::NodeParams<C>, socialdrive_sim::SimConfig) =
+        socialdrive_ros::params::load_node_params(&args.params_files, &args.param_overrides, fqn)?;
+    Ok(params.node)
+}
 
 /// How long the recorder keeps listening after the simulator finished, so that the last
 /// messages in flight reach the bag.
@@ -88,7 +100,12 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
     planner_args.param_overrides.push(("node.policy".into(), options.policy.clone()));
     planner_args.param_overrides.extend(options.planner_overrides.iter().cloned());
     let mut topics: Vec<String> = RECORDED_TOPICS.iter().map(|t| t.to_string()).collect();
-    if options.policy != "rule" {
+    let sim_node: socialdrive_ros::sim_node::SimNodeConfig = node_config(&sim_args, "/simulator")?;
+    if sim_node.publish_markers {
+        topics.extend(SCENE_TOPICS.iter().map(|t| t.to_string()));
+    }
+    let planner_node: socialdrive_ros::planner_node::PlannerNodeConfig = node_config(&planner_args, "/planner")?;
+    if options.policy != "rule" && planner_node.publish_attention_markers {
         topics.push("/planner/attention_markers".into());
     }
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;

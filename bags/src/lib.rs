@@ -11,11 +11,15 @@
 //! - [`BagWriter`] writes; [`BagReader`] reads a directory bag or a bare `.mcap`;
 //! - reading is linear and damage-tolerant: every intact message comes out, then an error
 //!   naming the file and byte offset; [`recover`] writes those messages to a clean bag;
+//! - [`Provenance`] is what produced a bag, in its `custom_data` (`metadata.yaml` and an MCAP
+//!   Metadata record); [`diff_bags`] compares two bags topic by topic, field by field;
 //! - [`QosProfile`] is a topic's `offered_qos_profiles` entry as `metadata.yaml` and the MCAP
 //!   channel hold it.
 
+pub mod diff;
 mod error;
 mod metadata;
+mod provenance;
 mod qos;
 mod reader;
 mod records;
@@ -23,11 +27,13 @@ mod recover;
 mod walk;
 mod writer;
 
+pub use diff::{BagDiff, DiffOptions, Tolerances, diff_bags};
 pub use error::BagError;
+pub use provenance::{KEY_PREFIX, Provenance, ProvenanceError};
 pub use qos::{Durability, History, Liveliness, QosDuration, QosProfile, Reliability};
 pub use reader::{BagInfo, BagReader, RawMessage, TopicInfo};
 pub use recover::{RecoverReport, recover};
 pub use writer::{
-    BagSummary, BagWriter, Compression, LIBRARY, MESSAGE_ENCODING, PROFILE, QOS_METADATA_KEY, SCHEMA_ENCODING,
-    WriterOptions,
+    BagSummary, BagWriter, CUSTOM_DATA_RECORD, Compression, LIBRARY, MESSAGE_ENCODING, PROFILE, QOS_METADATA_KEY,
+    SCHEMA_ENCODING, WriterOptions,
 };

@@ -10,8 +10,8 @@ use socialdrive_msgs::{RosMessage, from_cdr};
 use crate::error::BagError;
 use crate::metadata::MetadataFile;
 use crate::qos::QosProfile;
-use crate::walk::{ChannelInfo, Walker, read_summary};
-use crate::writer::QOS_METADATA_KEY;
+use crate::walk::{ChannelInfo, Walker, read_metadata_records, read_summary};
+use crate::writer::{CUSTOM_DATA_RECORD, QOS_METADATA_KEY};
 
 /// One topic of a bag.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -69,6 +69,9 @@ pub struct BagInfo {
     pub message_count: u64,
     /// Per topic.
     pub topics: Vec<TopicInfo>,
+    /// rosbag2's `custom_data` (for this suite's bags, what produced them: see
+    /// [`crate::Provenance`]).
+    pub custom_data: BTreeMap<String, String>,
 }
 
 impl BagInfo {
@@ -90,6 +93,7 @@ pub struct BagReader {
     start_time_ns: u64,
     end_time_ns: u64,
     message_count: u64,
+    custom_data: BTreeMap<String, String>,
 }
 
 impl BagReader {
@@ -173,15 +177,28 @@ impl BagReader {
             }
         }
         let mut ros_distro = String::new();
+        let mut custom_data = BTreeMap::new();
         if let Some(meta) = &metadata {
             let info = &meta.rosbag2_bagfile_information;
             ros_distro = info.ros_distro.clone();
+            custom_data = info.custom_data.clone();
             for t in &info.topics_with_message_count {
                 if let Some(topic) = topics.get_mut(&t.topic_metadata.name)
                     && topic.qos.is_empty()
                     && let Ok(q) = t.topic_metadata.offered_qos_profiles.profiles()
                 {
                     topic.qos = q;
+                }
+            }
+        }
+        if custom_data.is_empty() {
+            // A bare `.mcap`, or a directory without (or with an older) metadata.yaml: the
+            // copy the writer put at the start of the file.
+            for file in &files {
+                for record in read_metadata_records(file)? {
+                    if record.name == CUSTOM_DATA_RECORD {
+                        custom_data.extend(record.metadata);
+                    }
                 }
             }
         }
@@ -198,7 +215,14 @@ impl BagReader {
             start_time_ns: start,
             end_time_ns: end,
             message_count: total,
+            custom_data,
         })
+    }
+
+    /// rosbag2's `custom_data`: from `metadata.yaml`, else from the MCAP Metadata record
+    /// [`CUSTOM_DATA_RECORD`] (empty when the bag has neither).
+    pub fn custom_data(&self) -> &BTreeMap<String, String> {
+        &self.custom_data
     }
 
     /// The path opened.
@@ -271,6 +295,7 @@ impl BagReader {
             end_time_ns: self.end_time_ns,
             message_count: self.message_count,
             topics: self.topics.clone(),
+            custom_data: self.custom_data.clone(),
         }
     }
 }
@@ -454,7 +479,23 @@ impl fmt::Display for BagInfo {
             writeln!(f)?;
         }
         writeln!(f, "{:<W$}0", "Services:")?;
-        writeln!(f, "Service information: ")
+        writeln!(f, "Service information: ")?;
+        // Not in `ros2 bag info`'s output: what the bag's custom_data says (for this suite's
+        // bags, how to remake them); multi-line values (the parameters) indented below the key.
+        if !self.custom_data.is_empty() {
+            writeln!(f, "Custom data:")?;
+            for (k, v) in &self.custom_data {
+                if v.contains('\n') {
+                    writeln!(f, "  {k}:")?;
+                    for line in v.lines() {
+                        writeln!(f, "    {line}")?;
+                    }
+                } else {
+                    writeln!(f, "  {k}: {v}")?;
+                }
+            }
+        }
+        Ok(())
     }
 }
 

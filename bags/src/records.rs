@@ -17,6 +17,7 @@ pub mod op {
     pub const MESSAGE: u8 = 0x05;
     pub const CHUNK: u8 = 0x06;
     pub const STATISTICS: u8 = 0x0B;
+    pub const METADATA: u8 = 0x0C;
     pub const DATA_END: u8 = 0x0F;
 }
 
@@ -202,6 +203,18 @@ pub fn parse_message(body: &[u8]) -> Parse<Message<'_>> {
         publish_time: c.u64("message publish time")?,
         data: c.rest(),
     })
+}
+
+/// Metadata record: a named string map.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Metadata {
+    pub name: String,
+    pub metadata: BTreeMap<String, String>,
+}
+
+pub fn parse_metadata(body: &[u8]) -> Parse<Metadata> {
+    let mut c = Cursor::new(body);
+    Ok(Metadata { name: c.string("metadata name")?, metadata: c.string_map("metadata map")? })
 }
 
 /// Chunk record (records still compressed).

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use crate::error::BagError;
 use crate::qos::QosProfile;
 use crate::reader::BagReader;
-use crate::walk::Walker;
-use crate::writer::{BagSummary, BagWriter, QOS_METADATA_KEY, WriterOptions};
+use crate::walk::{Walker, read_metadata_records};
+use crate::writer::{BagSummary, BagWriter, CUSTOM_DATA_RECORD, QOS_METADATA_KEY, WriterOptions};
 
 /// What [`recover`] did.
 #[derive(Debug)]
@@ -24,7 +24,16 @@ pub struct RecoverReport {
 /// original log and publish times, to a new bag at `out_dir`.
 pub fn recover(damaged: &Path, out_dir: &Path) -> Result<RecoverReport, BagError> {
     let files = source_files(damaged)?;
-    let mut writer = BagWriter::create(out_dir, WriterOptions::default())?;
+    // What produced the bag goes along: the copy at the start of each file survives a cut.
+    let mut custom_data = std::collections::BTreeMap::new();
+    for file in &files {
+        for record in read_metadata_records(file).unwrap_or_default() {
+            if record.name == CUSTOM_DATA_RECORD {
+                custom_data.extend(record.metadata);
+            }
+        }
+    }
+    let mut writer = BagWriter::create(out_dir, WriterOptions { custom_data, ..WriterOptions::default() })?;
     let mut damage = Vec::new();
     let mut recovered = 0u64;
     // Messages are copied file by file in file order (each chunk sorted); a multi-file bag is

@@ -575,3 +575,51 @@ pub fn read_summary(path: &Path) -> Option<FileSummary> {
     }
     Some(FileSummary { channels, stats: stats? })
 }
+
+/// The Metadata records of one MCAP file, in file order: a walk over the top-level records
+/// that skips every other record's body (chunks are not read). Stops quietly at the footer, at
+/// a record it cannot frame (a cut or damaged file: what was found before it is returned) or at
+/// a malformed Metadata record.
+pub fn read_metadata_records(path: &Path) -> Result<Vec<records::Metadata>, BagError> {
+    let file = File::open(path).map_err(|e| BagError::io(path, "opening the MCAP file", e))?;
+    let len = file.metadata().map_err(|e| BagError::io(path, "reading the MCAP file's size", e))?.len();
+    let mut r = BufReader::new(file);
+    let mut magic = [0u8; 8];
+    if r.read_exact(&mut magic).is_err() || magic != MAGIC {
+        return Err(BagError::Damaged {
+            path: path.to_path_buf(),
+            offset: 0,
+            reason: "not an MCAP file (no magic)".into(),
+        });
+    }
+    let mut pos = MAGIC.len() as u64;
+    let mut out = Vec::new();
+    while pos + 9 <= len {
+        let mut head = [0u8; 9];
+        if r.read_exact(&mut head).is_err() {
+            break;
+        }
+        let opcode = head[0];
+        let body_len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
+        if opcode == op::FOOTER || body_len > len - pos - 9 {
+            break;
+        }
+        if opcode == op::METADATA {
+            let mut body = vec![0u8; body_len as usize];
+            if r.read_exact(&mut body).is_err() {
+                break;
+            }
+            match records::parse_metadata(&body) {
+                Ok(m) => out.push(m),
+                Err(e) => {
+                    tracing::warn!(file = %path.display(), offset = pos, error = %e.what, "unreadable Metadata record");
+                    break;
+                }
+            }
+        } else if r.seek_relative(body_len as i64).is_err() {
+            break;
+        }
+        pos += 9 + body_len;
+    }
+    Ok(out)
+}

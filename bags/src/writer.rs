@@ -22,6 +22,9 @@ pub const SCHEMA_ENCODING: &str = "ros2msg";
 pub const MESSAGE_ENCODING: &str = "cdr";
 /// Channel metadata key holding the offered QoS profiles (YAML).
 pub const QOS_METADATA_KEY: &str = "offered_qos_profiles";
+/// Name of the MCAP Metadata record that mirrors `metadata.yaml`'s `custom_data` (written at
+/// the start of the file, so that a bag cut short still says what made it).
+pub const CUSTOM_DATA_RECORD: &str = "rosbag2.custom_data";
 /// The MCAP header's library string.
 pub const LIBRARY: &str = concat!("socialdrive_bags ", env!("CARGO_PKG_VERSION"), " (mcap-rs 0.26)");
 
@@ -43,11 +46,15 @@ pub struct WriterOptions {
     /// Target uncompressed chunk size [bytes] (default 1 MiB); a chunk is closed once it is
     /// this large, or on [`BagWriter::flush`].
     pub chunk_size: u64,
+    /// rosbag2's `custom_data` (free key → value strings, e.g. what produced the bag: see
+    /// [`crate::Provenance`]): written to `metadata.yaml` and, as the MCAP Metadata record
+    /// [`CUSTOM_DATA_RECORD`], at the start of the file (default: none).
+    pub custom_data: BTreeMap<String, String>,
 }
 
 impl Default for WriterOptions {
     fn default() -> Self {
-        Self { compression: Compression::Zstd, chunk_size: 1024 * 1024 }
+        Self { compression: Compression::Zstd, chunk_size: 1024 * 1024, custom_data: BTreeMap::new() }
     }
 }
 
@@ -96,6 +103,7 @@ pub struct BagWriter {
     start_time_ns: u64,
     end_time_ns: u64,
     last_log_time_ns: u64,
+    custom_data: BTreeMap<String, String>,
 }
 
 impl BagWriter {
@@ -131,7 +139,7 @@ impl BagWriter {
             Compression::None => None,
             Compression::Zstd => Some(mcap::Compression::Zstd),
         };
-        let mcap = mcap::WriteOptions::new()
+        let mut mcap = mcap::WriteOptions::new()
             .profile(PROFILE)
             .library(LIBRARY)
             .compression(compression)
@@ -139,7 +147,12 @@ impl BagWriter {
             .compression_threads(0)
             .create(BufWriter::new(file))
             .map_err(|source| BagError::McapWrite { path: mcap_path.clone(), source })?;
-        tracing::debug!(bag = %dir.display(), file = %file_name, ?options, "bag created");
+        if !options.custom_data.is_empty() {
+            let record =
+                mcap::records::Metadata { name: CUSTOM_DATA_RECORD.into(), metadata: options.custom_data.clone() };
+            mcap.write_metadata(&record).map_err(|source| BagError::McapWrite { path: mcap_path.clone(), source })?;
+        }
+        tracing::debug!(bag = %dir.display(), file = %file_name, keys = options.custom_data.len(), "bag created");
         Ok(BagWriter {
             dir,
             file_name,
@@ -151,6 +164,7 @@ impl BagWriter {
             start_time_ns: u64::MAX,
             end_time_ns: 0,
             last_log_time_ns: 0,
+            custom_data: options.custom_data,
         })
     }
 
@@ -391,7 +405,7 @@ impl BagWriter {
                     duration: Nanoseconds { nanoseconds: summary.duration_ns() },
                     message_count: summary.message_count,
                 }],
-                custom_data: BTreeMap::new(),
+                custom_data: self.custom_data.clone(),
                 ros_distro: "jazzy".into(),
             },
         }

@@ -128,3 +128,19 @@ fn a_bag_written_by_rosbags_is_read_with_values_and_info() {
     assert!(text.contains("Messages:          8"), "{text}");
     assert!(text.contains("Count: 5"), "{text}");
 }
+
+#[test]
+fn rosbags_and_mcap_read_the_custom_data() {
+    require_modules(&["rosbags", "mcap"]);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("with_custom_data");
+    let data = std::collections::BTreeMap::from([
+        ("socialdrive.seed".to_string(), "7".to_string()),
+        ("socialdrive.params".to_string(), "/**:\n  ros__parameters:\n    seed: 7\n".to_string()),
+    ]);
+    write_sample_with(&dir, 3, socialdrive_bags::WriterOptions { custom_data: data.clone(), ..Default::default() });
+    let out = run_script("read_custom_data.py", &[&dir]);
+    let want = serde_json::to_value(&data).unwrap();
+    assert_eq!(out["rosbags"], want, "metadata.yaml's custom_data as rosbags reads it");
+    assert_eq!(out["mcap"][socialdrive_bags::CUSTOM_DATA_RECORD], want, "the MCAP Metadata record");
+}

@@ -63,7 +63,21 @@ pub type Expected = Vec<(String, u64, Vec<u8>)>;
 /// `flush_every` rounds (0: never) and returns, besides the messages, the file length after
 /// each flush with the number of messages written by then.
 pub fn write_sample(dir: &Path, n: u32, compression: Compression, flush_every: u32) -> (Expected, Vec<(u64, usize)>) {
-    let mut w = BagWriter::create(dir, WriterOptions { compression, chunk_size: 1024 * 1024 }).unwrap();
+    write_sample_flushing(dir, n, WriterOptions { compression, ..Default::default() }, flush_every)
+}
+
+/// [`write_sample`] with writer options of the caller's (no flushes).
+pub fn write_sample_with(dir: &Path, n: u32, options: WriterOptions) -> Expected {
+    write_sample_flushing(dir, n, options, 0).0
+}
+
+fn write_sample_flushing(
+    dir: &Path,
+    n: u32,
+    options: WriterOptions,
+    flush_every: u32,
+) -> (Expected, Vec<(u64, usize)>) {
+    let mut w = BagWriter::create(dir, options).unwrap();
     w.add_topic::<ControlCommand>(CONTROL, &QosProfile::reliable(10)).unwrap();
     w.add_topic::<VehicleStateArray>(STATES, &QosProfile::reliable(5)).unwrap();
     w.add_topic::<HighLevelAction>(ACTION, &QosProfile::transient_local(1)).unwrap();

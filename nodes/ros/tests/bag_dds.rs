@@ -364,7 +364,7 @@ fn a_truncated_bag_plays_its_intact_messages_then_reports_the_damage() {
     init_logs();
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("bag");
-    let options = WriterOptions { compression: Compression::None, chunk_size: 4096 };
+    let options = WriterOptions { compression: Compression::None, chunk_size: 4096, ..Default::default() };
     let mut w = BagWriter::create(&bag, options).unwrap();
     w.add_topic::<ControlCommand>(CONTROL, &QosProfile::reliable(10)).unwrap();
     let sent: Vec<ControlCommand> = (0..300).map(control).collect();

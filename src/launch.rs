@@ -73,6 +73,40 @@ pub fn default_bag_dir() -> PathBuf {
     PathBuf::from(format!("bags/runs/launch_{secs}"))
 }
 
+/// What a launch's recording was made with: the simulator's effective parameters (its params
+/// files and `-p` overrides, the seed included), the episodes, the policy and its action
+/// selection (`node.action_selection` / `node.seed` among the planner's `-p` overrides), the DPL
+/// weights.
+fn launch_provenance(
+    options: &LaunchOptions,
+    sim_args: &RosArgs,
+    planner_args: &RosArgs,
+) -> anyhow::Result<socialdrive_bags::Provenance> {
+    let config: socialdrive_sim::SimConfig =
+        socialdrive_params::load(&sim_args.params_files, &sim_args.param_overrides, "/simulator")
+            .map(|p: socialdrive_ros::params::ScenarioParams| p.0)?;
+    let spec = crate::policy_spec::PolicySpec::load(&options.policy, &config)?;
+    let mut learned = socialdrive_planner::LearnedConfig::default();
+    for (k, v) in &planner_args.param_overrides {
+        match k.as_str() {
+            "node.action_selection" => learned.action_selection = crate::provenance::parse_action_selection(v)?,
+            "node.seed" => {
+                learned.seed = v.parse().with_context(|| format!("-p node.seed:={v}: not an unsigned integer"))?
+            }
+            _ => {}
+        }
+    }
+    crate::provenance::scenario_provenance(
+        "launch",
+        &config,
+        options.episodes,
+        &options.policy,
+        &spec,
+        &learned,
+        options.dpl_weights.as_deref(),
+    )
+}
+
 /// Runs the nodes (and the recorder); returns the simulator's report and the bag's summary.
 pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
     let mut sim_args = options.ros.clone();
@@ -119,10 +153,15 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<LaunchReport> {
             if let Some(parent) = dir.parent() {
                 std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
             }
+            let provenance = launch_provenance(options, &sim_args, &planner_args)?;
             let config = RecordConfig {
                 output: dir.clone(),
                 topics: topics.clone(),
                 subscribed_topics: Some(subscribed.clone()),
+                writer: socialdrive_bags::WriterOptions {
+                    custom_data: provenance.to_custom_data(),
+                    ..Default::default()
+                },
                 ..Default::default()
             };
             let stop = recorder_stop.clone();

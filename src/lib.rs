@@ -5,6 +5,8 @@ pub mod eval;
 pub mod launch;
 pub mod params_args;
 pub mod policy_spec;
+pub mod provenance;
+pub mod regress;
 pub mod render;
 pub mod rollout;
 pub mod run;

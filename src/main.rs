@@ -248,6 +248,35 @@ enum Command {
         #[command(subcommand)]
         what: PolicyCommand,
     },
+    /// Remake each golden bag's scenario from what the bag says made it (seed, parameters,
+    /// policy), run it with the given planner and compare with the bag topic by topic and
+    /// episode by episode; exits 1 on a regression.
+    Regress {
+        /// Golden bag directories (written by `rollout` or `launch`).
+        #[arg(required = true)]
+        golden: Vec<std::path::PathBuf>,
+        /// `rule`, `advisor` or learned policy weights (default: the policy each bag names).
+        #[arg(long)]
+        policy: Option<String>,
+        /// DPL weights for a policy with latent priors (default: those each bag names).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
+        /// Tolerance of numeric fields, in the field's unit: `ABS` for every field or
+        /// `FIELD=ABS` (field name `x`, path `vehicles[].x`, or `TOPIC:PATH`); repeatable;
+        /// default exact.
+        #[arg(long, value_name = "[FIELD=]ABS")]
+        tolerance: Vec<String>,
+        /// Print one JSON object instead of the tables.
+        #[arg(long)]
+        json: bool,
+        /// Also write the results as JUnit XML to FILE.
+        #[arg(long, value_name = "FILE")]
+        junit: Option<std::path::PathBuf>,
+        /// Re-record the golden bags with the given planner (after an intended change), printing
+        /// what changed; exits 0.
+        #[arg(long)]
+        update: bool,
+    },
     /// Inspect and repair bags (rosbag2 MCAP).
     Bag {
         #[command(subcommand)]
@@ -311,6 +340,30 @@ enum BagCommand {
     Info {
         /// A bag directory (with metadata.yaml) or a bare .mcap file.
         bag: std::path::PathBuf,
+    },
+    /// Compare two bags topic by topic: counts, the first differing message (stamp, field,
+    /// both values) and the largest deviation per numeric field; exits 1 when they differ.
+    Diff {
+        /// The first bag (directory or .mcap).
+        a: std::path::PathBuf,
+        /// The second bag.
+        b: std::path::PathBuf,
+        /// Only these topics (comma-separated; default: every topic of either bag).
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+        /// Tolerance of numeric fields: `ABS` or `FIELD=ABS` (repeatable; default exact).
+        #[arg(long, value_name = "[FIELD=]ABS")]
+        tolerance: Vec<String>,
+        /// Drop a message equal to the one before it on its topic (synchronous-mode
+        /// recordings re-publish while waiting).
+        #[arg(long)]
+        drop_repeats: bool,
+        /// Compare log times too (field `<log_time>`, ns).
+        #[arg(long)]
+        log_times: bool,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
     },
     /// Write a clean bag holding every intact message of a damaged one (cut or corrupted).
     Recover {
@@ -633,12 +686,25 @@ fn real_main() -> Result<std::process::ExitCode> {
                 seed: sample_seed,
                 ..Default::default()
             };
-            let mut planner = spec.planner(&config, learned)?;
+            let mut planner = spec.planner(&config, learned.clone())?;
             let compression = match compression {
                 CompressionArg::Zstd => socialdrive_bags::Compression::Zstd,
                 CompressionArg::None => socialdrive_bags::Compression::None,
             };
-            let options = socialdrive_bags::WriterOptions { compression, ..Default::default() };
+            let provenance = socialdrive::provenance::scenario_provenance(
+                "rollout",
+                &config,
+                episodes,
+                &policy,
+                &spec,
+                &learned,
+                spec.dpl_weights_path(dpl_weights.as_deref()).as_deref(),
+            )?;
+            let options = socialdrive_bags::WriterOptions {
+                compression,
+                custom_data: provenance.to_custom_data(),
+                ..Default::default()
+            };
             let (reports, bag) =
                 socialdrive::rollout::rollout(config, episodes, &mut planner, dpl.as_ref(), &out, options)?;
             for r in &reports {
@@ -840,6 +906,65 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;
             print!("{}", reader.info());
+        }
+        Command::Bag { what: BagCommand::Diff { a, b, topics, tolerance, drop_repeats, log_times, json } } => {
+            let tolerances = socialdrive_bags::Tolerances::parse(&tolerance).map_err(anyhow::Error::msg)?;
+            let ra = socialdrive_bags::BagReader::open(&a)?;
+            let rb = socialdrive_bags::BagReader::open(&b)?;
+            let options = socialdrive_bags::DiffOptions {
+                topics: (!topics.is_empty()).then_some(topics),
+                tolerances,
+                drop_repeats,
+                log_times,
+            };
+            let diff = socialdrive_bags::diff_bags(&ra, &rb, &options)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&diff)?);
+            } else {
+                print!("{diff}");
+            }
+            if !diff.same() {
+                return Ok(std::process::ExitCode::from(1));
+            }
+        }
+        Command::Regress { golden, policy, dpl_weights, tolerance, json, junit, update } => {
+            let tolerances = socialdrive_bags::Tolerances::parse(&tolerance).map_err(anyhow::Error::msg)?;
+            let options = socialdrive::regress::RegressOptions { policy, dpl_weights, tolerances };
+            let bar = indicatif::ProgressBar::new(golden.len() as u64);
+            let mut reports = Vec::new();
+            for g in &golden {
+                let report = if update {
+                    socialdrive::regress::update(g, &options)?
+                } else {
+                    socialdrive::regress::regress(g, &options)?
+                };
+                bar.inc(1);
+                reports.push(report);
+            }
+            bar.finish_and_clear();
+            let passed = reports.iter().all(socialdrive::regress::GoldenReport::passed);
+            if json {
+                let doc = serde_json::json!({
+                    "passed": passed,
+                    "bags": reports.iter().map(|r| serde_json::json!({"passed": r.passed(), "report": r})).collect::<Vec<_>>(),
+                });
+                println!("{}", serde_json::to_string_pretty(&doc)?);
+            } else {
+                for r in &reports {
+                    print!("{}", socialdrive::regress::format_report(r));
+                }
+            }
+            if let Some(file) = &junit {
+                std::fs::write(file, socialdrive::regress::junit(&reports)?)
+                    .with_context(|| format!("--junit: writing {}", file.display()))?;
+            }
+            if update {
+                for r in &reports {
+                    tracing::info!(bag = %r.bag.display(), changed = !r.passed(), "re-recorded");
+                }
+            } else if !passed {
+                return Ok(std::process::ExitCode::from(1));
+            }
         }
         Command::Bag { what: BagCommand::Recover { damaged, out } } => {
             let report = socialdrive_bags::recover(&damaged, &out)?;

@@ -1,5 +1,6 @@
-//! Bag regression: the golden bags under `bags/golden/` against a fresh simulation, against a
-//! replay over DDS, and a DDS launch's recording against the in-process pipeline.
+//! Bag regression: the golden bags under `bags/golden/` against their remake by `regress` and a
+//! fresh simulation, against a replay over DDS, and a DDS launch's recording against the
+//! in-process pipeline.
 
 use socialdrive_bags::BagReader;
 use socialdrive_msgs::RosMessage;
@@ -61,6 +62,22 @@ fn assert_same<M: PartialEq + std::fmt::Debug>(what: &str, got: &[M], want: &[M]
     if let Some(k) = got.iter().zip(want).position(|(a, b)| a != b) {
         panic!("{what}: message {k} differs:\n got  {:?}\n want {:?}", got[k], want[k]);
     }
+}
+
+/// What a user's CI runs: `socialdrive regress bags/golden/seed0`, the bag remade from its own
+/// metadata and compared topic by topic, field by field, exactly.
+#[test]
+fn golden_bag_passes_regress() {
+    let report =
+        socialdrive::regress::regress(&golden("seed0"), &socialdrive::regress::RegressOptions::default()).unwrap();
+    assert!(report.passed(), "{}", socialdrive::regress::format_report(&report));
+    assert_eq!(report.diff.topics.len(), 7, "every topic of a recording");
+    assert!(report.diff.topics.iter().all(|t| t.count_a > 0 && t.count_a == t.count_b));
+    assert_eq!((report.command.as_str(), report.seed, report.episodes), ("rollout", 0, 1));
+    let ends = &report.outcomes_golden;
+    assert_eq!(ends.len(), 1);
+    assert!(ends[0].arrived && !ends[0].collided && ends[0].steps == 64, "{ends:?}");
+    assert!((ends[0].duration_s - 12.8).abs() < 1e-9);
 }
 
 #[test]
@@ -145,4 +162,8 @@ fn a_dds_launch_recording_equals_the_in_process_pipeline() {
         let expected = socialdrive_ros::recorder::qos_map::socialdrive_bag_qos(&t.name, &t.type_name).unwrap();
         assert_eq!(t.qos, vec![expected], "{}", t.name);
     }
+    // The recording says how to remake it, and `regress` remakes it in-process, exactly.
+    let report = socialdrive::regress::regress(&bag_dir, &socialdrive::regress::RegressOptions::default()).unwrap();
+    assert_eq!((report.command.as_str(), report.seed, report.episodes), ("launch", 3, 2));
+    assert!(report.passed(), "{}", socialdrive::regress::format_report(&report));
 }

@@ -29,8 +29,17 @@ pub struct DatasetWriter {
 
 impl DatasetWriter {
     pub fn create(dir: &Path, cfg: &DataConfig) -> anyhow::Result<Self> {
-        let mut bag = BagWriter::create(dir, WriterOptions::default())
-            .with_context(|| format!("creating bag {}", dir.display()))?;
+        // What made the data set, in the bag itself (`socialdrive_bags::Provenance`).
+        let provenance = socialdrive_bags::Provenance {
+            version: env!("CARGO_PKG_VERSION").to_owned(),
+            command: "dpl data".to_owned(),
+            seed: cfg.seed,
+            episodes: cfg.episodes,
+            params: serde_norway::to_string(cfg).context("rendering the data config")?,
+            ..Default::default()
+        };
+        let options = WriterOptions { custom_data: provenance.to_custom_data(), ..Default::default() };
+        let mut bag = BagWriter::create(dir, options).with_context(|| format!("creating bag {}", dir.display()))?;
         bag.add_topic::<HvTrajectoryArray>(TRAJECTORIES_TOPIC, &QosProfile::reliable(10))?;
         bag.add_topic::<GroundTruthArray>(GROUND_TRUTH_TOPIC, &QosProfile::reliable(10))?;
         let text = serde_json::to_string_pretty(cfg)?;

@@ -35,7 +35,9 @@ impl DatasetWriter {
             command: "dpl data".to_owned(),
             seed: cfg.seed,
             episodes: cfg.episodes,
-            params: serde_norway::to_string(cfg).context("rendering the data config")?,
+            // As a params file: the `data.*` section of config/dpl.yaml.
+            params: socialdrive_params::to_params_yaml(&std::collections::BTreeMap::from([("data", cfg)]))
+                .map_err(|e| anyhow::anyhow!("rendering the data config: {e}"))?,
             ..Default::default()
         };
         let options = WriterOptions { custom_data: provenance.to_custom_data(), ..Default::default() };
@@ -116,5 +118,10 @@ mod tests {
         assert_eq!(read[3].trajectories, written[3].trajectories);
         assert_eq!(read[3].ground_truth, written[3].ground_truth);
         assert_eq!(read_dataset_config(&bag_dir).unwrap(), cfg);
+        // The bag itself says what made it.
+        let p =
+            socialdrive_bags::Provenance::from_custom_data(BagReader::open(&bag_dir).unwrap().custom_data()).unwrap();
+        assert_eq!((p.command.as_str(), p.seed, p.episodes, p.policy), ("dpl data", 1, 2, None));
+        assert!(p.params.contains("episode_time: 4.0"), "{}", p.params);
     }
 }

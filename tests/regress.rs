@@ -213,3 +213,58 @@ fn bad_inputs_are_refused_by_name() {
     std::fs::write(&meta, text).unwrap();
     refused(socialdrive(&["regress", bad.to_str().unwrap()]), &["reward.phi", "socialdrive.params"]);
 }
+
+#[test]
+fn a_learned_policy_bag_is_remade_with_its_weights_and_replaced_weights_are_caught() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dpl = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/dpl/dpl.safetensors");
+    let weights = tmp.path().join("mine.safetensors");
+    let init = |seed: &str, out: &Path| {
+        let o = socialdrive(&[
+            "policy",
+            "init",
+            "--seed",
+            seed,
+            "--dpl-weights",
+            dpl.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    init("0", &weights);
+    let bag = tmp.path().join("learned");
+    let o = socialdrive(&[
+        "rollout",
+        "--policy",
+        weights.to_str().unwrap(),
+        "--dpl-weights",
+        dpl.to_str().unwrap(),
+        "-o",
+        bag.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p = Provenance::from_custom_data(BagReader::open(&bag).unwrap().custom_data()).unwrap();
+    assert_eq!(p.policy_sha256.as_deref().map(str::len), Some(64));
+    assert_eq!(p.dpl_sha256.as_deref().map(str::len), Some(64));
+    assert_eq!((p.policy_version, p.action_selection.as_deref()), (Some(0), Some("greedy")));
+    let report = regress(&bag, &RegressOptions::default()).unwrap();
+    assert!(report.passed(), "{}", socialdrive::regress::format_report(&report));
+    assert!(report.diff.topics.iter().any(|t| t.topic == "/dpl/latents" && t.count_a > 0), "the DPL node's topic too");
+    assert!(report.notes.is_empty(), "{:?}", report.notes);
+
+    // Another planner on the same scenario (the user's changed policy): a regression, exit 1.
+    let o = socialdrive(&["regress", bag.to_str().unwrap(), "--policy", "rule"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+
+    // The weights file replaced under the same name: a note with both hashes, and the actions differ.
+    let other = tmp.path().join("other.safetensors");
+    init("1", &other);
+    std::fs::rename(&other, &weights).unwrap();
+    let report = regress(&bag, &RegressOptions::default()).unwrap();
+    assert!(!report.passed());
+    assert_eq!(report.notes.len(), 1, "{:?}", report.notes);
+    assert!(report.notes[0].contains(p.policy_sha256.as_deref().unwrap()) && report.notes[0].contains("changed"));
+    let action = report.diff.topics.iter().find(|t| t.topic == "/planner/action").unwrap();
+    assert_eq!(action.first_difference.as_ref().unwrap().index, 0, "from the first decision on");
+}

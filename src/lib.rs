@@ -8,6 +8,7 @@ pub mod policy_spec;
 pub mod provenance;
 pub mod regress;
 pub mod render;
+pub mod replay;
 pub mod rollout;
 pub mod run;
 pub mod train;

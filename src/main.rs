@@ -277,6 +277,33 @@ enum Command {
         #[arg(long)]
         update: bool,
     },
+    /// Log replay: the HVs follow the states recorded in a bag (non-reactive), the AV is driven
+    /// by the planner from the recorded start; prints the evaluation metrics of `eval`, and the
+    /// AV's collisions with log-replayed HVs (which could not react) separately.
+    Replay {
+        /// A bag with `socialdrive_msgs/msg/VehicleStateArray` on /simulator/vehicle_states.
+        bag: std::path::PathBuf,
+        /// `rule` (the rule-based AV), `advisor` or learned policy weights.
+        #[arg(long, default_value = "rule")]
+        policy: String,
+        /// DPL weights for a policy with latent priors (default: those its file names, else
+        /// models/dpl/dpl.safetensors).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
+        /// How the HVs move: `log` (as recorded, non-reactive). `reactive` (handed back to the
+        /// driver models from the recorded state) is not implemented yet.
+        #[arg(long, value_enum, default_value = "log")]
+        hv: HvMode,
+        /// Write the replayed run to this bag directory.
+        #[arg(long, value_name = "DIR")]
+        record: Option<std::path::PathBuf>,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Parameters for a bag that does not record its own (this suite's bags do).
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
     /// Inspect and repair bags (rosbag2 MCAP).
     Bag {
         #[command(subcommand)]
@@ -326,6 +353,14 @@ enum PolicyCommand {
     },
     /// The network, priors, version and parameter count of a weights file.
     Info { weights: std::path::PathBuf },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum HvMode {
+    /// The HVs follow the log and never react to the AV.
+    Log,
+    /// The HVs are handed back to their driver models from the recorded state.
+    Reactive,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -925,6 +960,48 @@ fn real_main() -> Result<std::process::ExitCode> {
             }
             if !diff.same() {
                 return Ok(std::process::ExitCode::from(1));
+            }
+        }
+        Command::Replay { bag, policy, dpl_weights, hv, record, json, params } => {
+            anyhow::ensure!(
+                hv == HvMode::Log,
+                "--hv reactive is not implemented yet: only log replay (--hv log) is available"
+            );
+            let fallback: SimConfig = params.load("/simulator")?;
+            let spec = PolicySpec::load(&policy, &fallback)?;
+            let dpl = spec.dpl(dpl_weights.as_deref())?;
+            let episodes = socialdrive::replay::replay_bag(&bag, fallback, &spec, dpl.as_ref(), record.as_deref())?;
+            let measured: Vec<_> = episodes.iter().filter_map(|e| e.metrics.clone()).collect();
+            let summary = socialdrive_planner::eval::summarize(&spec.name(), &measured);
+            let log_collisions: u32 = episodes.iter().map(|e| e.collisions_with_log_hvs).sum();
+            let unfinished = episodes.iter().filter(|e| e.metrics.is_none()).count();
+            if json {
+                let doc = serde_json::json!({
+                    "summary": summary,
+                    "collisions_with_log_hvs": log_collisions,
+                    "episodes_cut_by_the_log_end": unfinished,
+                    "episodes": episodes,
+                });
+                println!("{}", serde_json::to_string_pretty(&doc)?);
+            } else {
+                for e in &episodes {
+                    match &e.metrics {
+                        Some(m) => println!(
+                            "{}{}",
+                            socialdrive_planner::eval::format_episode(m),
+                            if e.collisions_with_log_hvs > 0 { "  (collision with a log-replayed HV)" } else { "" }
+                        ),
+                        None => println!("the log ended after {} sub-steps, before the episode did", e.logged_substeps),
+                    }
+                }
+                if measured.is_empty() {
+                    println!("no episode ended within the log: nothing to measure");
+                } else {
+                    print!("{}", socialdrive_planner::eval::format_summary(&summary));
+                }
+                println!(
+                    "collisions with log-replayed HVs (which could not react): {log_collisions}; episodes cut by the log's end: {unfinished}"
+                );
             }
         }
         Command::Regress { golden, policy, dpl_weights, tolerance, json, junit, update } => {

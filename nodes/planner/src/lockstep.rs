@@ -150,9 +150,7 @@ pub fn run_episodes(
 ) -> Result<Vec<EpisodeReport>, ParamsErrors> {
     let Some(first) = seeds.next() else { return Ok(Vec::new()) };
     let mut sim = Simulator::new(SimConfig { seed: first, ..config })?;
-    let spp = sim.config().substeps_per_step() as u64;
     let dt = sim.config().dt();
-    let phi = sim.config().reward.phi;
     let mut offset = 0.0; // sim time at the start of the current episode [s]
     let mut reports = Vec::new();
     let mut next = Some(first);
@@ -162,69 +160,153 @@ pub fn run_episodes(
             sim.reset(seed);
         }
         episode += 1;
-        planner.reset();
-        let mut tally = EpisodeTally::default();
-        let mut substep = 0u64;
-        // The windows (and latents) the first decision reads.
-        let begin = time_from_secs(offset);
-        let mut trajectories = convert::hv_trajectories(&sim, begin.clone());
-        sink(PipelineMessage::HvTrajectories(trajectories.clone()));
-        sink(PipelineMessage::GroundTruth(convert::ground_truth(&sim, begin)));
-        let mut latents = latents_of(dpl, &trajectories);
-        if let Some(l) = &latents {
-            sink(PipelineMessage::Latents(l.clone()));
-        }
-        loop {
-            let stamp = time_from_secs(offset + sim.time());
-            sink(PipelineMessage::Clock(Clock { clock: stamp.clone() }));
-            let states = convert::vehicle_states(&sim, stamp);
-            let cmd = sim.av().is_some().then(|| match planner {
-                AvPlanner::Rule { planner, cruise_band } => {
-                    let (control, _) = planner.control_or_brake(&states, dt);
-                    let (command, action) = command_messages(&states.header, control, *cruise_band);
-                    (control, command, Some(action))
-                }
-                AvPlanner::Learned(p) => {
-                    let step = p.step(&states, latents.as_ref(), Some(&trajectories), dt);
-                    let (command, action) = learned_messages(&states.header, &step);
-                    (step.control, command, action)
-                }
-            });
-            sink(PipelineMessage::VehicleStates(states));
-            if let Some((_, command, action)) = &cmd {
-                sink(PipelineMessage::Control(command.clone()));
-                if let Some(a) = action {
-                    sink(PipelineMessage::Action(a.clone()));
-                }
-            }
-            sim.substep(cmd.map(|(control, _, _)| AvCommand { control, committed: None }));
-            substep += 1;
-            if substep.is_multiple_of(spp) {
-                let out = sim.end_step();
-                tally.add(&out, sim.av().map_or(0.0, |av| av.state.speed));
-                let end = time_from_secs(offset + sim.time());
-                sink(PipelineMessage::Step(convert::step_outcome(&out, phi, end.clone())));
-                trajectories = convert::hv_trajectories(&sim, end.clone());
-                sink(PipelineMessage::HvTrajectories(trajectories.clone()));
-                sink(PipelineMessage::GroundTruth(convert::ground_truth(&sim, end)));
-                latents = latents_of(dpl, &trajectories);
-                if let Some(l) = &latents {
-                    sink(PipelineMessage::Latents(l.clone()));
-                }
-                if out.done {
-                    let report = tally.finish(seed, &out, &sim.stats());
-                    let more = keep_going(&report);
-                    reports.push(report);
-                    offset += sim.time() + dt;
-                    if more {
-                        next = seeds.next();
-                    }
-                    break;
-                }
-            }
+        let report = run_episode(&mut sim, seed, offset, planner, dpl, &mut sink, |sim, cmd, _| {
+            sim.substep(cmd);
+            true
+        })
+        .expect("an episode without a log runs to its end");
+        let more = keep_going(&report);
+        reports.push(report);
+        offset += sim.time() + dt;
+        if more {
+            next = seeds.next();
         }
     }
     Ok(reports)
+}
+
+/// One episode of `sim` as it stands (reset for `seed`), its sim time starting at `offset` [s];
+/// `advance(sim, command, k)` performs sub-step k and says whether there was one (a log can run
+/// out). Returns the report, or `None` when `advance` ran out before the episode ended.
+fn run_episode(
+    sim: &mut Simulator,
+    seed: u64,
+    offset: f64,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
+    sink: &mut impl FnMut(PipelineMessage),
+    mut advance: impl FnMut(&mut Simulator, Option<AvCommand>, u64) -> bool,
+) -> Option<EpisodeReport> {
+    let spp = sim.config().substeps_per_step() as u64;
+    let dt = sim.config().dt();
+    let phi = sim.config().reward.phi;
+    planner.reset();
+    let mut tally = EpisodeTally::default();
+    let mut substep = 0u64;
+    // The windows (and latents) the first decision reads.
+    let begin = time_from_secs(offset);
+    let mut trajectories = convert::hv_trajectories(sim, begin.clone());
+    sink(PipelineMessage::HvTrajectories(trajectories.clone()));
+    sink(PipelineMessage::GroundTruth(convert::ground_truth(sim, begin)));
+    let mut latents = latents_of(dpl, &trajectories);
+    if let Some(l) = &latents {
+        sink(PipelineMessage::Latents(l.clone()));
+    }
+    loop {
+        let stamp = time_from_secs(offset + sim.time());
+        sink(PipelineMessage::Clock(Clock { clock: stamp.clone() }));
+        let states = convert::vehicle_states(sim, stamp);
+        let cmd = sim.av().is_some().then(|| match planner {
+            AvPlanner::Rule { planner, cruise_band } => {
+                let (control, _) = planner.control_or_brake(&states, dt);
+                let (command, action) = command_messages(&states.header, control, *cruise_band);
+                (control, command, Some(action))
+            }
+            AvPlanner::Learned(p) => {
+                let step = p.step(&states, latents.as_ref(), Some(&trajectories), dt);
+                let (command, action) = learned_messages(&states.header, &step);
+                (step.control, command, action)
+            }
+        });
+        sink(PipelineMessage::VehicleStates(states));
+        if let Some((_, command, action)) = &cmd {
+            sink(PipelineMessage::Control(command.clone()));
+            if let Some(a) = action {
+                sink(PipelineMessage::Action(a.clone()));
+            }
+        }
+        if !advance(sim, cmd.map(|(control, _, _)| AvCommand { control, committed: None }), substep) {
+            return None;
+        }
+        substep += 1;
+        if substep.is_multiple_of(spp) {
+            let out = sim.end_step();
+            tally.add(&out, sim.av().map_or(0.0, |av| av.state.speed));
+            let end = time_from_secs(offset + sim.time());
+            sink(PipelineMessage::Step(convert::step_outcome(&out, phi, end.clone())));
+            trajectories = convert::hv_trajectories(sim, end.clone());
+            sink(PipelineMessage::HvTrajectories(trajectories.clone()));
+            sink(PipelineMessage::GroundTruth(convert::ground_truth(sim, end)));
+            latents = latents_of(dpl, &trajectories);
+            if let Some(l) = &latents {
+                sink(PipelineMessage::Latents(l.clone()));
+            }
+            if out.done {
+                return Some(tally.finish(seed, &out, &sim.stats()));
+            }
+        }
+    }
+}
+
+/// One instant of a log: the AV's state (position [m], heading [rad], speed [m/s]) when the
+/// log has an AV, and every HV.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogInstant {
+    pub av: Option<(socialdrive_sim::geometry::Vec2, f64, f64)>,
+    pub hvs: Vec<socialdrive_sim::LoggedVehicle>,
+}
+
+/// One log-replayed episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayReport {
+    /// The episode's report; `None` when the log ended before the episode did.
+    pub report: Option<EpisodeReport>,
+    /// AV collisions with log-replayed HVs, which could not react to the AV.
+    pub collisions_with_log_hvs: u32,
+    /// Sub-steps replayed.
+    pub substeps: u64,
+}
+
+/// Replays one episode with the HVs following `log` (one instant per sub-step, from the
+/// episode's start): the AV starts where the log's first instant has it (else where `config`
+/// places it) and is driven by `planner`; the HVs are put where the log has them at every
+/// sub-step and never react. Emits the pipeline's messages (stamps from `offset` [s]) to `sink`.
+pub fn replay_log(
+    config: SimConfig,
+    log: &[LogInstant],
+    offset: f64,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
+    mut sink: impl FnMut(PipelineMessage),
+) -> Result<ReplayReport, ParamsErrors> {
+    let seed = config.seed;
+    let mut sim = Simulator::new(config)?;
+    let Some(first) = log.first() else {
+        return Ok(ReplayReport { report: None, collisions_with_log_hvs: 0, substeps: 0 });
+    };
+    if let Some((p, heading, speed)) = first.av {
+        sim.set_av_state(p, heading, speed);
+    }
+    sim.start_log_replay(&first.hvs);
+    let mut substeps = 0;
+    let dt = sim.config().dt();
+    let report = run_episode(&mut sim, seed, offset, planner, dpl, &mut sink, |sim, cmd, k| {
+        let next = match log.get(k as usize + 1) {
+            Some(next) => next.hvs.clone(),
+            // A recording holds no states after its last sub-step (the episode ended there):
+            // that one sub-step is extrapolated at constant velocity, and no more.
+            None if k as usize + 1 == log.len() => log[k as usize]
+                .hvs
+                .iter()
+                .map(|v| socialdrive_sim::LoggedVehicle { position: v.position + v.velocity * dt, ..*v })
+                .collect(),
+            None => return false,
+        };
+        sim.substep_logged(cmd, &next);
+        substeps = k + 1;
+        true
+    });
+    Ok(ReplayReport { report, collisions_with_log_hvs: sim.stats().av_collisions_with_log_hvs, substeps })
 }
 
 #[cfg(test)]

@@ -96,6 +96,7 @@ impl RuleBasedPlanner {
             stopped_for: 0.0,
             tracker: RouteTracker::new(self.tracker_config),
             history: TrajectoryBuffer::new(0),
+            logged_velocity: None,
         }
     }
 

@@ -25,4 +25,4 @@ pub mod vehicle;
 
 pub use config::SimConfig;
 pub use control::HighLevelAction;
-pub use sim::{ActionDriver, AvCommand, AvDriver, EpisodeStats, NoAv, Simulator, StepOutcome};
+pub use sim::{ActionDriver, AvCommand, AvDriver, EpisodeStats, LoggedVehicle, NoAv, Simulator, StepOutcome};

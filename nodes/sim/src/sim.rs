@@ -6,8 +6,9 @@ use crate::behavior::{self, CommitRule, Context, Decision};
 use crate::config::SimConfig;
 use crate::conflicts::{ConflictTable, ZoneGeometry};
 use crate::control::{AvController, HighLevelAction, RouteTracker};
+use crate::geometry::Vec2;
 use crate::kinematics::{Control, KinematicState};
-use crate::layout::{Arm, Layout, Route, Turn, route_id};
+use crate::layout::{Arm, Layout, Route, RouteId, Turn, route_id};
 use crate::observation::{self, FEATURES, Observation, Observed};
 use crate::reward::{HvSample, RewardTerms};
 use crate::style::Style;
@@ -96,6 +97,8 @@ pub struct EpisodeStats {
     pub hv_collisions: u32,
     /// HVs that collided with the AV.
     pub av_collisions: u32,
+    /// Of those, HVs replayed from a log, which could not react to the AV (log replay only).
+    pub av_collisions_with_log_hvs: u32,
     pub hvs_spawned: u32,
     pub hvs_exited: u32,
     /// Longest uninterrupted standstill of any HV [s].
@@ -141,6 +144,31 @@ pub struct Simulator {
     commits: u64,
     /// The HVs' decisions of the last sub-step, `(id, decision)` in decision order.
     decisions: Vec<(u32, Decision)>,
+    /// Log replay: the HVs follow a log instead of their models (see [`Simulator::start_log_replay`]).
+    log_replay: bool,
+}
+
+/// An HV as a log recorded it at one instant (a `VehicleState` of role HV, with what the
+/// ground truth says of it when the log has that).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoggedVehicle {
+    pub id: u32,
+    /// Position [m], intersection frame.
+    pub position: Vec2,
+    /// Velocity [m/s].
+    pub velocity: Vec2,
+    /// Heading [rad].
+    pub heading: f64,
+    /// Speed [m/s].
+    pub speed: f64,
+    /// Body length [m].
+    pub length: f64,
+    /// Body width [m].
+    pub width: f64,
+    /// Its route, when known (ground truth: origin and intention).
+    pub route: Option<RouteId>,
+    /// Its style, when known.
+    pub style: Option<Style>,
 }
 
 impl Simulator {
@@ -172,6 +200,7 @@ impl Simulator {
             bodies: Vec::new(),
             commits: 0,
             decisions: Vec::new(),
+            log_replay: false,
             config,
         };
         let seed = sim.config.seed;
@@ -198,6 +227,7 @@ impl Simulator {
         self.events = StepEvents::default();
         self.done = false;
         self.commits = 0;
+        self.log_replay = false;
         let max_speed = self.config.styles.aggressive.desired_speed;
         for req in self.sampler.initial(&mut self.rng, max_speed) {
             self.try_spawn(req);
@@ -251,6 +281,7 @@ impl Simulator {
             stopped_for: 0.0,
             tracker: RouteTracker::new(self.config.tracker),
             history,
+            logged_velocity: None,
         }
     }
 
@@ -345,6 +376,83 @@ impl Simulator {
     /// Advances the physics by one sub-step; `av` is the AV's command (ignored without an AV).
     /// Non-finite commands are replaced by full braking with straight wheels.
     pub fn substep(&mut self, av: Option<AvCommand>) {
+        self.substep_with(av, None);
+    }
+
+    /// Log replay of the HVs (non-reactive, as nuPlan and Waymax replay logs): the HVs present
+    /// become exactly `hvs` (the log's first instant), and from now on until the episode ends
+    /// they follow the log ([`Simulator::substep_logged`]); no HV arrives or leaves but as the
+    /// log says. The AV stays as it is.
+    pub fn start_log_replay(&mut self, hvs: &[LoggedVehicle]) {
+        self.log_replay = true;
+        self.place_logged(hvs);
+    }
+
+    /// Whether the HVs follow a log.
+    pub fn is_log_replay(&self) -> bool {
+        self.log_replay
+    }
+
+    /// Puts the AV at a recorded state (position [m], heading [rad], speed [m/s]), on its route.
+    pub fn set_av_state(&mut self, position: Vec2, heading: f64, speed: f64) {
+        if self.vehicles.first().is_none_or(|v| v.role != Role::Av) {
+            return;
+        }
+        let route = self.layout.route(self.vehicles[0].route);
+        let p = route.project_anywhere(position);
+        let av = &mut self.vehicles[0];
+        av.state = KinematicState { position, heading, speed };
+        av.s = p.s;
+        av.lateral = p.lateral;
+        av.history = TrajectoryBuffer::new(self.config.trajectory.length);
+        av.history.push(position);
+    }
+
+    /// One sub-step of log replay: the AV moves by `av` as in [`Simulator::substep`]; the HVs
+    /// do not decide or move by any model but are put where the log has them at the end of the
+    /// sub-step (`next`); collisions are then checked (an AV collision counts in
+    /// `av_collisions_with_log_hvs` too).
+    pub fn substep_logged(&mut self, av: Option<AvCommand>, next: &[LoggedVehicle]) {
+        self.substep_with(av, Some(next));
+    }
+
+    /// The HVs become `hvs`, in that order, after the AV; an HV already present keeps its
+    /// history and flags, a new one starts its history here.
+    fn place_logged(&mut self, hvs: &[LoggedVehicle]) {
+        let mut old: Vec<Vehicle> = self.vehicles.drain(..).collect();
+        let av = old.first().is_some_and(|v| v.role == Role::Av).then(|| old.remove(0));
+        self.vehicles.extend(av);
+        for l in hvs {
+            let mut v = match old.iter().position(|v| v.id == l.id && v.role == Role::Hv) {
+                Some(k) => old.swap_remove(k),
+                None => {
+                    let route = l.route.unwrap_or(0);
+                    let mut v =
+                        self.new_vehicle(l.id, Role::Hv, l.style.unwrap_or(Style::Moderate), route, 0.0, l.speed);
+                    v.history = TrajectoryBuffer::new(self.config.trajectory.length);
+                    // As a spawned HV: its first position is in its window unless the sample
+                    // taken at the end of this sub-step is about to put it there.
+                    if !(self.substeps + 1).is_multiple_of(self.sample_every) {
+                        v.history.push(l.position);
+                    }
+                    self.stats.hvs_spawned += 1;
+                    v
+                }
+            };
+            if let Some(r) = l.route {
+                v.route = r;
+            }
+            v.state = KinematicState { position: l.position, heading: l.heading, speed: l.speed };
+            v.logged_velocity = Some(l.velocity);
+            v.length = l.length;
+            v.width = l.width;
+            self.next_id = self.next_id.max(l.id + 1);
+            self.vehicles.push(v);
+        }
+        self.stats.hvs_exited += old.iter().filter(|v| v.role == Role::Hv).count() as u32;
+    }
+
+    fn substep_with(&mut self, av: Option<AvCommand>, logged: Option<&[LoggedVehicle]>) {
         let dt = self.config.dt();
         let n = self.vehicles.len();
         self.accelerations.clear();
@@ -373,7 +481,9 @@ impl Simulator {
         // HVs decide one after another, so that a commitment is seen by those deciding after.
         let first_hv = usize::from(has_av);
         self.decisions.clear();
-        for i in first_hv..n {
+        // Replayed HVs neither decide nor move by a model.
+        let modelled = if logged.is_some() { first_hv } else { n };
+        for i in first_hv..modelled {
             if self.vehicles[i].crashed {
                 continue;
             }
@@ -382,13 +492,13 @@ impl Simulator {
             self.accelerations[i] = d.acceleration;
             self.decisions.push((self.vehicles[i].id, d));
         }
-        for i in first_hv..n {
+        for i in first_hv..modelled {
             let route = self.layout.route(self.vehicles[i].route);
             let v = &mut self.vehicles[i];
             let steering = v.tracker.steering(route, &v.tracking_state(), dt);
             v.control = Control { acceleration: self.accelerations[i], steering };
         }
-        for v in &mut self.vehicles {
+        for v in &mut self.vehicles[..if logged.is_some() { first_hv } else { n }] {
             if v.crashed {
                 v.state.speed = 0.0;
                 continue;
@@ -397,6 +507,9 @@ impl Simulator {
             let p = self.layout.route(v.route).project(v.state.position, v.s);
             v.s = p.s;
             v.lateral = p.lateral;
+        }
+        if let Some(next) = logged {
+            self.place_logged(next);
         }
         self.detect_collisions();
         self.substeps += 1;
@@ -426,6 +539,9 @@ impl Simulator {
                     let av_involved = self.vehicles[i].role == Role::Av || self.vehicles[j].role == Role::Av;
                     if av_involved {
                         self.stats.av_collisions += 1;
+                        if self.log_replay {
+                            self.stats.av_collisions_with_log_hvs += 1;
+                        }
                         self.events.av_collided = true;
                     } else {
                         self.stats.hv_collisions += 1;
@@ -454,6 +570,10 @@ impl Simulator {
             if !av.crashed && av.s >= route.exit_start + self.config.av.arrival_distance {
                 self.events.av_arrived = true;
             }
+        }
+        if self.log_replay {
+            // Arrivals and departures are the log's.
+            return;
         }
         let despawn = self.config.traffic.despawn_distance;
         let before = self.vehicles.len();

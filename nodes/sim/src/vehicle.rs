@@ -88,6 +88,9 @@ pub struct Vehicle {
     pub stopped_for: f64,
     pub tracker: RouteTracker,
     pub history: TrajectoryBuffer,
+    /// The velocity a log recorded, for an HV replayed from a log (which no model moves, so
+    /// its velocity is what was recorded, not one derived from a steering angle) [m/s].
+    pub logged_velocity: Option<Vec2>,
 }
 
 impl Vehicle {
@@ -96,7 +99,7 @@ impl Vehicle {
     }
 
     pub fn velocity(&self) -> Vec2 {
-        self.state.velocity(self.control.steering)
+        self.logged_velocity.unwrap_or_else(|| self.state.velocity(self.control.steering))
     }
 
     pub fn tracking_state(&self) -> TrackingState {

@@ -290,8 +290,8 @@ enum Command {
         /// models/dpl/dpl.safetensors).
         #[arg(long)]
         dpl_weights: Option<std::path::PathBuf>,
-        /// How the HVs move: `log` (as recorded, non-reactive). `reactive` (handed back to the
-        /// driver models from the recorded state) is not implemented yet.
+        /// How the HVs move: `log` (as recorded, non-reactive) or `reactive` (as recorded at the
+        /// episode's start, then driven by their models).
         #[arg(long, value_enum, default_value = "log")]
         hv: HvMode,
         /// Write the replayed run to this bag directory.
@@ -963,14 +963,15 @@ fn real_main() -> Result<std::process::ExitCode> {
             }
         }
         Command::Replay { bag, policy, dpl_weights, hv, record, json, params } => {
-            anyhow::ensure!(
-                hv == HvMode::Log,
-                "--hv reactive is not implemented yet: only log replay (--hv log) is available"
-            );
             let fallback: SimConfig = params.load("/simulator")?;
             let spec = PolicySpec::load(&policy, &fallback)?;
             let dpl = spec.dpl(dpl_weights.as_deref())?;
-            let episodes = socialdrive::replay::replay_bag(&bag, fallback, &spec, dpl.as_ref(), record.as_deref())?;
+            let mode = match hv {
+                HvMode::Log => socialdrive::replay::HvMode::Log,
+                HvMode::Reactive => socialdrive::replay::HvMode::Reactive,
+            };
+            let episodes =
+                socialdrive::replay::replay_bag(&bag, mode, fallback, &spec, dpl.as_ref(), record.as_deref())?;
             let measured: Vec<_> = episodes.iter().filter_map(|e| e.metrics.clone()).collect();
             let summary = socialdrive_planner::eval::summarize(&spec.name(), &measured);
             let log_collisions: u32 = episodes.iter().map(|e| e.collisions_with_log_hvs).sum();

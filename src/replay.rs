@@ -11,7 +11,7 @@ use socialdrive_bags::{BagReader, BagWriter, Provenance, WriterOptions};
 use socialdrive_dpl::DplEncoder;
 use socialdrive_msgs::msg;
 use socialdrive_planner::eval::{EpisodeMetrics, Evaluator};
-use socialdrive_planner::lockstep::{AvPlanner, LogInstant, PipelineMessage, replay_log};
+use socialdrive_planner::lockstep::{AvPlanner, LogInstant, PipelineMessage, replay_log, replay_reactive};
 use socialdrive_sim::convert::nanos_from_time;
 use socialdrive_sim::geometry::Vec2;
 use socialdrive_sim::layout::{Arm, Turn, route_id};
@@ -132,11 +132,22 @@ pub struct ReplayedEpisode {
     pub logged_substeps: usize,
 }
 
+/// How the HVs move in a replay.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HvMode {
+    /// They follow the log and never react (non-reactive log replay).
+    #[default]
+    Log,
+    /// They start as recorded and are then driven by their models.
+    Reactive,
+}
+
 /// Replays every episode of `log` (episode k with seed `config.seed + k`, placing the AV when
 /// the log has none) with `planner`; hands every message to `sink` (e.g. a bag writer).
 pub fn replay(
     config: &SimConfig,
     log: &[LogEpisode],
+    mode: HvMode,
     planner: &mut AvPlanner,
     dpl: Option<&DplEncoder>,
     expects_latents: bool,
@@ -147,7 +158,11 @@ pub fn replay(
     for (k, episode) in log.iter().enumerate() {
         let episode_config = SimConfig { seed: config.seed.wrapping_add(k as u64), ..config.clone() };
         let mut evaluator = Evaluator::new(&episode_config, expects_latents);
-        let r = replay_log(episode_config, &episode.instants, episode.start_ns as f64 * 1e-9, planner, dpl, |m| {
+        let run = match mode {
+            HvMode::Log => replay_log,
+            HvMode::Reactive => replay_reactive,
+        };
+        let r = run(episode_config, &episode.instants, episode.start_ns as f64 * 1e-9, planner, dpl, |m| {
             evaluator.observe(&m);
             sink(&m);
         })?;
@@ -167,6 +182,7 @@ pub fn replay(
 /// Replays `bag` and, with `record`, writes the run to a new bag there.
 pub fn replay_bag(
     bag: &Path,
+    mode: HvMode,
     fallback: SimConfig,
     spec: &crate::policy_spec::PolicySpec,
     dpl: Option<&DplEncoder>,
@@ -186,7 +202,7 @@ pub fn replay_bag(
         None => None,
     };
     let mut error = None;
-    let episodes = replay(&config, &log, &mut planner, dpl, spec.needs_latents(), |m| {
+    let episodes = replay(&config, &log, mode, &mut planner, dpl, spec.needs_latents(), |m| {
         if let Some(w) = writer.as_mut()
             && error.is_none()
         {

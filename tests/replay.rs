@@ -2,7 +2,7 @@
 //! the planner from the recorded start.
 
 use socialdrive::policy_spec::PolicySpec;
-use socialdrive::replay::replay_bag;
+use socialdrive::replay::{HvMode, replay_bag};
 use socialdrive_bags::{BagReader, BagWriter, QosProfile, WriterOptions};
 use socialdrive_msgs::msg::{VehicleState, VehicleStateArray};
 use socialdrive_sim::SimConfig;
@@ -24,7 +24,7 @@ fn log_replay_with_the_rule_based_av_reproduces_the_recorded_hv_positions_exactl
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("replayed");
     let spec = PolicySpec::load("rule", &SimConfig::default()).unwrap();
-    let episodes = replay_bag(&golden(), SimConfig::default(), &spec, None, Some(&out)).unwrap();
+    let episodes = replay_bag(&golden(), HvMode::Log, SimConfig::default(), &spec, None, Some(&out)).unwrap();
     assert_eq!(episodes.len(), 1);
     let e = &episodes[0];
     let m = e.metrics.as_ref().expect("the episode ends within the log");
@@ -88,7 +88,7 @@ fn a_collision_with_a_log_replayed_hv_is_reported_separately() {
     let tmp = tempfile::tempdir().unwrap();
     let bag = rear_end_log(tmp.path());
     let spec = PolicySpec::load("rule", &SimConfig::default()).unwrap();
-    let episodes = replay_bag(&bag, SimConfig::default(), &spec, None, None).unwrap();
+    let episodes = replay_bag(&bag, HvMode::Log, SimConfig::default(), &spec, None, None).unwrap();
     assert_eq!(episodes.len(), 1);
     let e = &episodes[0];
     assert_eq!(e.metrics.as_ref().map(|m| m.outcome), Some("collided"));
@@ -111,10 +111,10 @@ fn replay_refuses_what_it_cannot_do_by_name() {
         Command::new(env!("CARGO_BIN_EXE_socialdrive")).args(args).stdin(Stdio::null()).output().unwrap()
     };
     let g = golden();
-    let out = run(&["replay", g.to_str().unwrap(), "--hv", "reactive"]);
+    let out = run(&["replay", g.to_str().unwrap(), "--hv", "sideways"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("--hv reactive is not implemented"), "{err}");
+    assert!(err.contains("sideways") && err.contains("log") && err.contains("reactive"), "{err}");
     // A bag without the states topic.
     let tmp = tempfile::tempdir().unwrap();
     let bag = tmp.path().join("no_states");
@@ -125,4 +125,21 @@ fn replay_refuses_what_it_cannot_do_by_name() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("no topic `/simulator/vehicle_states`") && !err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn reactive_replay_hands_the_hvs_back_to_their_models() {
+    // The golden bag from its recorded start, HVs driven by their models: the very episode.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("reactive");
+    let spec = PolicySpec::load("rule", &SimConfig::default()).unwrap();
+    let episodes = replay_bag(&golden(), HvMode::Reactive, SimConfig::default(), &spec, None, Some(&out)).unwrap();
+    assert_eq!(episodes[0].metrics.as_ref().map(|m| (m.outcome, m.steps)), Some(("arrived", 64)));
+    assert_eq!(states(&golden()), states(&out), "the same episode, message for message");
+    // The HV that rear-ends the AV when it follows the log brakes behind it once it can react.
+    let bag = rear_end_log(tmp.path());
+    let episodes = replay_bag(&bag, HvMode::Reactive, SimConfig::default(), &spec, None, None).unwrap();
+    let e = &episodes[0];
+    assert_eq!(e.metrics.as_ref().map(|m| m.outcome), Some("arrived"), "{e:?}");
+    assert_eq!(e.collisions_with_log_hvs, 0);
 }

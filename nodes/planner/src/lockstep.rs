@@ -277,6 +277,32 @@ pub fn replay_log(
     offset: f64,
     planner: &mut AvPlanner,
     dpl: Option<&DplEncoder>,
+    sink: impl FnMut(PipelineMessage),
+) -> Result<ReplayReport, ParamsErrors> {
+    replay(config, log, false, offset, planner, dpl, sink)
+}
+
+/// Reactive replay: the episode starts from the log's first instant (the AV where the log has
+/// it, the HVs exactly as recorded), then the HVs are handed back to their driver models
+/// (`Simulator::release_log_hvs`) and the simulator runs the episode to its end.
+pub fn replay_reactive(
+    config: SimConfig,
+    log: &[LogInstant],
+    offset: f64,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
+    sink: impl FnMut(PipelineMessage),
+) -> Result<ReplayReport, ParamsErrors> {
+    replay(config, log, true, offset, planner, dpl, sink)
+}
+
+fn replay(
+    config: SimConfig,
+    log: &[LogInstant],
+    reactive: bool,
+    offset: f64,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
     mut sink: impl FnMut(PipelineMessage),
 ) -> Result<ReplayReport, ParamsErrors> {
     let seed = config.seed;
@@ -288,6 +314,16 @@ pub fn replay_log(
         sim.set_av_state(p, heading, speed);
     }
     sim.start_log_replay(&first.hvs);
+    if reactive {
+        sim.release_log_hvs();
+        let mut substeps = 0;
+        let report = run_episode(&mut sim, seed, offset, planner, dpl, &mut sink, |sim, cmd, k| {
+            sim.substep(cmd);
+            substeps = k + 1;
+            true
+        });
+        return Ok(ReplayReport { report, collisions_with_log_hvs: 0, substeps });
+    }
     let mut substeps = 0;
     let dt = sim.config().dt();
     let report = run_episode(&mut sim, seed, offset, planner, dpl, &mut sink, |sim, cmd, k| {

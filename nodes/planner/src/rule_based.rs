@@ -97,6 +97,7 @@ impl RuleBasedPlanner {
             tracker: RouteTracker::new(self.tracker_config),
             history: TrajectoryBuffer::new(0),
             logged_velocity: None,
+            route_known: true,
         }
     }
 

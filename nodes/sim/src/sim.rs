@@ -282,6 +282,7 @@ impl Simulator {
             tracker: RouteTracker::new(self.config.tracker),
             history,
             logged_velocity: None,
+            route_known: true,
         }
     }
 
@@ -388,6 +389,38 @@ impl Simulator {
         self.place_logged(hvs);
     }
 
+    /// Ends log replay: from now on the HVs are driven by their models again (reactive replay
+    /// from a recorded state). An HV whose route the log did not give gets the route that best
+    /// fits its position and heading; each is put on its route (arc length, lateral offset) and
+    /// its recorded velocity is dropped. Arrivals resume from the simulator's own stream.
+    pub fn release_log_hvs(&mut self) {
+        self.log_replay = false;
+        for i in 0..self.vehicles.len() {
+            if self.vehicles[i].role != Role::Hv || self.vehicles[i].logged_velocity.is_none() {
+                continue;
+            }
+            let v = &self.vehicles[i];
+            let (position, heading) = (v.state.position, v.state.heading);
+            let fits = |r: usize| {
+                let route = self.layout.route(r);
+                let p = route.project_anywhere(position);
+                let off = crate::geometry::wrap_angle(route.pose(p.s).heading - heading).abs();
+                (p.lateral.abs() + 5.0 * off, p)
+            };
+            let route = if self.vehicles[i].route_known {
+                self.vehicles[i].route
+            } else {
+                (0..crate::layout::ROUTE_COUNT).min_by(|a, b| fits(*a).0.total_cmp(&fits(*b).0)).unwrap_or(0)
+            };
+            let (_, p) = fits(route);
+            let v = &mut self.vehicles[i];
+            v.route = route;
+            v.s = p.s;
+            v.lateral = p.lateral;
+            v.logged_velocity = None;
+        }
+    }
+
     /// Whether the HVs follow a log.
     pub fn is_log_replay(&self) -> bool {
         self.log_replay
@@ -435,12 +468,14 @@ impl Simulator {
                     if !(self.substeps + 1).is_multiple_of(self.sample_every) {
                         v.history.push(l.position);
                     }
+                    v.route_known = false;
                     self.stats.hvs_spawned += 1;
                     v
                 }
             };
             if let Some(r) = l.route {
                 v.route = r;
+                v.route_known = true;
             }
             v.state = KinematicState { position: l.position, heading: l.heading, speed: l.speed };
             v.logged_velocity = Some(l.velocity);

@@ -91,6 +91,8 @@ pub struct Vehicle {
     /// The velocity a log recorded, for an HV replayed from a log (which no model moves, so
     /// its velocity is what was recorded, not one derived from a steering angle) [m/s].
     pub logged_velocity: Option<Vec2>,
+    /// Whether `route` is known (a log-replayed HV's may not be, until it is released).
+    pub route_known: bool,
 }
 
 impl Vehicle {

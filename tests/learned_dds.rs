@@ -95,6 +95,11 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     assert_same("/dpl/latents", &topic(&bag, "/dpl/latents"), &latents);
     assert_same("/simulator/step", &topic(&bag, "/simulator/step"), &steps);
     assert_same("/planner/control", &dedup(topic(&bag, "/planner/control")), &control);
+    // The recording says how it was made (weights and their hash, DPL weights, sampled actions
+    // with seed 5), and `regress` remakes it in-process exactly.
+    let report = socialdrive::regress::regress(&bag_dir, &Default::default()).unwrap();
+    assert!(report.passed(), "{}", socialdrive::regress::format_report(&report));
+    assert!(report.diff.topics.iter().any(|t| t.topic == "/dpl/latents" && t.count_a > 0));
 
     // The trainer reads the same transitions from the DDS recording as from an in-process bag.
     let policy = PolicyFile::load(&weights, &Device::Cpu).unwrap();

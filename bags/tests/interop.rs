@@ -208,4 +208,19 @@ fn rosbags_and_mcap_ros2_decode_the_scene_markers() {
         assert_eq!(messages[1]["msg"]["markers"], want[1], "{who}: /simulator/markers");
     }
     assert_eq!(by_mcap["messages"][0]["schema"], "visualization_msgs/msg/MarkerArray");
+
+#[test]
+fn rosbags_and_mcap_read_the_custom_data() {
+    require_modules(&["rosbags", "mcap"]);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("with_custom_data");
+    let data = std::collections::BTreeMap::from([
+        ("socialdrive.seed".to_string(), "7".to_string()),
+        ("socialdrive.params".to_string(), "/**:\n  ros__parameters:\n    seed: 7\n".to_string()),
+    ]);
+    write_sample_with(&dir, 3, socialdrive_bags::WriterOptions { custom_data: data.clone(), ..Default::default() });
+    let out = run_script("read_custom_data.py", &[&dir]);
+    let want = serde_json::to_value(&data).unwrap();
+    assert_eq!(out["rosbags"], want, "metadata.yaml's custom_data as rosbags reads it");
+    assert_eq!(out["mcap"][socialdrive_bags::CUSTOM_DATA_RECORD], want, "the MCAP Metadata record");
 }

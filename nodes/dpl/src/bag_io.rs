@@ -29,8 +29,19 @@ pub struct DatasetWriter {
 
 impl DatasetWriter {
     pub fn create(dir: &Path, cfg: &DataConfig) -> anyhow::Result<Self> {
-        let mut bag = BagWriter::create(dir, WriterOptions::default())
-            .with_context(|| format!("creating bag {}", dir.display()))?;
+        // What made the data set, in the bag itself (`socialdrive_bags::Provenance`).
+        let provenance = socialdrive_bags::Provenance {
+            version: env!("CARGO_PKG_VERSION").to_owned(),
+            command: "dpl data".to_owned(),
+            seed: cfg.seed,
+            episodes: cfg.episodes,
+            // As a params file: the `data.*` section of config/dpl.yaml.
+            params: socialdrive_params::to_params_yaml(&std::collections::BTreeMap::from([("data", cfg)]))
+                .map_err(|e| anyhow::anyhow!("rendering the data config: {e}"))?,
+            ..Default::default()
+        };
+        let options = WriterOptions { custom_data: provenance.to_custom_data(), ..Default::default() };
+        let mut bag = BagWriter::create(dir, options).with_context(|| format!("creating bag {}", dir.display()))?;
         bag.add_topic::<HvTrajectoryArray>(TRAJECTORIES_TOPIC, &QosProfile::reliable(10))?;
         bag.add_topic::<GroundTruthArray>(GROUND_TRUTH_TOPIC, &QosProfile::reliable(10))?;
         let text = serde_json::to_string_pretty(cfg)?;
@@ -107,5 +118,10 @@ mod tests {
         assert_eq!(read[3].trajectories, written[3].trajectories);
         assert_eq!(read[3].ground_truth, written[3].ground_truth);
         assert_eq!(read_dataset_config(&bag_dir).unwrap(), cfg);
+        // The bag itself says what made it.
+        let p =
+            socialdrive_bags::Provenance::from_custom_data(BagReader::open(&bag_dir).unwrap().custom_data()).unwrap();
+        assert_eq!((p.command.as_str(), p.seed, p.episodes, p.policy), ("dpl data", 1, 2, None));
+        assert!(p.params.contains("episode_time: 4.0"), "{}", p.params);
     }
 }

@@ -7,6 +7,8 @@
 mod emit;
 #[path = "codegen/parse.rs"]
 mod parse;
+#[path = "codegen/type_hash.rs"]
+mod type_hash;
 
 use std::path::{Path, PathBuf};
 

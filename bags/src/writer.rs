@@ -377,7 +377,10 @@ impl BagWriter {
                             type_name: e.type_name.clone(),
                             serialization_format: MESSAGE_ENCODING.into(),
                             offered_qos_profiles: QosField::List(vec![e.qos]),
-                            type_description_hash: String::new(),
+                            // RIHS01, for the types socialdrive_msgs knows ("" for others, as
+                            // rosbag2 writes for a type without a description).
+                            type_description_hash: socialdrive_msgs::type_info(&e.type_name)
+                                .map_or_else(String::new, |t| t.type_hash.to_owned()),
                         },
                         message_count: e.count,
                     })

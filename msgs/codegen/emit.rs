@@ -83,7 +83,7 @@ fn rust_type(field: &Field) -> Result<String, String> {
     Ok(match field.arity {
         Arity::Single => elem,
         Arity::Fixed(n) => format!("[{elem}; {n}]"),
-        Arity::Sequence => format!("::std::vec::Vec<{elem}>"),
+        Arity::Sequence | Arity::Bounded(_) => format!("::std::vec::Vec<{elem}>"),
     })
 }
 
@@ -127,6 +127,7 @@ fn emit_struct(out: &mut String, spec: &MsgSpec, specs: &Specs) -> Result<(), St
     let _ = writeln!(out, "    const FIELDS: &'static [(&'static str, &'static str)] = &[{}];", fields.join(", "));
     let _ = writeln!(out, "    const MSG_TEXT: &'static str = {:?};", spec.text);
     let _ = writeln!(out, "    const SCHEMA_TEXT: &'static str = {:?};", schema_text(spec, specs)?);
+    let _ = writeln!(out, "    const TYPE_HASH: &'static str = {:?};", crate::type_hash::type_hash(spec, specs)?);
     out.push_str("}\n\n");
     Ok(())
 }
@@ -152,7 +153,8 @@ pub fn emit_registry(specs: &Specs) -> Result<String, String> {
         let _ = writeln!(
             out,
             "    crate::TypeInfo {{ type_name: <{path} as crate::RosMessage>::TYPE_NAME, \
-             dds_type_name: {:?}, schema_text: <{path} as crate::RosMessage>::SCHEMA_TEXT }},",
+             dds_type_name: {:?}, schema_text: <{path} as crate::RosMessage>::SCHEMA_TEXT, \
+             type_hash: <{path} as crate::RosMessage>::TYPE_HASH }},",
             format!("{}::msg::dds_::{}_", spec.package, spec.name)
         );
     }

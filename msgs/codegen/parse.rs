@@ -61,8 +61,10 @@ pub enum Arity {
     Single,
     /// `T[N]`: a fixed array, no length on the wire.
     Fixed(usize),
-    /// `T[]` or `T[<=N]`: a sequence, u32 count on the wire.
+    /// `T[]`: a sequence, u32 count on the wire.
     Sequence,
+    /// `T[<=N]`: a sequence of at most N elements (the same on the wire).
+    Bounded(usize),
 }
 
 #[derive(Debug, Clone)]
@@ -157,8 +159,7 @@ fn parse_arity(type_text: &str) -> Result<(&str, Arity), String> {
     let arity = if inner.is_empty() {
         Arity::Sequence
     } else if let Some(bound) = inner.strip_prefix("<=") {
-        bound.parse::<usize>().map_err(|_| format!("bad sequence bound in `{type_text}`"))?;
-        Arity::Sequence
+        Arity::Bounded(bound.parse::<usize>().map_err(|_| format!("bad sequence bound in `{type_text}`"))?)
     } else {
         let n = inner.parse::<usize>().map_err(|_| format!("bad array size in `{type_text}`"))?;
         if n == 0 || n > 32 {

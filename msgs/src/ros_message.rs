@@ -21,6 +21,12 @@ pub trait RosMessage: Serialize + DeserializeOwned + 'static {
     const MSG_TEXT: &'static str;
     /// See [`RosMessage::schema_text`].
     const SCHEMA_TEXT: &'static str;
+    /// The type's RIHS01 hash (`RIHS01_` + 64 hex digits), as ROS 2 Iron and later compute it
+    /// from the type description (REP 2011: the fields with their type ids, capacities and
+    /// nested type names, and every referenced type; constants, comments and defaults left
+    /// out), the value of rosbag2's `type_description_hashes` and of `typehash=` in DDS
+    /// USER_DATA.
+    const TYPE_HASH: &'static str;
 
     /// The rosbag2 `ros2msg` schema (MCAP schema `data`, encoding `ros2msg`), built exactly as
     /// rosbag2's `LocalMessageDefinitionSource::get_full_text` builds it:
@@ -57,6 +63,8 @@ pub struct TypeInfo {
     pub dds_type_name: &'static str,
     /// The rosbag2 `ros2msg` schema (see [`RosMessage::schema_text`]).
     pub schema_text: &'static str,
+    /// The RIHS01 type hash (see [`RosMessage::TYPE_HASH`]).
+    pub type_hash: &'static str,
 }
 
 /// Every type of this crate (custom and standard), sorted by type name.

@@ -24,7 +24,7 @@ fn parses_fields_constants_and_arrays() {
     assert_eq!(spec.constants[1].rust_value, "0.5");
     let f = &spec.fields;
     assert_eq!(f.len(), 3);
-    assert_eq!(f[0].arity, Arity::Sequence);
+    assert_eq!(f[0].arity, Arity::Bounded(4));
     assert_eq!(f[0].base, BaseType::Message { package: "other_pkg".into(), name: "Other".into() });
     assert_eq!(f[1].arity, Arity::Fixed(2));
     assert_eq!(f[1].base, BaseType::Message { package: "pkg_a".into(), name: "Local".into() });

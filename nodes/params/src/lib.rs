@@ -19,11 +19,13 @@
 #![warn(missing_docs)]
 
 mod assignment;
+mod describe;
 mod error;
 mod load;
 mod validate;
 
 pub use assignment::{AssignmentError, parse_assignment, split_assignment};
+pub use describe::{Constraint, ParamValue, constraints, flatten, key_docs};
 pub use error::{ParamsError, ParamsErrors};
 pub use load::{
     DEFAULTS_SOURCE, NO_FILES, OVERRIDE_SOURCE, STRING_SOURCE, from_yaml_str, load, node_matches, to_params_yaml,

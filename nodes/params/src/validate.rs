@@ -17,6 +17,7 @@ pub trait Validate {
 pub struct Validator {
     prefix: Vec<String>,
     errors: Vec<(String, String)>,
+    constraints: Vec<crate::describe::Constraint>,
 }
 
 fn unit_suffix(unit: &str) -> String {
@@ -51,6 +52,16 @@ impl Validator {
         parts.join(".")
     }
 
+    fn record(&mut self, key: &str, from: f64, to: f64, text: String) {
+        let key = self.full_key(key);
+        self.constraints.push(crate::describe::Constraint { key, from, to, text });
+    }
+
+    /// Every numeric rule checked so far (see [`crate::constraints`]).
+    pub fn into_constraints(self) -> Vec<crate::describe::Constraint> {
+        self.constraints
+    }
+
     fn push(&mut self, key: &str, message: String) {
         let k = self.full_key(key);
         self.errors.push((k, message));
@@ -58,6 +69,7 @@ impl Validator {
 
     /// Requires `value` to be finite and > 0; `unit` (e.g. `"s"`) is shown in the message.
     pub fn positive(&mut self, key: &str, value: f64, unit: &str) {
+        self.record(key, 0.0, f64::MAX, format!("> 0{}", unit_suffix(unit)));
         if !(value.is_finite() && value > 0.0) {
             let fin = if value.is_finite() { "" } else { "finite and " };
             self.push(key, format!("= {value}: must be {fin}> 0{}", unit_suffix(unit)));
@@ -66,6 +78,7 @@ impl Validator {
 
     /// Requires `value` to be finite and >= 0.
     pub fn non_negative(&mut self, key: &str, value: f64, unit: &str) {
+        self.record(key, 0.0, f64::MAX, format!(">= 0{}", unit_suffix(unit)));
         if !(value.is_finite() && value >= 0.0) {
             let fin = if value.is_finite() { "" } else { "finite and " };
             self.push(key, format!("= {value}: must be {fin}>= 0{}", unit_suffix(unit)));
@@ -74,6 +87,7 @@ impl Validator {
 
     /// Requires `value` to be finite with `lo <= value <= hi`.
     pub fn in_range(&mut self, key: &str, value: f64, lo: f64, hi: f64, unit: &str) {
+        self.record(key, lo, hi, format!("in [{lo}, {hi}]{}", unit_suffix(unit)));
         if !(value.is_finite() && lo <= value && value <= hi) {
             let fin = if value.is_finite() { "" } else { "finite and " };
             self.push(key, format!("= {value}: must be {fin}in [{lo}, {hi}]{}", unit_suffix(unit)));
@@ -82,6 +96,7 @@ impl Validator {
 
     /// Requires an integer count to be > 0.
     pub fn positive_int(&mut self, key: &str, value: u64) {
+        self.record(key, 1.0, f64::MAX, "> 0".to_owned());
         if value == 0 {
             self.push(key, format!("= {value}: must be > 0"));
         }

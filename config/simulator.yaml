@@ -17,8 +17,12 @@
       sync_timeout: 1.0
       # Sync: re-publish the states while waiting, every this long [s].
       resend_period: 0.1
-      # Sync: wait this long for a publisher on the control topic before the first step [s].
+      # Before the first step, wait at most this long for the planner (sync: its control topic
+      # matched both ways) and for min_subscribers; then start anyway, with a warning [s].
       startup_timeout: 10.0
+      # Before the first step, wait until every topic the simulator publishes has this many
+      # matched subscribers besides the planner's (1: a recorder started first misses nothing) [-].
+      min_subscribers: 0
       # The AV's ControlCommand topic.
       control_topic: /planner/control
       # Publish ~/ground_truth (HV styles and intentions, for evaluating the DPL only).

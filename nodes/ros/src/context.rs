@@ -17,6 +17,7 @@ use crate::message::{Wire, type_name};
 use crate::names::{self, NameError};
 use anyhow::{Context as _, bail};
 use ros2_client::{Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use rustdds::RTPSEntity as _;
 use socialdrive_msgs::RosMessage;
 use std::net::{IpAddr, Ipv4Addr};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -102,6 +103,7 @@ pub struct RosNode {
     name: String,
     fqn: String,
     args: RosArgs,
+    participant: rustdds::DomainParticipant,
     spinner: Option<JoinHandle<()>>,
 }
 
@@ -132,7 +134,8 @@ impl RosNode {
                 r.node = Some(name.clone());
             }
         }
-        Ok(Self { node, namespace, name, fqn, args, spinner: Some(spinner) })
+        let participant = context.domain_participant();
+        Ok(Self { node, namespace, name, fqn, args, participant, spinner: Some(spinner) })
     }
 
     /// `/ns/name`.
@@ -156,6 +159,11 @@ impl RosNode {
     /// The ros2-client node.
     pub fn inner(&self) -> &Node {
         &self.node
+    }
+
+    /// The ros2-client node, to create services and other entities on it.
+    pub fn inner_mut(&mut self) -> &mut Node {
+        &mut self.node
     }
 
     /// The resolved (expanded and remapped) name of `topic`.
@@ -211,6 +219,44 @@ impl RosNode {
     pub fn publisher_count<M: RosMessage>(&self, subscription: &RosSubscription<M>) -> usize {
         subscription.inner.get_publisher_count(&self.node)
     }
+
+    /// The participants of every reader that discovery has seen on `publisher`'s topic in
+    /// other participants, one entry per reader, matched or not.
+    pub fn remote_readers<M: RosMessage>(&self, publisher: &RosPublisher<M>) -> Vec<ParticipantKey> {
+        let dds_name = names::dds_topic_name(&publisher.topic);
+        let own = participant_key(&self.participant.guid());
+        self.participant
+            .discovered_readers()
+            .into_iter()
+            .filter(|r| *r.subscription_topic_data.topic_name() == dds_name)
+            .map(|r| participant_key(&r.reader_proxy.remote_reader_guid))
+            .filter(|p| *p != own)
+            .collect()
+    }
+
+    /// The participants of every writer that discovery has seen on `subscription`'s topic in
+    /// other participants, one entry per writer.
+    pub fn remote_writers<M: RosMessage>(&self, subscription: &RosSubscription<M>) -> Vec<ParticipantKey> {
+        let dds_name = names::dds_topic_name(&subscription.topic);
+        let own = participant_key(&self.participant.guid());
+        self.participant
+            .discovered_writers()
+            .into_iter()
+            .filter(|w| w.publication_topic_data.topic_name == dds_name)
+            .map(|w| participant_key(&w.writer_proxy.remote_writer_guid))
+            .filter(|p| *p != own)
+            .collect()
+    }
+}
+
+/// A DDS participant: the GUID prefix (first 12 bytes) its endpoints share.
+pub type ParticipantKey = [u8; 12];
+
+fn participant_key(guid: &rustdds::GUID) -> ParticipantKey {
+    let bytes = guid.to_bytes();
+    let mut key = [0; 12];
+    key.copy_from_slice(&bytes[..12]);
+    key
 }
 
 impl Drop for RosNode {

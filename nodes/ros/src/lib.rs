@@ -19,6 +19,7 @@ pub mod launch;
 pub mod message;
 pub mod names;
 pub mod netns;
+pub mod param_services;
 pub mod params;
 pub mod planner_node;
 pub mod player;

@@ -24,14 +24,15 @@
 
 use crate::clock::{RosClock, secs};
 use crate::context::{RosNode, RosPublisher, RosSubscription};
-use crate::params::{NodeParams, load_node_params};
+use crate::param_services::{self, CheckFn, ParamServices};
+use crate::params::{NodeParams, ScenarioParams, load_node_params};
 use crate::qos;
 use crate::shutdown::Shutdown;
 use serde::{Deserialize, Serialize};
 use socialdrive_msgs::msg::{
     ControlCommand, DrivingPriorArray, HighLevelAction, HvTrajectoryArray, StepOutcome, VehicleState, VehicleStateArray,
 };
-use socialdrive_params::{Validate, Validator};
+use socialdrive_params::{ParamValue, Validate, Validator};
 use socialdrive_planner::RuleBasedPlanner;
 use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner, learned_messages};
 use socialdrive_planner::policy::PolicyFile;
@@ -148,6 +149,12 @@ fn modified(path: &std::path::Path) -> Option<SystemTime> {
     std::fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 
+/// Parameters a rule-based planner applies while it runs: none (its settings are read at start).
+pub const SETTABLE_RULE: [&str; 0] = [];
+/// Parameters a learned planner applies while it runs: also the weights file (`node.policy`),
+/// loaded before the next decision (a file that does not load leaves the current policy).
+pub const SETTABLE_LEARNED: [&str; 2] = ["node.policy", "node.reload_period"];
+
 /// Loads policy weights for the node, checked against the scenario's observation.
 pub fn load_policy(path: &std::path::Path, sim: &SimConfig) -> anyhow::Result<PolicyFile> {
     let policy = PolicyFile::load(path, &candle_core::Device::Cpu)?;
@@ -176,6 +183,7 @@ pub struct PlannerNode {
     last_av: Option<(f64, f64)>,
     reset_pending: bool,
     report: PlannerRunReport,
+    params: ParamServices,
 }
 
 impl PlannerNode {
@@ -185,6 +193,27 @@ impl PlannerNode {
         let mut v = Validator::new();
         sim.validate(&mut v);
         v.finish("planner scenario").map_err(socialdrive_params::ParamsErrors)?;
+        let learned = params.node.policy != "rule";
+        let services = {
+            let mut flat = socialdrive_params::flatten(&params).map_err(anyhow::Error::msg)?;
+            flat.extend(socialdrive_params::flatten(&sim).map_err(anyhow::Error::msg)?);
+            let mut ranges = socialdrive_params::constraints(&params);
+            ranges.extend(socialdrive_params::constraints(&ScenarioParams(sim.clone())));
+            let (files, base, fqn) =
+                (node.args().params_files.clone(), node.args().param_overrides.clone(), node.fqn().to_owned());
+            let check: CheckFn = Box::new(move |extra: &[(String, String)]| {
+                if extra.iter().any(|(k, v)| k == "node.policy" && v.trim_matches('"') == "rule") {
+                    return Err(
+                        "parameter `node.policy`: a learned planner cannot turn rule-based while it runs".into()
+                    );
+                }
+                let overrides = [base.clone(), extra.to_vec()].concat();
+                load_node_params::<PlannerNodeConfig>(&files, &overrides, &fqn).map(|_| ()).map_err(|e| e.to_string())
+            });
+            let settable: &[&str] = if learned { &SETTABLE_LEARNED } else { &SETTABLE_RULE };
+            let docs = [param_services::docs::SIM, param_services::docs::PLANNER];
+            ParamServices::start(&mut node, param_services::node_table(flat, &ranges, &docs, settable, check))?
+        };
         let config = params.node;
         let clock = RosClock::new(&mut node, params.use_sim_time)?;
         let state = qos::state();
@@ -239,6 +268,7 @@ impl PlannerNode {
             last_av: None,
             reset_pending: false,
             report: PlannerRunReport::default(),
+            params: services,
         })
     }
 
@@ -258,6 +288,7 @@ impl PlannerNode {
     /// Runs until `shutdown`.
     pub fn run(mut self, shutdown: &Shutdown) -> anyhow::Result<PlannerRunReport> {
         while !shutdown.requested() {
+            self.apply_params();
             self.read_steps();
             let Some(states) = self.states.recv_timeout(Duration::from_millis(50)) else { continue };
             self.read_steps();
@@ -371,9 +402,27 @@ impl PlannerNode {
         }
     }
 
+    /// Applies the parameters set over the parameter services since the last call.
+    fn apply_params(&mut self) {
+        for (name, value) in self.params.changes() {
+            match (name.as_str(), value, &mut self.brain) {
+                ("node.reload_period", ParamValue::Double(p), _) => self.config.reload_period = p,
+                ("node.policy", ParamValue::String(path), Brain::Learned { weights, modified, checked, .. }) => {
+                    // Loaded (and checked) like a replaced file, before the next decision.
+                    *weights = PathBuf::from(&path);
+                    let period = Duration::try_from_secs_f64(self.config.reload_period).unwrap_or(Duration::MAX);
+                    *checked = Instant::now().checked_sub(period).unwrap_or_else(Instant::now);
+                    *modified = None;
+                    self.config.policy = path;
+                }
+                (other, v, _) => warn!(parameter = other, value = ?v, "not a run-time parameter: ignored"),
+            }
+        }
+    }
+
     /// Loads a new weights file if it changed (checked every `reload_period`).
     fn maybe_reload(&mut self) {
-        let period = Duration::from_secs_f64(self.config.reload_period);
+        let period = Duration::try_from_secs_f64(self.config.reload_period).unwrap_or(Duration::MAX);
         let Brain::Learned { planner, weights, modified: seen, checked } = &mut self.brain else { return };
         if checked.elapsed() < period {
             return;

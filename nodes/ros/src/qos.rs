@@ -38,6 +38,21 @@ pub fn control() -> QosProfile {
     state()
 }
 
+/// Parameter services (`~/get_parameters`, …): ROS 2's `rmw_qos_profile_services_default`,
+/// reliable, volatile, keep-last 10.
+pub fn services() -> QosProfile {
+    state()
+}
+
+/// `/parameter_events`: ROS 2's `rmw_qos_profile_parameter_events`, reliable, volatile,
+/// keep-last 1000.
+pub fn parameter_events() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Wait(PUBLISH_BLOCK))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1000 })
+}
+
 /// Every topic the socialdrive nodes publish, `(topic relative to its node, profile)`, for
 /// tools such as the bag recorder.
 pub fn profiles() -> Vec<(&'static str, QosProfile)> {

@@ -21,14 +21,15 @@
 //! **Asynchronous mode**: it steps at the real-time factor with the newest command received.
 
 use crate::context::{RosNode, RosPublisher, RosSubscription};
-use crate::params::{NodeParams, load_node_params};
+use crate::param_services::{self, CheckFn, ParamServices};
+use crate::params::{NodeParams, ScenarioParams, load_node_params};
 use crate::qos;
 use crate::shutdown::Shutdown;
 use serde::{Deserialize, Serialize};
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::msg::{ControlCommand, GroundTruthArray, HvTrajectoryArray, StepOutcome, VehicleStateArray};
 use socialdrive_msgs::rosgraph_msgs::Clock;
-use socialdrive_params::{Validate, Validator};
+use socialdrive_params::{ParamValue, Validate, Validator};
 use socialdrive_sim::convert::{self, time_from_secs};
 use socialdrive_sim::kinematics::Control;
 use socialdrive_sim::{AvCommand, SimConfig, Simulator};
@@ -57,8 +58,14 @@ pub struct SimNodeConfig {
     pub sync_timeout: f64,
     /// Synchronous mode: re-publish the states while waiting this long for their command [s].
     pub resend_period: f64,
-    /// Synchronous mode: at start, wait up to this long for a publisher on `control_topic` [s].
+    /// Before the first step, wait up to this long for the planner (synchronous mode) and for
+    /// `min_subscribers`; then start anyway, with a warning naming what was missing [s].
     pub startup_timeout: f64,
+    /// Before the first step, wait (bounded by `startup_timeout`) until every topic the
+    /// simulator publishes (`/clock`, `~/vehicle_states`, `~/step`, `~/hv_trajectories`,
+    /// `~/ground_truth` when published) has this many matched subscribers besides the
+    /// planner's: 1 for a recorder started first, so that it misses nothing [-].
+    pub min_subscribers: u32,
     /// The AV's `ControlCommand` topic (a ROS 2 name, remappable).
     pub control_topic: String,
     /// Publish `~/ground_truth` (HV styles and intentions, for evaluating the DPL) [-].
@@ -74,6 +81,7 @@ impl Default for SimNodeConfig {
             sync_timeout: 1.0,
             resend_period: 0.1,
             startup_timeout: 10.0,
+            min_subscribers: 0,
             control_topic: "/planner/control".to_owned(),
             publish_ground_truth: true,
         }
@@ -118,7 +126,9 @@ pub struct SimRunOptions {
     pub max_substeps: Option<u64>,
     pub record_round_trips: bool,
     /// At start, wait (up to `startup_timeout`) until `~/vehicle_states` and `~/step` each
-    /// have this many matched subscriptions (tests and recorders that must miss nothing).
+    /// have this many matched subscriptions, the planner's included (in-process launchers
+    /// and tests; the node parameter `min_subscribers` is the same for every topic, planner
+    /// excluded).
     pub min_state_subscribers: usize,
     /// At start, also wait (up to `startup_timeout`) until this is set: a launcher's signal
     /// that everything else it started (a recorder of the planner's topics) is ready.
@@ -145,7 +155,14 @@ pub struct SimNode {
     /// When the last command arrived (asynchronous mode).
     last_received: Option<Instant>,
     report: SimRunReport,
+    params: ParamServices,
+    /// Pacing: the wall time at which the sim time was the second value (moved when the
+    /// real-time factor changes).
+    anchor: (Instant, f64),
 }
+
+/// Parameters the simulator applies while it runs (the others are read at start).
+pub const SETTABLE: &[&str] = &["node.real_time_factor"];
 
 fn brake(sim: &SimConfig) -> Control {
     Control { acceleration: -sim.behavior.max_braking, steering: 0.0 }
@@ -156,6 +173,20 @@ impl SimNode {
     pub fn new(mut node: RosNode) -> anyhow::Result<Self> {
         let (params, sim_config): (NodeParams<SimNodeConfig>, SimConfig) =
             load_node_params(&node.args().params_files, &node.args().param_overrides, node.fqn())?;
+        let services = {
+            let mut flat = socialdrive_params::flatten(&params).map_err(anyhow::Error::msg)?;
+            flat.extend(socialdrive_params::flatten(&sim_config).map_err(anyhow::Error::msg)?);
+            let mut ranges = socialdrive_params::constraints(&params);
+            ranges.extend(socialdrive_params::constraints(&ScenarioParams(sim_config.clone())));
+            let (files, base, fqn) =
+                (node.args().params_files.clone(), node.args().param_overrides.clone(), node.fqn().to_owned());
+            let check: CheckFn = Box::new(move |extra: &[(String, String)]| {
+                let overrides = [base.clone(), extra.to_vec()].concat();
+                load_node_params::<SimNodeConfig>(&files, &overrides, &fqn).map(|_| ()).map_err(|e| e.to_string())
+            });
+            let docs = [param_services::docs::SIM, param_services::docs::SIMULATOR];
+            ParamServices::start(&mut node, param_services::node_table(flat, &ranges, &docs, SETTABLE, check))?
+        };
         let config = params.node;
         if params.use_sim_time {
             info!("use_sim_time is set: the simulator is the time source and publishes /clock itself");
@@ -183,6 +214,8 @@ impl SimNode {
             consecutive_timeouts: 0,
             last_received: None,
             report: Default::default(),
+            params: services,
+            anchor: (Instant::now(), 0.0),
         })
     }
 
@@ -198,9 +231,7 @@ impl SimNode {
     pub fn run(mut self, shutdown: &Shutdown, options: &SimRunOptions) -> anyhow::Result<SimRunReport> {
         let deadline = Instant::now() + Duration::from_secs_f64(self.config.startup_timeout);
         self.wait_for_subscribers(options.min_state_subscribers, deadline, shutdown);
-        if self.config.synchronous && self.sim.config().av.enabled {
-            self.wait_for_planner(deadline, shutdown);
-        }
+        self.wait_for_start(deadline, shutdown);
         if let Some(ready) = &options.ready {
             while !ready.load(std::sync::atomic::Ordering::SeqCst) {
                 if Instant::now() >= deadline || shutdown.requested() {
@@ -214,7 +245,7 @@ impl SimNode {
         let spp = self.sim.config().substeps_per_step() as u64;
         let dt = self.sim.config().dt();
         let phi = self.sim.config().reward.phi;
-        let start = Instant::now();
+        self.anchor = (Instant::now(), 0.0);
         let mut offset = 0.0; // sim time at the start of the current episode [s]
         let mut episode = 0u32;
         'run: while self.config.episodes == 0 || episode < self.config.episodes {
@@ -275,7 +306,7 @@ impl SimNode {
                         break;
                     }
                 }
-                self.pace(start, offset + self.sim.time(), shutdown);
+                self.pace(offset + self.sim.time(), shutdown);
             }
             episode += 1;
             self.report.episodes = episode;
@@ -297,34 +328,92 @@ impl SimNode {
         }
     }
 
-    fn wait_for_planner(&self, deadline: Instant, shutdown: &Shutdown) {
-        while self.node.publisher_count(&self.io.control) == 0 {
-            if Instant::now() >= deadline || shutdown.requested() {
-                warn!(topic = %self.io.control.topic(), "no publisher of the AV's commands yet: starting anyway");
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(5));
+    /// What the start still waits for (`None`: nothing), from discovery and matching now.
+    fn start_status(&self) -> Option<String> {
+        let planner = (self.config.synchronous && self.sim.config().av.enabled).then(|| Endpoints {
+            matched: self.node.publisher_count(&self.io.control),
+            remote: self.node.remote_writers(&self.io.control),
+        });
+        let endpoints = |matched, remote| Endpoints { matched, remote };
+        let mut published = vec![
+            (
+                self.io.states.topic(),
+                endpoints(self.node.subscription_count(&self.io.states), self.node.remote_readers(&self.io.states)),
+            ),
+            (
+                self.io.clock.topic(),
+                endpoints(self.node.subscription_count(&self.io.clock), self.node.remote_readers(&self.io.clock)),
+            ),
+            (
+                self.io.step.topic(),
+                endpoints(self.node.subscription_count(&self.io.step), self.node.remote_readers(&self.io.step)),
+            ),
+            (
+                self.io.trajectories.topic(),
+                endpoints(
+                    self.node.subscription_count(&self.io.trajectories),
+                    self.node.remote_readers(&self.io.trajectories),
+                ),
+            ),
+        ];
+        if self.config.publish_ground_truth {
+            published.push((
+                self.io.ground_truth.topic(),
+                endpoints(
+                    self.node.subscription_count(&self.io.ground_truth),
+                    self.node.remote_readers(&self.io.ground_truth),
+                ),
+            ));
         }
-        // Our states writer must be matched by the planner's reader too.
-        while self.node.subscription_count(&self.io.states) == 0 && Instant::now() < deadline && !shutdown.requested() {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        info!(topic = %self.io.control.topic(), "planner found");
+        start_status(planner.as_ref(), &published, self.config.min_subscribers as usize)
     }
 
-    /// Sleeps so that `sim_time` is reached at the real-time factor.
-    fn pace(&self, start: Instant, sim_time: f64, shutdown: &Shutdown) {
-        let rtf = self.config.real_time_factor;
-        if rtf <= 0.0 {
-            return;
-        }
-        let target = start + Duration::from_secs_f64(sim_time / rtf);
-        while !shutdown.requested() {
-            let now = Instant::now();
-            if now >= target {
+    /// Waits, bounded by `deadline`, until [`start_status`] has nothing left to wait for.
+    fn wait_for_start(&self, deadline: Instant, shutdown: &Shutdown) {
+        loop {
+            let Some(missing) = self.start_status() else {
+                info!(control = %self.io.control.topic(), min_subscribers = self.config.min_subscribers, "start: everyone is here");
+                return;
+            };
+            if Instant::now() >= deadline || shutdown.requested() {
+                warn!(timeout_s = self.config.startup_timeout, "starting without {missing}");
                 return;
             }
-            std::thread::sleep((target - now).min(Duration::from_millis(50)));
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Applies the parameters set over the parameter services since the last call.
+    fn apply_params(&mut self, sim_time: f64) {
+        for (name, value) in self.params.changes() {
+            match (name.as_str(), value) {
+                ("node.real_time_factor", ParamValue::Double(rtf)) => {
+                    // Pace from here on: the time already run keeps its pace.
+                    self.anchor = (Instant::now(), sim_time);
+                    self.config.real_time_factor = rtf;
+                }
+                (other, v) => warn!(parameter = other, value = ?v, "not a run-time parameter: ignored"),
+            }
+        }
+    }
+
+    /// Sleeps so that `sim_time` is reached at the real-time factor, applying parameter
+    /// changes while it waits (a new factor counts from the moment it arrives).
+    fn pace(&mut self, sim_time: f64, shutdown: &Shutdown) {
+        while !shutdown.requested() {
+            self.apply_params(sim_time);
+            let rtf = self.config.real_time_factor;
+            if rtf <= 0.0 {
+                return;
+            }
+            let (start, start_sim) = self.anchor;
+            let wait = Duration::try_from_secs_f64((sim_time - start_sim).max(0.0) / rtf).unwrap_or(Duration::MAX);
+            let now = Instant::now();
+            match start.checked_add(wait) {
+                Some(target) if now >= target => return,
+                Some(target) => std::thread::sleep((target - now).min(Duration::from_millis(50))),
+                None => std::thread::sleep(Duration::from_millis(50)),
+            }
         }
     }
 
@@ -407,5 +496,132 @@ impl SimNode {
         let timeout = Duration::from_secs_f64(self.config.sync_timeout);
         let age = self.last_received.map_or(Duration::MAX, |t| now - t);
         if age > 2 * timeout { brake(self.sim.config()) } else { self.last }
+    }
+}
+
+/// One of the node's topics at start-up: how many remote endpoints our own endpoint has
+/// matched, and the participant of every remote endpoint discovery has seen on the topic.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Endpoints<P> {
+    pub matched: usize,
+    pub remote: Vec<P>,
+}
+
+impl<P> Endpoints<P> {
+    /// Every endpoint discovery has seen is matched (matched ones are a subset of them).
+    fn all_matched(&self) -> bool {
+        self.matched >= self.remote.len()
+    }
+}
+
+/// What the simulator's start still waits for, or `None`. `planner`: the control topic's
+/// writers (synchronous mode with an AV, else `None`); `published`: each topic the simulator
+/// writes (the states topic first) with its readers. The planner is the participant(s) writing
+/// the control topic; it is there when those writers are all matched by our reader *and* one
+/// of its readers is matched by our states writer (matched both ways: a monitor of the states
+/// is not a planner). Every published topic then needs `min_subscribers` matched readers in
+/// other participants than the planner's.
+pub fn start_status<P: PartialEq>(
+    planner: Option<&Endpoints<P>>,
+    published: &[(&str, Endpoints<P>)],
+    min_subscribers: usize,
+) -> Option<String> {
+    let no_planner: &[P] = &[];
+    let planner_participants = planner.map_or(no_planner, |p| &p.remote[..]);
+    if let Some(p) = planner {
+        if p.remote.is_empty() || p.matched == 0 || !p.all_matched() {
+            return Some("the planner: no matched publisher on the control topic".to_owned());
+        }
+        let (states_topic, states) = published.first()?;
+        let planner_reads = states.remote.iter().any(|r| planner_participants.contains(r));
+        if !planner_reads || !states.all_matched() {
+            return Some(format!("the planner: its subscription to {states_topic} is not matched"));
+        }
+    }
+    for (topic, e) in published {
+        let others = e.remote.iter().filter(|r| !planner_participants.contains(r)).count();
+        if others < min_subscribers || !e.all_matched() {
+            return Some(format!(
+                "{min_subscribers} subscriber(s) besides the planner on {topic} ({others} discovered, {} of {} matched)",
+                e.matched,
+                e.remote.len()
+            ));
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e(matched: usize, remote: &[u8]) -> Endpoints<u8> {
+        Endpoints { matched, remote: remote.to_vec() }
+    }
+
+    const PLANNER: u8 = 1;
+    const MONITOR: u8 = 2;
+
+    #[test]
+    fn a_monitor_of_the_states_is_not_the_planner() {
+        // The planner's control writer is matched, but only a monitor reads the states.
+        let control = e(1, &[PLANNER]);
+        let published = [("/simulator/vehicle_states", e(1, &[MONITOR])), ("/clock", e(0, &[]))];
+        let why = start_status(Some(&control), &published, 0).unwrap();
+        assert!(why.contains("/simulator/vehicle_states is not matched"), "{why}");
+        // Once the planner's reader is matched too, the start may go.
+        let published = [("/simulator/vehicle_states", e(2, &[MONITOR, PLANNER])), ("/clock", e(0, &[]))];
+        assert_eq!(start_status(Some(&control), &published, 0), None);
+    }
+
+    #[test]
+    fn the_planner_is_matched_both_ways() {
+        let states = [("/simulator/vehicle_states", e(1, &[PLANNER]))];
+        // No control writer yet, or discovered but not matched.
+        assert!(start_status(Some(&e(0, &[])), &states, 0).unwrap().contains("control topic"));
+        assert!(start_status(Some(&e(0, &[PLANNER])), &states, 0).unwrap().contains("control topic"));
+        // Our states writer has discovered the planner's reader but not matched it yet.
+        let unmatched = [("/simulator/vehicle_states", e(0, &[PLANNER]))];
+        assert!(start_status(Some(&e(1, &[PLANNER])), &unmatched, 0).is_some());
+        assert_eq!(start_status(Some(&e(1, &[PLANNER])), &states, 0), None);
+    }
+
+    #[test]
+    fn further_subscribers_are_counted_on_every_topic_without_the_planner() {
+        let control = e(1, &[PLANNER]);
+        let rec = 3u8;
+        // The planner reads states and step; a recorder so far reads only the states.
+        let published = [
+            ("/simulator/vehicle_states", e(2, &[PLANNER, rec])),
+            ("/simulator/step", e(1, &[PLANNER])),
+            ("/clock", e(0, &[])),
+        ];
+        let why = start_status(Some(&control), &published, 1).unwrap();
+        assert!(why.contains("/simulator/step (0 discovered"), "{why}");
+        // The recorder reads every topic, one of them discovered but not matched yet.
+        let published = [
+            ("/simulator/vehicle_states", e(2, &[PLANNER, rec])),
+            ("/simulator/step", e(2, &[PLANNER, rec])),
+            ("/clock", e(0, &[rec])),
+        ];
+        let why = start_status(Some(&control), &published, 1).unwrap();
+        assert!(why.contains("/clock (1 discovered, 0 of 1 matched)"), "{why}");
+        let published = [
+            ("/simulator/vehicle_states", e(2, &[PLANNER, rec])),
+            ("/simulator/step", e(2, &[PLANNER, rec])),
+            ("/clock", e(1, &[rec])),
+        ];
+        assert_eq!(start_status(Some(&control), &published, 1), None);
+        // Two further subscribers wanted: one is not enough.
+        assert!(start_status(Some(&control), &published, 2).is_some());
+    }
+
+    #[test]
+    fn without_a_planner_only_the_subscribers_count() {
+        let published = [("/simulator/vehicle_states", e(0, &[])), ("/clock", e(0, &[]))];
+        assert_eq!(start_status::<u8>(None, &published, 0), None);
+        assert!(start_status::<u8>(None, &published, 1).is_some());
+        let published = [("/simulator/vehicle_states", e(1, &[MONITOR])), ("/clock", e(1, &[MONITOR]))];
+        assert_eq!(start_status(None, &published, 1), None);
     }
 }

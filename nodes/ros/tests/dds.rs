@@ -368,3 +368,247 @@ fn bench_dds_round_trip() {
     println!("dds round trip: {r:?}");
     assert_eq!(r.timeouts, 0);
 }
+
+/// Issue 13 §4: a recorder started before the simulator, a run as fast as possible. With
+/// `node.min_subscribers: 1` the simulator waits until the recorder reads every one of its
+/// topics (besides the planner), so the bag holds every message the simulator sent.
+#[test]
+fn a_recorder_started_first_gets_every_message_of_a_fast_run() {
+    if in_loopback_netns("a_recorder_started_first_gets_every_message_of_a_fast_run") {
+        return;
+    }
+    init_logs();
+    let dir = tempfile::tempdir().unwrap();
+    let config = socialdrive_ros::RecordConfig {
+        output: dir.path().join("bag"),
+        all: true,
+        discovery_interval: Duration::from_millis(20),
+        max_duration: Some(Duration::from_secs(60)),
+        ..Default::default()
+    };
+    let stop = Shutdown::new();
+    let recorder = {
+        let stop = stop.clone();
+        std::thread::spawn(move || socialdrive_ros::record(&config, &stop))
+    };
+    let sim_args = args(&[
+        ("seed", "3"),
+        ("node.episodes", "2"),
+        ("node.real_time_factor", "0"),
+        ("node.min_subscribers", "1"),
+        ("node.startup_timeout", "20"),
+    ]);
+    let started = Instant::now();
+    let (report, _) =
+        run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &SimRunOptions::default()).unwrap();
+    assert!(started.elapsed() < Duration::from_secs(40), "bounded wait");
+    // The simulator lingers after its last message; give the recorder a moment to write it.
+    std::thread::sleep(Duration::from_millis(300));
+    stop.request();
+    let summary = recorder.join().unwrap().unwrap();
+    assert_eq!(report.episodes, 2);
+    assert_eq!(report.timeouts, 0, "{report:?}");
+    let count = |t: &str| summary.topic_message_counts.get(t).copied().unwrap_or(0);
+    let starts = u64::from(report.episodes);
+    assert_eq!(count("/clock"), report.substeps, "{summary:?}");
+    assert_eq!(count("/simulator/step"), report.policy_steps, "{summary:?}");
+    assert_eq!(count("/simulator/hv_trajectories"), report.policy_steps + starts, "{summary:?}");
+    assert_eq!(count("/simulator/ground_truth"), report.policy_steps + starts, "{summary:?}");
+    // States may be re-sent while waiting for a command: every sub-step's stamp is there,
+    // the very first one included.
+    let reader = socialdrive_bags::BagReader::open(dir.path().join("bag")).unwrap();
+    let states: Vec<VehicleStateArray> =
+        reader.messages::<VehicleStateArray>("/simulator/vehicle_states").map(|m| m.unwrap().1).collect();
+    assert_eq!(distinct_stamps(&states).len() as u64, report.substeps);
+    assert_eq!(convert::nanos_from_time(&states[0].header.stamp), 0);
+}
+
+/// Issue 13 §1: a parameter client on Cyclone DDS (`tests/python/param_client.py`) lists,
+/// gets, describes and sets the simulator's parameters while it runs, as `ros2 param` would.
+#[test]
+fn a_cyclone_dds_client_uses_the_simulators_parameter_services() {
+    if in_loopback_netns("a_cyclone_dds_client_uses_the_simulators_parameter_services") {
+        return;
+    }
+    init_logs();
+    let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scripts = here.join("tests/python");
+    let py = python();
+    let check = std::process::Command::new(&py).args(["-c", "import cyclonedds"]).output();
+    assert!(
+        matches!(&check, Ok(o) if o.status.success()),
+        "Python with the `cyclonedds` module is needed (interpreter `{py}`): python3 -m venv /tmp/sd-venv && \
+         /tmp/sd-venv/bin/pip install -r {} && SOCIALDRIVE_PYTHON=/tmp/sd-venv/bin/python cargo test -p socialdrive_ros",
+        scripts.join("requirements.txt").display()
+    );
+    let peer = std::process::Command::new(&py)
+        .arg(scripts.join("param_client.py"))
+        .args(["/simulator", "40"])
+        .current_dir(&scripts)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Without an AV nothing waits for a planner. 150 sub-steps (10 s simulated) at a
+    // real-time factor of 0.05 take 200 s; the client sets it to 0 once it is done.
+    let overrides = [("seed", "4"), ("av.enabled", "false"), ("node.real_time_factor", "0.05")];
+    let sim_args = args(&overrides);
+    let options = SimRunOptions { max_substeps: Some(150), ..Default::default() };
+    let started = Instant::now();
+    let report = socialdrive_ros::launch::simulator(&sim_args, &Shutdown::new(), &options).unwrap();
+    let elapsed = started.elapsed();
+    let out = peer.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(text.lines().last().expect("a JSON line")).unwrap();
+    assert_eq!(report.substeps, 150);
+    assert!(elapsed < Duration::from_secs(100), "the new real-time factor took effect: {elapsed:?}, {v}");
+
+    // Every effective parameter, by its dotted name.
+    let (node, sim) = socialdrive_ros::params::load_node_params::<socialdrive_ros::SimNodeConfig>(
+        &[],
+        &sim_args.param_overrides,
+        "/simulator",
+    )
+    .unwrap();
+    let mut expected: Vec<String> = socialdrive_params::flatten(&node).unwrap().into_iter().map(|(n, _)| n).collect();
+    expected.extend(socialdrive_params::flatten(&sim).unwrap().into_iter().map(|(n, _)| n));
+    expected.sort();
+    let names: Vec<String> = serde_json::from_value(v["names"].clone()).unwrap();
+    assert_eq!(names, expected, "{v}");
+    assert!(names.contains(&"node.min_subscribers".to_owned()) && names.contains(&"reward.phi".to_owned()));
+    let node_names: Vec<String> = serde_json::from_value(v["node_names"].clone()).unwrap();
+    assert_eq!(node_names, expected.iter().filter(|n| n.starts_with("node.")).cloned().collect::<Vec<_>>());
+    assert!(v["prefixes"].as_array().unwrap().contains(&serde_json::json!("node")));
+
+    // get / get_types: rtf, episodes, control_topic, seed, an undeclared name.
+    assert_eq!(v["values"], serde_json::json!([0.05, 1, "/planner/control", 4, null]), "{v}");
+    assert_eq!(v["types"], serde_json::json!([3, 2, 4, 2, 0]), "{v}");
+
+    // describe: the params file's comment with its unit, the range, read-only or not.
+    let d = &v["descriptors"];
+    assert_eq!(d[0]["type"], 3);
+    assert_eq!(d[0]["read_only"], false);
+    let description = d[0]["description"].as_str().unwrap();
+    assert!(description.contains("as fast as possible [-]") && description.contains("Range: >= 0 [-]"), "{d}");
+    assert_eq!(d[0]["floating_point_range"], serde_json::json!([[0.0, f64::MAX]]));
+    assert_eq!(d[1]["read_only"], true);
+    assert!(d[1]["additional_constraints"].as_str().unwrap().contains("read at start-up only"), "{d}");
+    assert!(d[2]["description"].as_str().unwrap().contains("[rad]"), "{d}");
+    assert_eq!(d[2]["floating_point_range"], serde_json::json!([[0.0, std::f64::consts::FRAC_PI_2]]));
+
+    // Refused, each with its reason; out of range with the params file's own message.
+    let mut bad = sim_args.param_overrides.clone();
+    bad.push(("node.real_time_factor".into(), "-1.0".into()));
+    let file_message =
+        socialdrive_ros::params::load_node_params::<socialdrive_ros::SimNodeConfig>(&[], &bad, "/simulator")
+            .unwrap_err()
+            .to_string();
+    assert!(file_message.contains("`node.real_time_factor` = -1: must be >= 0 [-]"), "{file_message}");
+    let read_only =
+        format!("parameter `node.episodes` is read-only: {}", socialdrive_ros::param_services::AT_START_ONLY);
+    assert_eq!(
+        v["refused"],
+        serde_json::json!([
+            [false, read_only],
+            [false, file_message],
+            [false, "parameter `node.real_time_factor` is of type double, setting it to integer is not allowed"],
+            [false, "parameter `no.such` is not declared by this node"],
+        ]),
+        "{v}"
+    );
+    // Atomically: one read-only parameter refuses the whole set.
+    assert_eq!(v["atomic_refused"][0], false);
+    assert!(v["atomic_refused"][1].as_str().unwrap().contains("`seed` is read-only"), "{v}");
+    assert_eq!(v["accepted"], serde_json::json!([true, ""]));
+    assert_eq!(v["events"], serde_json::json!([{"node": "/simulator", "changed": [["node.real_time_factor", 0.0]]}]));
+}
+
+/// Issue 13 §2: what `ros2 node list` / `ros2 node info` read, checked by a Cyclone DDS reader
+/// of `ros_discovery_info` (`tests/python/node_graph.py`): each node with the topics of its
+/// readers and writers, against the README's topic table.
+#[test]
+fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
+    if in_loopback_netns("a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics") {
+        return;
+    }
+    init_logs();
+    let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scripts = here.join("tests/python");
+    let py = python();
+    let check = std::process::Command::new(&py).args(["-c", "import cyclonedds"]).output();
+    assert!(matches!(&check, Ok(o) if o.status.success()), "Python with `cyclonedds` is needed (`{py}`)");
+    let peer = std::process::Command::new(&py)
+        .arg(scripts.join("node_graph.py"))
+        .arg("9")
+        .current_dir(&scripts)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // 90 sub-steps in real time: the nodes live ~6 s while the reader listens.
+    let sim_args = args(&[("seed", "2"), ("node.startup_timeout", "20")]);
+    let options = SimRunOptions { max_substeps: Some(90), ..Default::default() };
+    let (report, _) = run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &options).unwrap();
+    assert_eq!(report.substeps, 90);
+    let out = peer.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let graph: serde_json::Value = serde_json::from_str(text.lines().last().expect("a JSON line")).unwrap();
+    // As `ros2 node info` lists them: the ROS topics and services (DDS names `rt/`, `rq/`,
+    // `rr/`), each once (ros2-client's node also holds a `/parameter_events` writer of its
+    // own and the participant's `ros_discovery_info` writer).
+    let topics = |node: &str, kind: &str| -> Vec<String> {
+        let all: Vec<String> =
+            serde_json::from_value(graph[node][kind].clone()).unwrap_or_else(|_| panic!("{node} {kind}: {graph}"));
+        let ros: std::collections::BTreeSet<String> =
+            all.into_iter().filter(|t| ["rt/", "rq/", "rr/"].iter().any(|p| t.starts_with(p))).collect();
+        ros.into_iter().collect()
+    };
+    let services = |node: &str| -> Vec<String> {
+        [
+            "describe_parameters",
+            "get_parameter_types",
+            "get_parameters",
+            "list_parameters",
+            "set_parameters",
+            "set_parameters_atomically",
+        ]
+        .iter()
+        .map(|s| format!("rq{node}/{s}Request"))
+        .collect()
+    };
+    let replies = |node: &str| -> Vec<String> {
+        services(node).iter().map(|s| s.replacen("rq", "rr", 1).replace("Request", "Reply")).collect()
+    };
+    let sorted = |mut v: Vec<String>| {
+        v.sort();
+        v
+    };
+    // The README's table: the simulator writes /clock and its four topics, reads the control.
+    let mut w = vec![
+        "rt/clock",
+        "rt/simulator/vehicle_states",
+        "rt/simulator/step",
+        "rt/simulator/hv_trajectories",
+        "rt/simulator/ground_truth",
+        "rt/parameter_events",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    w.extend(replies("/simulator"));
+    assert_eq!(topics("/simulator", "writers"), sorted(w), "{graph}");
+    let mut r = vec!["rt/planner/control".to_owned()];
+    r.extend(services("/simulator"));
+    assert_eq!(topics("/simulator", "readers"), sorted(r), "{graph}");
+    // The planner (rule-based, wall clock) reads the states and steps, writes control and action.
+    let mut w = vec!["rt/planner/control", "rt/planner/action", "rt/parameter_events"]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+    w.extend(replies("/planner"));
+    assert_eq!(topics("/planner", "writers"), sorted(w), "{graph}");
+    let mut r =
+        vec!["rt/simulator/vehicle_states", "rt/simulator/step"].into_iter().map(String::from).collect::<Vec<_>>();
+    r.extend(services("/planner"));
+    assert_eq!(topics("/planner", "readers"), sorted(r), "{graph}");
+}

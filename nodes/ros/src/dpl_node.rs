@@ -83,6 +83,8 @@ pub struct DplNode {
     encoder: DplEncoder,
     trajectories: RosSubscription<HvTrajectoryArray>,
     latents: RosPublisher<DrivingPriorArray>,
+    /// Its parameters, read-only, on the parameter services.
+    _params: crate::param_services::ParamServices,
     // Kept last: the publisher and subscription above belong to it.
     _node: RosNode,
 }
@@ -91,13 +93,28 @@ impl DplNode {
     /// Loads the node's parameters and the weights, and creates its topics.
     pub fn new(mut node: RosNode) -> anyhow::Result<Self> {
         let params: DplNodeParams = node.load_params()?;
+        let services = {
+            let flat = socialdrive_params::flatten(&params).map_err(anyhow::Error::msg)?;
+            let ranges = socialdrive_params::constraints(&params);
+            let (files, base, fqn) =
+                (node.args().params_files.clone(), node.args().param_overrides.clone(), node.fqn().to_owned());
+            let check: crate::param_services::CheckFn = Box::new(move |extra: &[(String, String)]| {
+                let overrides = [base.clone(), extra.to_vec()].concat();
+                socialdrive_params::load::<DplNodeParams>(&files, &overrides, &fqn)
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            });
+            let table =
+                crate::param_services::node_table(flat, &ranges, &[crate::param_services::docs::DPL], &[], check);
+            crate::param_services::ParamServices::start(&mut node, table)?
+        };
         let config = params.node;
         let encoder = DplEncoder::from_checkpoint(&config.weights)
             .with_context(|| format!("loading the DPL weights {}", config.weights.display()))?;
         let trajectories = node.subscription(&config.trajectories_topic, &qos::state())?;
         let latents = node.publisher("~/latents", &qos::state())?;
         info!(node = %node.fqn(), weights = %config.weights.display(), input = %trajectories.topic(), "DPL node ready");
-        Ok(Self { encoder, trajectories, latents, _node: node })
+        Ok(Self { encoder, trajectories, latents, _params: services, _node: node })
     }
 
     /// Answers trajectories until `shutdown`.

@@ -93,6 +93,8 @@ pub struct TrainerNode {
     watcher: BagDirTrainer,
     config: TrainerNodeConfig,
     status: RosPublisher<TrainerStatus>,
+    /// Its parameters, read-only, on the parameter services.
+    _params: crate::param_services::ParamServices,
     _node: RosNode,
 }
 
@@ -100,6 +102,24 @@ impl TrainerNode {
     pub fn new(mut node: RosNode) -> anyhow::Result<Self> {
         let params: NodeParams<TrainerNodeConfig> = node.load_params()?;
         let TopLevel(trainer_config): TopLevel<TrainerConfig> = node.load_params()?;
+        let services = {
+            let mut flat = socialdrive_params::flatten(&params).map_err(anyhow::Error::msg)?;
+            flat.extend(socialdrive_params::flatten(&trainer_config).map_err(anyhow::Error::msg)?);
+            let mut ranges = socialdrive_params::constraints(&params);
+            ranges.extend(socialdrive_params::constraints(&TopLevel(trainer_config.clone())));
+            let (files, base, fqn) =
+                (node.args().params_files.clone(), node.args().param_overrides.clone(), node.fqn().to_owned());
+            let check: crate::param_services::CheckFn = Box::new(move |extra: &[(String, String)]| {
+                let overrides = [base.clone(), extra.to_vec()].concat();
+                socialdrive_params::load::<NodeParams<TrainerNodeConfig>>(&files, &overrides, &fqn)
+                    .and_then(|_| socialdrive_params::load::<TopLevel<TrainerConfig>>(&files, &overrides, &fqn))
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            });
+            let table =
+                crate::param_services::node_table(flat, &ranges, &[crate::param_services::docs::TRAINER], &[], check);
+            crate::param_services::ParamServices::start(&mut node, table)?
+        };
         let config = params.node;
         let trainer = if config.state.is_file() {
             info!(state = %config.state.display(), "resuming the trainer");
@@ -126,7 +146,7 @@ impl TrainerNode {
         watcher.publish_weights()?;
         let status = node.publisher("~/status", &qos::state())?;
         info!(node = %node.fqn(), bags = %config.bag_dir.display(), weights = %config.weights.display(), "trainer node ready");
-        Ok(Self { watcher, config, status, _node: node })
+        Ok(Self { watcher, config, status, _params: services, _node: node })
     }
 
     /// Trains on bags as they appear until `shutdown`.

@@ -536,7 +536,10 @@ mod tests {
 
     /// A table whose check refuses negative values of `node.real_time_factor`, with the
     /// loader's style of message, and records what it was asked.
-    fn table() -> (ParamTable, Arc<std::sync::Mutex<Vec<Vec<(String, String)>>>>) {
+    /// Every set of overrides the check was asked about.
+    type Seen = Arc<std::sync::Mutex<Vec<Vec<(String, String)>>>>;
+
+    fn table() -> (ParamTable, Seen) {
         let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
         let log = seen.clone();
         let check: CheckFn = Box::new(move |ov: &[(String, String)]| {

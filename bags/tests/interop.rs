@@ -208,6 +208,7 @@ fn rosbags_and_mcap_ros2_decode_the_scene_markers() {
         assert_eq!(messages[1]["msg"]["markers"], want[1], "{who}: /simulator/markers");
     }
     assert_eq!(by_mcap["messages"][0]["schema"], "visualization_msgs/msg/MarkerArray");
+}
 
 #[test]
 fn rosbags_and_mcap_read_the_custom_data() {

@@ -245,6 +245,7 @@ pub fn run_episodes_with(
 /// One episode of `sim` as it stands (reset for `seed`), its sim time starting at `offset` [s];
 /// `advance(sim, command, k)` performs sub-step k and says whether there was one (a log can run
 /// out). Returns the report, or `None` when `advance` ran out before the episode ended.
+#[allow(clippy::too_many_arguments)]
 fn run_episode(
     sim: &mut Simulator,
     seed: u64,
@@ -396,31 +397,33 @@ fn replay(
     if reactive {
         sim.release_log_hvs();
         let mut substeps = 0;
-        let report = run_episode(&mut sim, seed, offset, planner, dpl, PipelineOptions::default(), &mut sink, |sim, cmd, k| {
-            sim.substep(cmd);
-            substeps = k + 1;
-            true
-        });
+        let report =
+            run_episode(&mut sim, seed, offset, planner, dpl, PipelineOptions::default(), &mut sink, |sim, cmd, k| {
+                sim.substep(cmd);
+                substeps = k + 1;
+                true
+            });
         return Ok(ReplayReport { report, collisions_with_log_hvs: 0, substeps });
     }
     let mut substeps = 0;
     let dt = sim.config().dt();
-    let report = run_episode(&mut sim, seed, offset, planner, dpl, PipelineOptions::default(), &mut sink, |sim, cmd, k| {
-        let next = match log.get(k as usize + 1) {
-            Some(next) => next.hvs.clone(),
-            // A recording holds no states after its last sub-step (the episode ended there):
-            // that one sub-step is extrapolated at constant velocity, and no more.
-            None if k as usize + 1 == log.len() => log[k as usize]
-                .hvs
-                .iter()
-                .map(|v| socialdrive_sim::LoggedVehicle { position: v.position + v.velocity * dt, ..*v })
-                .collect(),
-            None => return false,
-        };
-        sim.substep_logged(cmd, &next);
-        substeps = k + 1;
-        true
-    });
+    let report =
+        run_episode(&mut sim, seed, offset, planner, dpl, PipelineOptions::default(), &mut sink, |sim, cmd, k| {
+            let next = match log.get(k as usize + 1) {
+                Some(next) => next.hvs.clone(),
+                // A recording holds no states after its last sub-step (the episode ended there):
+                // that one sub-step is extrapolated at constant velocity, and no more.
+                None if k as usize + 1 == log.len() => log[k as usize]
+                    .hvs
+                    .iter()
+                    .map(|v| socialdrive_sim::LoggedVehicle { position: v.position + v.velocity * dt, ..*v })
+                    .collect(),
+                None => return false,
+            };
+            sim.substep_logged(cmd, &next);
+            substeps = k + 1;
+            true
+        });
     Ok(ReplayReport { report, collisions_with_log_hvs: sim.stats().av_collisions_with_log_hvs, substeps })
 }
 

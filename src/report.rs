@@ -234,8 +234,9 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     // The φ sweep (Fig. 9) in R_global, R_E and R_C, and its safety figures.
     let xs: Vec<f64> = phi_runs.iter().map(|r| r.variant.phi).collect();
     let ticks: Vec<(f64, String)> = phi_runs.iter().map(|r| (r.variant.phi, phi_label(r.variant.phi))).collect();
-    let sweep = |column: &str, label: &str, k: usize| {
-        let ms: Vec<MeanCi> = phi_runs.iter().map(|r| MeanCi::of(&r.late_means(column, late_from))).collect();
+    // One series over φ: per variant, the mean of its per-seed values with the interval.
+    let over_phi = |label: &str, k: usize, per_seed: &dyn Fn(&VariantRuns) -> Vec<f64>| {
+        let ms: Vec<MeanCi> = phi_runs.iter().map(|r| MeanCi::of(&per_seed(r))).collect();
         Series {
             label: label.to_owned(),
             rgb: PALETTE[k],
@@ -244,6 +245,7 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             half_width: ms.iter().map(|m| m.ci95).collect(),
         }
     };
+    let sweep = |column: &str, label: &str, k: usize| over_phi(label, k, &|r| r.late_means(column, late_from));
     Chart {
         title: "Training return over the last half, by φ (Fig. 9)".into(),
         x_label: "coordination tendency φ [rad]".into(),
@@ -257,16 +259,7 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         ],
     }
     .save(&out.join("fig9_phi.png"))?;
-    let rate = |path: [&str; 2], label: &str, k: usize| {
-        let ms: Vec<MeanCi> = phi_runs.iter().map(|r| MeanCi::of(&r.eval_values(&path))).collect();
-        Series {
-            label: label.to_owned(),
-            rgb: PALETTE[k],
-            x: xs.clone(),
-            y: ms.iter().map(|m| m.mean).collect(),
-            half_width: ms.iter().map(|m| m.ci95).collect(),
-        }
-    };
+    let rate = |path: [&str; 2], label: &str, k: usize| over_phi(label, k, &|r| r.eval_values(&path));
     Chart {
         title: "Unseen-seed outcomes by φ".into(),
         x_label: "coordination tendency φ [rad]".into(),

@@ -75,7 +75,7 @@ fn golden_bag_passes_regress() {
     let report =
         socialdrive::regress::regress(&golden("seed0"), &socialdrive::regress::RegressOptions::default()).unwrap();
     assert!(report.passed(), "{}", socialdrive::regress::format_report(&report));
-    assert_eq!(report.diff.topics.len(), 7, "every topic of a recording");
+    assert_eq!(report.diff.topics.len(), 9, "every topic of a recording, the scene topics included");
     assert!(report.diff.topics.iter().all(|t| t.count_a > 0 && t.count_a == t.count_b));
     assert_eq!((report.command.as_str(), report.seed, report.episodes), ("rollout", 0, 1));
     let ends = &report.outcomes_golden;

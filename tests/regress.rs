@@ -106,7 +106,7 @@ fn a_changed_parameter_fails_regress_naming_the_topic_the_field_and_the_first_st
     let doc = roxmltree::Document::parse(&xml).expect("JUnit output parses as XML");
     let root = doc.root_element();
     assert_eq!(root.tag_name().name(), "testsuites");
-    assert_eq!(root.attribute("tests"), Some("8"));
+    assert_eq!(root.attribute("tests"), Some("10"), "9 topics and the outcomes");
     assert_eq!(root.attribute("failures"), Some("1"));
     let failed: Vec<_> = root
         .descendants()
@@ -157,7 +157,7 @@ fn bag_diff_of_a_bag_with_itself_is_empty_and_of_two_bags_names_the_difference()
     let out = socialdrive(&["bag", "diff", g.to_str().unwrap(), g.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
     let table = stdout(&out);
-    assert_eq!(table.lines().count(), 8, "a header and 7 topics:\n{table}");
+    assert_eq!(table.lines().count(), 10, "a header and 9 topics (the scene topics included):\n{table}");
     assert!(table.lines().skip(1).all(|l| l.ends_with("same")), "{table}");
 
     let tmp = tempfile::tempdir().unwrap();

@@ -218,7 +218,8 @@ fn decode(type_name: &str, data: &[u8]) -> Option<Result<Value, String>> {
         msg::HvTrajectoryArray,
         msg::StepOutcome,
         msg::TrainerStatus,
-        msg::VehicleStateArray
+        msg::VehicleStateArray,
+        socialdrive_msgs::visualization_msgs::MarkerArray
     );
     None
 }

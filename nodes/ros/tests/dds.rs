@@ -595,13 +595,16 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
         v.sort();
         v
     };
-    // The README's table: the simulator writes /clock and its four topics, reads the control.
+    // The README's table: the simulator writes /clock, its four topics and the two scene
+    // topics, reads the control.
     let mut w = vec![
         "rt/clock",
         "rt/simulator/vehicle_states",
         "rt/simulator/step",
         "rt/simulator/hv_trajectories",
         "rt/simulator/ground_truth",
+        "rt/simulator/markers",
+        "rt/simulator/map_markers",
         "rt/parameter_events",
     ]
     .into_iter()

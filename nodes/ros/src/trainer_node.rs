@@ -70,13 +70,7 @@ impl Validate for TrainerNodeConfig {
         }
         v.positive("poll_period", self.poll_period, "s");
         v.positive("observation_range", self.observation_range, "m");
-        v.check(
-            "target_speeds",
-            !self.target_speeds.is_empty()
-                && self.target_speeds.iter().all(|s| s.is_finite() && *s >= 0.0)
-                && self.target_speeds.windows(2).all(|w| w[0] < w[1]),
-            format!("= {:?}: must list finite speeds >= 0, strictly ascending [m/s]", self.target_speeds),
-        );
+        socialdrive_sim::config::check_target_speeds(v, &self.target_speeds);
     }
 }
 

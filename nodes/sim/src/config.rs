@@ -356,13 +356,7 @@ impl Validate for SimConfig {
             v.in_range("start_distance", a.start_distance, 0.0, self.layout.approach_length, "m");
             v.non_negative("start_distance_std", a.start_distance_std, "m");
             v.non_negative("start_speed", a.start_speed, "m/s");
-            v.check("target_speeds", !a.target_speeds.is_empty(), "must list at least one speed");
-            v.check(
-                "target_speeds",
-                a.target_speeds.iter().all(|s| s.is_finite() && *s >= 0.0)
-                    && a.target_speeds.windows(2).all(|w| w[0] < w[1]),
-                format!("= {:?}: must be finite, >= 0 and strictly ascending [m/s]", a.target_speeds),
-            );
+            check_target_speeds(v, &a.target_speeds);
             v.in_range("arrival_distance", a.arrival_distance, 0.0, self.layout.exit_length, "m");
             v.positive("max_acceleration", a.max_acceleration, "m/s²");
             v.nested("rule_based_idm", &a.rule_based_idm);
@@ -405,4 +399,16 @@ impl Validate for SimConfig {
             v.positive("sample_period", self.trajectory.sample_period, "s");
         });
     }
+}
+
+/// Checks a target-speed ladder under the key `target_speeds`: at least one speed, each finite
+/// and >= 0, strictly ascending [m/s]. (The simulator's `av.target_speeds` and every node that
+/// must repeat it.)
+pub fn check_target_speeds(v: &mut Validator, speeds: &[f64]) {
+    v.check("target_speeds", !speeds.is_empty(), "must list at least one speed");
+    v.check(
+        "target_speeds",
+        speeds.iter().all(|s| s.is_finite() && *s >= 0.0) && speeds.windows(2).all(|w| w[0] < w[1]),
+        format!("= {speeds:?}: must be finite, >= 0 and strictly ascending [m/s]"),
+    );
 }

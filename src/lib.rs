@@ -12,6 +12,7 @@ pub mod regress;
 pub mod render;
 pub mod replay;
 pub mod report;
+pub mod report_cases;
 pub mod report_plot;
 pub mod rollout;
 pub mod run;

@@ -158,6 +158,32 @@ fn verdict_greater(d: (f64, f64)) -> &'static str {
     }
 }
 
+/// The report's figures as JSON, beside `report.md`.
+pub const SUMMARY_FILE: &str = "summary.json";
+
+/// Seconds from the first run's start to the last evaluation's end, from the run folders:
+/// each `eval.json`'s modification time is its run's end, less its timing its start.
+fn run_span(dir: &Path, exp: &ExperimentFile) -> Option<f64> {
+    let mut span: Option<(f64, f64)> = None;
+    for v in &exp.variants {
+        for seed in 0..exp.options.seeds {
+            let path = run_dir(dir, &v.name, seed).join(EVAL_FILE);
+            let Ok(meta) = std::fs::metadata(&path) else { continue };
+            let Some(end) = meta.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()) else {
+                continue;
+            };
+            let end = end.as_secs_f64();
+            let took = std::fs::read_to_string(&path)
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .map_or(0.0, |e| f(&e, &["timing", "train_wall_s"]) + f(&e, &["timing", "eval_wall_s"]));
+            let start = end - if took.is_finite() { took } else { 0.0 };
+            span = Some(span.map_or((start, end), |(a, b)| (a.min(start), b.max(end))));
+        }
+    }
+    span.map(|(a, b)| b - a)
+}
+
 /// Reads the experiment in `dir` and writes `report.md` and its figures into `out`.
 pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     let file_path = dir.join(EXPERIMENT_FILE);
@@ -302,12 +328,51 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         .filter(|x| x.is_finite())
         .sum();
     let done: usize = all.iter().map(VariantRuns::evaluated).sum();
+    let span = run_span(dir, &exp);
     writeln!(
         md,
-        "Runs done: {done} of {} ({:.1} h of training and evaluation wall time).\n",
+        "Runs done: {done} of {} ({:.2} h of training and evaluation wall time, run after run; {:.2} h from the \
+         first run's start to the last evaluation's end{}).\n",
         all.len() * o.seeds as usize,
-        train_wall / 3600.0
+        train_wall / 3600.0,
+        span.unwrap_or(f64::NAN) / 3600.0,
+        if all
+            .iter()
+            .flat_map(|r| r.runs.iter())
+            .any(|r| r.eval.as_ref().is_some_and(|e| e["timing"]["resumed"] == true))
+        {
+            ", across sittings: a resumed run counts its last sitting only"
+        } else {
+            ""
+        }
     )?;
+    let summary = serde_json::json!({
+        "runs_done": done,
+        "runs_total": all.len() * o.seeds as usize,
+        "run_wall_s": train_wall,
+        "span_s": span,
+        "options": o,
+        "variants": all.iter().map(|r| {
+            let late = |c: &str| MeanCi::of(&r.late_means(c, late_from));
+            let ev = |p: &[&str]| MeanCi::of(&r.eval_values(p));
+            serde_json::json!({
+                "name": r.variant.name,
+                "phi": r.variant.phi,
+                "seeds": r.runs.len(),
+                "evaluated": r.evaluated(),
+                "training_return_global": late("charts/return_global"),
+                "training_return_ego": late("charts/return_ego"),
+                "training_return_coord": late("charts/return_coord"),
+                "success_rate": ev(&["success", "rate"]),
+                "collision_rate": ev(&["collision", "rate"]),
+                "timeout_rate": ev(&["timeout", "rate"]),
+                "travel_time": ev(&["travel_time", "mean"]),
+            })
+        }).collect::<Vec<_>>(),
+    });
+    let summary_path = out.join(SUMMARY_FILE);
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", summary_path.display()))?;
     let table = |md: &mut String, runs: &[&VariantRuns], g: Group| -> std::fmt::Result {
         writeln!(
             md,
@@ -346,6 +411,8 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         "\n## Coordination tendency φ (Figs. 8, 9)\n\n![](fig8_phi_curves.png)\n\n![](fig9_phi.png)\n\n![](fig_phi_outcomes.png)\n"
     )?;
     table(&mut md, &phi_runs, Group::Phi)?;
+    let phi_of = |name: &str| exp.variants.iter().find(|v| v.name == name).map(|v| v.phi);
+    crate::report_cases::write_cases(&mut md, dir, out, &phi_of, &exp.options.dpl_weights, exp.options.seeds)?;
 
     // The claims.
     writeln!(md, "\n## The paper's claims\n")?;

@@ -59,6 +59,11 @@ fn the_quick_experiment_runs_resumes_and_reports() {
         "| φ = 5π/12 | 2 |",
         "the **--quick** preset",
         "Runs done: 24 of 24",
+        "## Cases (Figs. 10–11)",
+        "| φ = π/12, a conservative HV | pa-ppo seed 0 | 2^40 + ",
+        "| φ = 5π/12 | phi-5pi12 seed 0 | 2^40 + ",
+        "### Who goes first, by the HV's style",
+        "for each of its 2 trained seeds",
     ] {
         assert!(md.contains(part), "report.md lacks `{part}`:\n{md}");
     }
@@ -69,6 +74,20 @@ fn the_quick_experiment_runs_resumes_and_reports() {
         assert_eq!(&bytes[1..4], b"PNG", "{png}");
         assert!(md.contains(&format!("![]({png})")), "report.md shows {png}");
     }
+    for n in 1..=5 {
+        for png in [format!("case{n}_speed.png"), format!("case{n}_frames.png")] {
+            let bytes = std::fs::read(report.join(&png)).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG", "{png}");
+            assert!(md.contains(&format!("![]({png})")), "report.md shows {png}");
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["runs_done"], 24);
+    assert_eq!(summary["variants"].as_array().unwrap().len(), 12);
+    let run_wall = summary["run_wall_s"].as_f64().unwrap();
+    let span = summary["span_s"].as_f64().unwrap();
+    assert!(run_wall > 0.0 && span >= 0.9 * run_wall, "runs follow each other: span {span} s, runs {run_wall} s");
 }
 
 #[test]

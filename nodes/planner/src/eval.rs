@@ -50,10 +50,25 @@ pub struct EpisodeMetrics {
     pub all_mean_speed: f64,
     /// PET per HV that shared a conflict zone with the AV and passed it [s].
     pub pets: Vec<f64>,
+    /// The same passages with who and when, in HV id order (as `pets`).
+    pub interactions: Vec<Interaction>,
     /// Decisions (`/planner/action` messages).
     pub decisions: u32,
     /// Decisions with no `/dpl/latents` of their stamp (the planner used fallback latents).
     pub decisions_without_latents: u32,
+}
+
+/// The AV and one HV through the crossing zone their routes share.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Interaction {
+    /// The HV's vehicle id.
+    pub hv: u32,
+    /// Post-encroachment time: from the first one leaving the zone to the second entering [s].
+    pub pet: f64,
+    /// The AV entered the zone first.
+    pub av_first: bool,
+    /// When the second one entered the zone, from the episode's start [s].
+    pub time: f64,
 }
 
 #[derive(Debug, Default)]
@@ -206,9 +221,16 @@ impl Evaluator {
         } else {
             "timed_out"
         };
-        let mut pets: Vec<(u32, f64)> =
-            self.zones.iter().filter_map(|(id, (_, a, h))| pet(a, h).map(|p| (*id, p))).collect();
-        pets.sort_by_key(|(id, _)| *id);
+        let mut interactions: Vec<Interaction> = self
+            .zones
+            .iter()
+            .filter_map(|(id, (_, a, h))| {
+                let p = pet(a, h)?;
+                let (ae, he) = (a.enter?, h.enter?);
+                Some(Interaction { hv: *id, pet: p, av_first: ae <= he, time: ae.max(he) })
+            })
+            .collect();
+        interactions.sort_by_key(|i| i.hv);
         let decisions = self.action_stamps.len() as u32;
         let without = if self.expects_latents {
             self.action_stamps.iter().filter(|st| !self.latent_stamps.contains(st)).count() as u32
@@ -229,7 +251,8 @@ impl Evaluator {
             travel_time: s.arrived.then_some(t),
             av_mean_speed: mean(self.av_speed),
             all_mean_speed: mean(self.all_speed),
-            pets: pets.into_iter().map(|(_, p)| p).collect(),
+            pets: interactions.iter().map(|i| i.pet).collect(),
+            interactions,
             decisions,
             decisions_without_latents: without,
         });
@@ -438,6 +461,23 @@ mod tests {
         let overlap = ZoneTimes { enter: Some(1.5), exit: Some(2.5) };
         assert_eq!(pet(&a, &overlap), Some(0.0));
         assert_eq!(pet(&a, &ZoneTimes::default()), None, "an HV that never entered has no PET");
+    }
+
+    #[test]
+    fn interactions_say_who_went_first_and_match_the_pets() {
+        let config = SimConfig { seed: EVAL_SEED_START, ..SimConfig::default() };
+        let mut evaluator = Evaluator::new(&config, false);
+        crate::lockstep::run_lockstep(config, 30, 0.5, |m| evaluator.observe(&m)).unwrap();
+        let episodes = evaluator.into_episodes();
+        let all: Vec<&Interaction> = episodes.iter().flat_map(|e| &e.interactions).collect();
+        for e in &episodes {
+            assert_eq!(e.pets, e.interactions.iter().map(|i| i.pet).collect::<Vec<_>>());
+            let end = e.steps as f64 / 5.0 + 1.0;
+            assert!(e.interactions.iter().all(|i| i.time > 0.0 && i.time <= end && i.pet >= 0.0), "{e:?}");
+            assert!(e.interactions.windows(2).all(|w| w[0].hv < w[1].hv), "one per HV, in id order");
+        }
+        // The rule-based AV both goes ahead of HVs and gives way to them over 30 episodes.
+        assert!(all.iter().any(|i| i.av_first) && all.iter().any(|i| !i.av_first), "{all:?}");
     }
 
     #[test]

@@ -154,6 +154,21 @@ fn weights_round_trip_and_foreign_files_are_refused() {
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let x = input(&cfg, 4, 0.0, &mut rng);
     assert_eq!(run(&file.net, &[&x]), run(&back.net, &[&x]), "the loaded network computes the same");
+    // Every save of the same weights gives the same bytes (the metadata map's order is random).
+    let first = std::fs::read(&path).unwrap();
+    for k in 0..8 {
+        file.save(&path).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), first, "save {k}");
+    }
+    let header_len = u64::from_le_bytes(first[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&first[8..8 + header_len]).unwrap();
+    let (c, d, f, v) = (
+        header.find("\"config\""),
+        header.find("\"dpl_weights\""),
+        header.find("\"format\""),
+        header.find("\"version\""),
+    );
+    assert!(c < d && d < f && f < v, "metadata keys sorted: {header}");
     // A tensor of another shape: named, with both shapes.
     let mut other = file.clone();
     let bad = Tensor::zeros((64, 5), candle_core::DType::F32, &Device::Cpu).unwrap();

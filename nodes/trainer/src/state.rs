@@ -144,6 +144,7 @@ impl TrainerState {
         }
         let bytes = safetensors::serialize(tensors.iter().map(|(k, t)| (k.as_str(), t)), Some(meta))
             .map_err(|e| state_error(path, e.to_string()))?;
+        let bytes = socialdrive_planner::policy::file::with_sorted_header(bytes);
         let write = |e| TrainerError::Write { path: path.to_owned(), source: e };
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let name = path.file_name().map_or("trainer-state".into(), |n| n.to_string_lossy().into_owned());

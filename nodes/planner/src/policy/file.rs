@@ -12,6 +12,37 @@ use std::path::{Path, PathBuf};
 /// Value of the `format` metadata key (2: rows in both frames, set speed and advice).
 pub const FORMAT: &str = "socialdrive-policy/2";
 
+/// `bytes` (a safetensors file) with its header's keys in sorted order: safetensors writes the
+/// metadata in `HashMap` order, which changes from run to run, and the same weights must give
+/// the same bytes (a training run is reproducible to the byte). The header keeps its length,
+/// so the tensor data does not move. Anything unexpected returns `bytes` unchanged.
+pub fn with_sorted_header(bytes: Vec<u8>) -> Vec<u8> {
+    let Some(n) = bytes.get(..8).and_then(|b| b.try_into().ok()).map(u64::from_le_bytes) else {
+        return bytes;
+    };
+    let Some(header) = usize::try_from(n).ok().and_then(|n| bytes.get(8..8usize.saturating_add(n))) else {
+        return bytes;
+    };
+    let Ok(mut map) = serde_json::from_slice::<BTreeMap<String, serde_json::Value>>(header) else {
+        return bytes;
+    };
+    if let Some(meta) = map.get_mut("__metadata__")
+        && let Ok(sorted) = serde_json::from_value::<BTreeMap<String, String>>(meta.clone())
+        && let Ok(v) = serde_json::to_value(sorted)
+    {
+        *meta = v;
+    }
+    let Ok(mut new) = serde_json::to_vec(&map) else { return bytes };
+    if new.len() > header.len() {
+        return bytes;
+    }
+    // safetensors pads the header with spaces; so do we, to the old length.
+    new.resize(header.len(), b' ');
+    let mut out = bytes;
+    out[8..8 + new.len()].copy_from_slice(&new);
+    out
+}
+
 /// What is wrong with a policy file.
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyFileError {
@@ -61,6 +92,7 @@ impl PolicyFile {
             self.net.vars.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
         let bytes = safetensors::serialize(tensors.iter().map(|(k, t)| (k.as_str(), t)), Some(meta))
             .map_err(|e| PolicyFileError::Format { path: path.to_owned(), message: e.to_string() })?;
+        let bytes = with_sorted_header(bytes);
         let write = |e| PolicyFileError::Write { path: path.to_owned(), source: e };
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let name = path.file_name().map_or("policy".into(), |n| n.to_string_lossy().into_owned());

@@ -524,10 +524,27 @@ fn main() -> std::process::ExitCode {
         Ok(code) => code,
         Err(e) => {
             // Shown as a message, not a backtrace: these are the user's input errors.
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             std::process::ExitCode::from(2)
         }
     }
+}
+
+/// The error and its causes joined by `: `, leaving out a cause whose text the message before
+/// it already quotes (error types that print their source as well as returning it).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !out.is_empty() && out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }
 
 /// A command whose output goes to a pipe that closes (`socialdrive bag info BAG | head`) ends

@@ -86,6 +86,17 @@ impl VariantRuns {
         self.runs.iter().filter(|r| r.eval.is_some()).count()
     }
 
+    /// Per finished run that trained in one sitting, its training + evaluation wall time [s].
+    fn run_walls(&self) -> Vec<f64> {
+        self.runs
+            .iter()
+            .filter_map(|r| r.eval.as_ref())
+            .filter(|e| e["timing"]["resumed"] != true)
+            .map(|e| f(e, &["timing", "train_wall_s"]) + f(e, &["timing", "eval_wall_s"]))
+            .filter(|x| x.is_finite())
+            .collect()
+    }
+
     /// The training curve of `column` on a grid of `GRID` points up to `steps`: per point the
     /// mean over seeds (each seed's value: its last update at or before the point).
     fn curve(&self, column: &str, steps: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -346,7 +357,25 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             ""
         }
     )?;
+    // The cost: per variant the median run, and the whole experiment projected from them (a
+    // variant with no finished run takes the median of its algorithm's).
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() { f64::NAN } else { (v[(v.len() - 1) / 2] + v[v.len() / 2]) / 2.0 }
+    };
+    let algo_walls = |algo| all.iter().filter(|r| r.variant.algo == algo).flat_map(|r| r.run_walls()).collect();
+    let cost: Vec<(String, usize, f64)> = all
+        .iter()
+        .map(|r| {
+            let own = r.run_walls();
+            let n = own.len();
+            (r.variant.name.clone(), n, if n > 0 { median(own) } else { median(algo_walls(r.variant.algo)) })
+        })
+        .collect();
+    let projected: f64 = cost.iter().map(|c| c.2 * f64::from(o.seeds)).sum();
     let summary = serde_json::json!({
+        "projected_s": projected.is_finite().then_some(projected),
+        "median_run_s": cost.iter().map(|c| (c.0.clone(), serde_json::json!({"runs": c.1, "median_s": c.2}))).collect::<serde_json::Map<_, _>>(),
         "runs_done": done,
         "runs_total": all.len() * o.seeds as usize,
         "run_wall_s": train_wall,
@@ -402,6 +431,18 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         }
         Ok(())
     };
+    writeln!(
+        md,
+        "Cost: the median run (training and evaluation, one sitting) per variant, and the whole experiment \
+         projected from them at {} seeds: **{:.2} h** (a variant with no finished run takes its algorithm's median).\n",
+        o.seeds,
+        projected / 3600.0
+    )?;
+    writeln!(md, "| variant | runs timed | median run [min] |\n|---|---|---|")?;
+    for (name, n, m) in &cost {
+        writeln!(md, "| {name} | {n} | {:.1} |", m / 60.0)?;
+    }
+    writeln!(md)?;
     writeln!(md, "## Driving priors (Fig. 7a)\n\n![](fig7a_priors.png)\n")?;
     table(&mut md, &group(Group::Priors).collect::<Vec<_>>(), Group::Priors)?;
     writeln!(md, "\n## Algorithms (Fig. 7b)\n\n![](fig7b_algorithms.png)\n")?;

@@ -39,3 +39,6 @@
       # Learned policy: publish ~/attention_markers at each decision (lines from the AV to each
       # observed HV, as wide as its attention weight) for RViz / Foxglove.
       publish_attention_markers: true
+      # No states for this long (wall clock) after some arrived: brake (SLOW_DOWN) until they
+      # return [s].
+      state_timeout: 0.5

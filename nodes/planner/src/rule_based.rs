@@ -183,6 +183,12 @@ pub fn command_messages(header: &Header, control: Control, cruise_band: f64) -> 
     (cmd, act)
 }
 
+/// The planner's two messages while its input is stale or missing (no states for too long):
+/// braking at `max_braking` [m/s²] with straight wheels, reported as SLOW_DOWN.
+pub fn stale_input_messages(header: &Header, max_braking: f64) -> (ControlCommand, HighLevelAction) {
+    command_messages(header, Control { acceleration: -max_braking.abs(), steering: 0.0 }, 0.0)
+}
+
 /// The rule-based planner driving the AV in the in-process loop, through exactly the message
 /// the simulator node would publish, so that a DDS run and an in-process run agree.
 #[derive(Debug, Clone)]

@@ -13,6 +13,10 @@
 //!
 //! - When the planner sees no AV (or a non-finite one) it commands full braking with straight
 //!   wheels, as `PlannerDriver` does.
+//! - When no states arrive for `node.state_timeout` (wall clock) after some did — the
+//!   simulator or the link is gone — it commands SLOW_DOWN with full braking and straight
+//!   wheels, every `state_timeout` until states return, logging once per outage; the first new
+//!   states are planned as usual.
 //! - States with a stamp it already answered (the simulator re-publishes while it waits) get
 //!   the same command again without planning twice; older stamps are ignored.
 //! - A new episode resets the planner: announced by a `~/step` with `done` (read before each
@@ -85,6 +89,9 @@ pub struct PlannerNodeConfig {
     /// Learned policy: publish `~/attention_markers` at each decision, lines from the AV to
     /// each observed HV as wide as its attention weight (for RViz / Foxglove) [-].
     pub publish_attention_markers: bool,
+    /// No states for this long (wall clock) after some arrived: brake (SLOW_DOWN) until they
+    /// return [s].
+    pub state_timeout: f64,
 }
 
 impl Default for PlannerNodeConfig {
@@ -105,6 +112,7 @@ impl Default for PlannerNodeConfig {
             seed: 0,
             reload_period: 0.5,
             publish_attention_markers: true,
+            state_timeout: 0.5,
         }
     }
 }
@@ -123,6 +131,7 @@ impl Validate for PlannerNodeConfig {
         v.non_negative("max_prior_age", self.max_prior_age, "s");
         v.positive("reload_period", self.reload_period, "s");
         v.in_range("epsilon", self.epsilon, 0.0, 1.0, "");
+        v.positive("state_timeout", self.state_timeout, "s");
     }
 }
 
@@ -143,6 +152,10 @@ pub struct PlannerRunReport {
     pub missing_priors: u64,
     /// Policy versions loaded after the first.
     pub reloads: u64,
+    /// Braking commands sent because no states arrived for `state_timeout`.
+    pub stale_input_brakes: u64,
+    /// Outages: times the states stopped for longer than `state_timeout`.
+    pub state_outages: u64,
 }
 
 /// Which planner the node runs.
@@ -191,6 +204,10 @@ pub struct PlannerNode {
     reset_pending: bool,
     report: PlannerRunReport,
     params: ParamServices,
+    /// When the last states arrived, and their header (wall clock).
+    last_states: Option<(Instant, socialdrive_msgs::std_msgs::Header)>,
+    /// In an outage: when the last braking command went out.
+    outage_brake_at: Option<Instant>,
 }
 
 impl PlannerNode {
@@ -283,6 +300,8 @@ impl PlannerNode {
             reset_pending: false,
             report: PlannerRunReport::default(),
             params: services,
+            last_states: None,
+            outage_brake_at: None,
         })
     }
 
@@ -304,11 +323,44 @@ impl PlannerNode {
         while !shutdown.requested() {
             self.apply_params();
             self.read_steps();
-            let Some(states) = self.states.recv_timeout(Duration::from_millis(50)) else { continue };
+            let Some(states) = self.states.recv_timeout(Duration::from_millis(50)) else {
+                self.brake_if_stale()?;
+                continue;
+            };
+            if self.outage_brake_at.take().is_some() {
+                info!("vehicle states are back: planning again");
+            }
+            self.last_states = Some((Instant::now(), states.header.clone()));
             self.read_steps();
             self.handle(states)?;
         }
         Ok(self.report)
+    }
+
+    /// Brakes (SLOW_DOWN) when no states came for `state_timeout`, again every `state_timeout`
+    /// while the outage lasts; logs once per outage.
+    fn brake_if_stale(&mut self) -> anyhow::Result<()> {
+        let Some((at, header)) = &self.last_states else { return Ok(()) };
+        let timeout = Duration::try_from_secs_f64(self.config.state_timeout).unwrap_or(Duration::MAX);
+        if at.elapsed() < timeout || self.outage_brake_at.is_some_and(|b| b.elapsed() < timeout) {
+            return Ok(());
+        }
+        if self.outage_brake_at.is_none() {
+            self.report.state_outages += 1;
+            warn!(
+                timeout_s = self.config.state_timeout,
+                "no vehicle states for longer than node.state_timeout: braking (SLOW_DOWN) until they return"
+            );
+        }
+        // Stamped now: the command is this instant's, not an answer to the last states.
+        let header = socialdrive_msgs::std_msgs::Header { stamp: self.clock.now(), frame_id: header.frame_id.clone() };
+        let (cmd, action) =
+            socialdrive_planner::rule_based::stale_input_messages(&header, self.sim.behavior.max_braking);
+        self.control.publish(cmd)?;
+        self.action.publish(action)?;
+        self.report.stale_input_brakes += 1;
+        self.outage_brake_at = Some(Instant::now());
+        Ok(())
     }
 
     fn handle(&mut self, states: VehicleStateArray) -> anyhow::Result<()> {

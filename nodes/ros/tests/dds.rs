@@ -627,3 +627,85 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
     r.extend(services("/planner"));
     assert_eq!(topics("/planner", "readers"), sorted(r), "{graph}");
 }
+
+#[test]
+fn the_planner_brakes_while_states_stop_and_plans_again_when_they_return() {
+    use socialdrive_msgs::msg::{ControlCommand, HighLevelAction};
+    if in_loopback_netns("the_planner_brakes_while_states_stop_and_plans_again_when_they_return") {
+        return;
+    }
+    init_logs();
+    // Real states of one episode, stamped a sub-step (1/15 s) apart.
+    let (mut states, _) = in_process(SimConfig { seed: 3, ..SimConfig::default() }, 1);
+    assert!(states.len() >= 40);
+    for (k, s) in states.iter_mut().enumerate() {
+        s.header.stamp = convert::time_from_nanos(k as u64 * 66_666_667);
+    }
+    let stop = Shutdown::new();
+    let planner = {
+        let stop = stop.clone();
+        std::thread::spawn(move || socialdrive_ros::launch::planner(&RosArgs::default(), &stop))
+    };
+    let ctx = ContextConfig::from_env().unwrap().create().unwrap();
+    let mut node = RosNode::new(&ctx, "feeder", &RosArgs::default()).unwrap();
+    let publisher =
+        node.publisher::<VehicleStateArray>("/simulator/vehicle_states", &socialdrive_ros::qos::state()).unwrap();
+    let deep = QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Block)
+        .history(History::KeepLast { depth: 100 });
+    let controls = node.subscription::<ControlCommand>("/planner/control", &deep).unwrap();
+    let actions = node.subscription::<HighLevelAction>("/planner/action", &deep).unwrap();
+    let started = Instant::now();
+    while node.subscription_count(&publisher) == 0 || node.publisher_count(&controls) == 0 {
+        assert!(started.elapsed() < Duration::from_secs(20), "the planner never matched");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let mut got: Vec<ControlCommand> = Vec::new();
+    let mut got_actions: Vec<HighLevelAction> = Vec::new();
+    let feed = |batch: &[VehicleStateArray], got: &mut Vec<ControlCommand>, got_actions: &mut Vec<HighLevelAction>| {
+        for s in batch {
+            publisher.publish(s.clone()).unwrap();
+            std::thread::sleep(Duration::from_millis(66));
+            got.extend(std::iter::from_fn(|| controls.try_recv()));
+            got_actions.extend(std::iter::from_fn(|| actions.try_recv()));
+        }
+    };
+    feed(&states[..20], &mut got, &mut got_actions);
+    let before_gap = got.len();
+    // The simulator goes quiet for 1.6 s.
+    let gap = Instant::now();
+    while gap.elapsed() < Duration::from_millis(1600) {
+        got.extend(std::iter::from_fn(|| controls.try_recv()));
+        got_actions.extend(std::iter::from_fn(|| actions.try_recv()));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let after_gap = got.len();
+    feed(&states[20..40], &mut got, &mut got_actions);
+    std::thread::sleep(Duration::from_millis(200));
+    got.extend(std::iter::from_fn(|| controls.try_recv()));
+    got_actions.extend(std::iter::from_fn(|| actions.try_recv()));
+    stop.request();
+    let report = planner.join().unwrap().unwrap();
+
+    let stamps = |batch: &[VehicleStateArray]| -> Vec<u64> {
+        batch.iter().map(|s| convert::nanos_from_time(&s.header.stamp)).collect()
+    };
+    let (first, second) = (stamps(&states[..20]), stamps(&states[20..40]));
+    let answers = |cmds: &[ControlCommand], of: &[u64]| {
+        cmds.iter().filter(|c| of.contains(&convert::nanos_from_time(&c.header.stamp))).count()
+    };
+    assert!(answers(&got[..before_gap], &first) >= 18, "planned while states came: {report:?}");
+    let brakes = &got[before_gap..after_gap];
+    assert!((2..=4).contains(&brakes.len()), "one braking command per 0.5 s of the 1.6 s gap: {brakes:?}");
+    let max_braking = SimConfig::default().behavior.max_braking;
+    for b in brakes {
+        assert_eq!((b.acceleration, b.steering), (-max_braking, 0.0), "full braking, straight wheels");
+        assert!(!first.contains(&convert::nanos_from_time(&b.header.stamp)), "stamped now, not as an answer");
+    }
+    let slow_downs = got_actions.iter().filter(|a| a.action == HighLevelAction::SLOW_DOWN && a.probabilities[0] == 1.0);
+    assert!(slow_downs.count() >= brakes.len(), "each brake is reported as SLOW_DOWN");
+    assert!(answers(&got[after_gap..], &second) >= 18, "plans again once states return: {report:?}");
+    assert_eq!(report.state_outages, 1, "{report:?}");
+    assert_eq!(report.stale_input_brakes as usize, brakes.len(), "{report:?}");
+}

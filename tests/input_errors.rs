@@ -1,6 +1,10 @@
-//! Inputs that once panicked, as a user gives them: each ends with a clear error naming what
-//! is wrong (exit status 2, no panic), and a printing command on a closed pipe ends quietly.
+//! Bad input as a user gives it: each ends with a clear error naming what is wrong (exit
+//! status 2, no panic). The inputs that once panicked, a printing command on a closed pipe
+//! (ends quietly), and every door of the README's troubleshooting table (each row a case
+//! here; a full disk while recording loses nothing already written).
 
+use socialdrive_bags::{BagReader, BagWriter, QosProfile, WriterOptions};
+use socialdrive_msgs::rosgraph_msgs::Clock;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -129,4 +133,177 @@ fn render_gif_inputs_are_refused_with_the_reason() {
     let made = socialdrive(&["render", "--gif", "--seed", "1", "--frame-period", "1", "--out", o]);
     assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
     assert_eq!(&std::fs::read(&out).unwrap()[..6], b"GIF89a");
+}
+
+/// One door: the command, what its error must say, and the README row that explains it.
+struct Case {
+    what: &'static str,
+    args: Vec<String>,
+    env: Vec<(&'static str, &'static str)>,
+    error: String,
+}
+
+fn case(what: &'static str, args: &[&str], error: &str) -> Case {
+    Case { what, args: args.iter().map(|s| (*s).to_owned()).collect(), env: Vec::new(), error: error.to_owned() }
+}
+
+/// The README's troubleshooting table (each row is a case here).
+fn troubleshooting() -> String {
+    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+    readme.split("## Troubleshooting").nth(1).expect("README.md has a Troubleshooting section").to_owned()
+}
+
+fn check(c: &Case) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_socialdrive"));
+    cmd.args(&c.args).current_dir(repo("")).stdin(Stdio::null()).env("RUST_LOG", "warn").env_remove("RUST_BACKTRACE");
+    for (k, v) in &c.env {
+        cmd.env(k, v);
+    }
+    let out = cmd.output().unwrap();
+    assert_refused(&out, &[&c.error]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("RUST_BACKTRACE"), "{}: no backtrace hint", c.what);
+    assert!(
+        troubleshooting().lines().any(|l| l.starts_with('|') && l.contains(c.what)),
+        "README.md's troubleshooting table has no row for `{}`",
+        c.what
+    );
+}
+
+/// A policy file whose first encoder layer has the wrong width.
+fn wrong_shape_policy(dir: &Path) -> PathBuf {
+    use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyNet};
+    let cfg = PolicyConfig::default();
+    let mut net = PolicyNet::init(&cfg, 7, &candle_core::Device::Cpu).unwrap();
+    let bad = candle_core::Tensor::zeros((64, 5), candle_core::DType::F32, &candle_core::Device::Cpu).unwrap();
+    let name = net.vars.keys().find(|k| k.ends_with("l0.weight")).cloned().expect("a first layer");
+    net.vars.insert(name, candle_core::Var::from_tensor(&bad).unwrap());
+    let path = dir.join("wrong.safetensors");
+    PolicyFile { net, version: 1, dpl_weights: None }.save(&path).unwrap();
+    path
+}
+
+/// A bag whose `/simulator/vehicle_states` holds clock messages.
+fn wrong_type_bag(dir: &Path) -> PathBuf {
+    let path = dir.join("wrong_type");
+    let mut w = BagWriter::create(&path, WriterOptions::default()).unwrap();
+    w.add_topic::<Clock>("/simulator/vehicle_states", &QosProfile::reliable(10)).unwrap();
+    for k in 0..3u64 {
+        w.write("/simulator/vehicle_states", k, &Clock::default()).unwrap();
+    }
+    w.finish().unwrap();
+    path
+}
+
+#[test]
+fn every_door_refuses_bad_input_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let write = |name: &str, text: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let malformed = write("malformed.yaml", "/**:\n  ros__parameters:\n    seed: [1\n");
+    let unknown = write("unknown.yaml", "/**:\n  ros__parameters:\n    sead: 1\n");
+    let a_file = write("a_file", "");
+    let not_a_dir = format!("{a_file}/bag");
+    let wrong_shape = wrong_shape_policy(d).display().to_string();
+    let wrong_type = wrong_type_bag(d).display().to_string();
+    let cases = [
+        case("params file missing", &["run", "--params-file", "/nonexistent/sim.yaml"], "cannot read params file"),
+        case("params file not YAML", &["run", "--params-file", &malformed], "invalid YAML"),
+        case("unknown parameter", &["run", "--params-file", &unknown], "parameter `sead`: unknown field `sead`"),
+        case(
+            "value out of range",
+            &["run", "-p", "traffic.arrival_rate:=-3"],
+            "parameter `traffic.arrival_rate` = -3: must be >= 0",
+        ),
+        case("value of the wrong type", &["run", "-p", "seed:=abc"], "parameter `seed`"),
+        case("override without `:=`", &["run", "-p", "seed"], "expected NAME:=VALUE"),
+        case("weights file missing", &["run", "--policy", "/nonexistent/policy.safetensors"], "cannot read"),
+        case(
+            "not a policy file",
+            &["run", "--policy", "models/dpl/dpl.safetensors"],
+            "metadata `format`: missing (not a socialdrive policy file?)",
+        ),
+        case("weights of the wrong shape", &["run", "--policy", &wrong_shape], "has shape [64, 5], the config expects"),
+        case(
+            "bag topic of another type",
+            &["replay", &wrong_type],
+            "holds `rosgraph_msgs/msg/Clock`, not the requested `socialdrive_msgs/msg/VehicleStateArray`",
+        ),
+        case("output directory not writable", &["rollout", "--episodes", "1", "-o", &not_a_dir], "Not a directory"),
+    ];
+    for c in &cases {
+        check(c);
+    }
+}
+
+#[test]
+fn ros_names_and_domains_are_checked_before_any_traffic() {
+    if socialdrive_ros::testing::in_loopback_netns("ros_names_and_domains_are_checked_before_any_traffic") {
+        return;
+    }
+    let mut domain =
+        case("domain id out of range", &["simulator"], "ROS_DOMAIN_ID=`300`: must be an integer in 0..=232");
+    domain.env.push(("ROS_DOMAIN_ID", "300"));
+    for c in [
+        case(
+            "remap to an invalid name",
+            &["simulator", "--ros-args", "-r", "/simulator/vehicle_states:=bad name"],
+            "invalid topic name `bad name`",
+        ),
+        domain,
+    ] {
+        check(&c);
+    }
+}
+
+#[test]
+fn a_bag_without_metadata_yaml_is_read_from_its_mcap_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    std::fs::create_dir(&bag).unwrap();
+    std::fs::copy(repo("bags/golden/seed0/seed0_0.mcap"), bag.join("seed0_0.mcap")).unwrap();
+    let out = socialdrive(&["bag", "info", bag.to_str().unwrap()]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let golden = BagReader::open(repo("bags/golden/seed0")).unwrap().info().message_count;
+    assert!(text.contains(&format!("Messages:          {golden}")), "every message is there:\n{text}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no metadata.yaml"), "and it says so");
+    assert!(troubleshooting().contains("| bag without `metadata.yaml` |"));
+}
+
+/// A disk that fills while a rollout records: a clear error, exit 2, and every message in the
+/// chunks written before it still recoverable. Needs root for a private mount namespace with a
+/// small tmpfs (as the DDS tests need root for their network namespaces).
+#[test]
+fn a_full_disk_while_recording_fails_cleanly_and_keeps_what_was_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = dir.path().join("small");
+    std::fs::create_dir(&small).unwrap();
+    let rec = dir.path().join("recovered");
+    let exe = env!("CARGO_BIN_EXE_socialdrive");
+    let script = format!(
+        "mount -t tmpfs -o size=300k tmpfs {s} && cd {repo} && RUST_LOG=warn {exe} rollout --episodes 20 --policy rule \
+         -o {s}/bag; echo \"rollout exit $?\"; {exe} bag recover {s}/bag {rec}",
+        s = small.display(),
+        repo = repo("").display(),
+        rec = rec.display()
+    );
+    let out = Command::new("unshare").args(["--mount", "sh", "-c", &script]).output().expect("unshare (util-linux)");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stdout.contains("rollout exit 2"), "{stdout}\n{stderr}");
+    assert!(stderr.contains("No space left on device"), "the error says why: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let recovered = BagReader::open(&rec).unwrap();
+    let n = recovered.info().message_count;
+    assert!(n > 500, "the chunks written before the disk filled are kept: {n} messages");
+    let states: Vec<_> = recovered
+        .messages::<socialdrive_msgs::msg::VehicleStateArray>("/simulator/vehicle_states")
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert!(!states.is_empty() && states.iter().all(|(_, s)| !s.vehicles.is_empty()), "and they decode");
+    assert!(troubleshooting().contains("| disk full while recording |"));
 }

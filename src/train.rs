@@ -289,8 +289,8 @@ pub fn train(
     };
     let dpls: Vec<Option<DplEncoder>> = (0..options.workers).map(|_| load_dpl()).collect::<anyhow::Result<_>>()?;
     let csv_path = options.out.join("metrics.csv");
+    let mut csv = CsvLog::open(&csv_path, resume.then_some(trainer.state.updates))?;
     let mut rows: Vec<serde_json::Value> = read_rows(&csv_path);
-    let mut csv = CsvLog::open(&csv_path, resume)?;
     let run_start = Instant::now();
     let mut total = TimeSplit::default();
     let mut last = None;
@@ -346,8 +346,10 @@ pub fn train(
         let t = Instant::now();
         let metrics = trainer.update(&episodes)?;
         split.update = t.elapsed().as_secs_f64();
+        // Weights, then the metrics row, then the state: a run killed between any two redoes
+        // this update on --resume (the state is the last thing written), and the row a
+        // killed run wrote for it is dropped then (see `CsvLog::open`).
         trainer.policy_file(dpl_name.clone())?.save(&policy_path)?;
-        trainer.state.save(&state_path)?;
         split.wall = cycle.elapsed().as_secs_f64();
         for (k, v) in [
             (&mut total.rollout, split.rollout),
@@ -374,6 +376,7 @@ pub fn train(
         };
         let value = serde_json::to_value(&row)?;
         csv.append(&value)?;
+        trainer.state.save(&state_path)?;
         rows.push(value);
         crate::train_plot::plot_curves(&rows, &options.out.join("curves.png"))?;
         prune_bags(&options.out.join("bags"), options.keep_bags, trainer.state.updates)?;
@@ -451,13 +454,32 @@ struct CsvLog {
 }
 
 impl CsvLog {
-    fn open(path: &Path, resume: bool) -> anyhow::Result<Self> {
-        let existing = if resume { std::fs::read_to_string(path).ok() } else { None };
-        let columns = existing
-            .as_deref()
-            .and_then(|t| t.lines().next())
-            .filter(|h| !h.is_empty())
-            .map(|h| h.split(',').map(str::to_owned).collect());
+    /// A new log, or with `resume_after: Some(n)` the existing one cut to the rows of updates
+    /// 1..=n: a run killed after writing a row but before its state redoes that update, and a
+    /// row cut short by the kill is no row.
+    fn open(path: &Path, resume_after: Option<u64>) -> anyhow::Result<Self> {
+        let existing = resume_after.and_then(|_| std::fs::read_to_string(path).ok());
+        let header = existing.as_deref().and_then(|t| t.lines().next()).filter(|h| !h.is_empty());
+        let columns: Option<Vec<String>> = header.map(|h| h.split(',').map(str::to_owned).collect());
+        if let (Some(text), Some(cols), Some(keep)) = (&existing, &columns, resume_after) {
+            let update = cols.iter().position(|c| c == "update");
+            let mut kept = format!("{}\n", cols.join(","));
+            for line in text.split_inclusive('\n').skip(1) {
+                let fields: Vec<&str> = line.trim_end_matches('\n').split(',').collect();
+                let complete = line.ends_with('\n') && fields.len() == cols.len();
+                let n = update.and_then(|i| fields.get(i)).and_then(|f| f.parse::<u64>().ok());
+                if complete && n.is_some_and(|n| n <= keep) {
+                    kept.push_str(line);
+                }
+            }
+            if kept != *text {
+                tracing::info!(file = %path.display(), "metrics rows after the saved state dropped: those updates run again");
+                let tmp = path.with_extension("csv.tmp");
+                std::fs::write(&tmp, &kept).with_context(|| format!("writing {}", tmp.display()))?;
+                std::fs::rename(&tmp, path).with_context(|| format!("replacing {}", path.display()))?;
+            }
+        }
+        let resume = resume_after.is_some();
         let file = std::fs::OpenOptions::new()
             .create(true)
             .append(resume)
@@ -510,4 +532,26 @@ pub fn read_rows(path: &Path) -> Vec<serde_json::Value> {
             serde_json::Value::Object(o)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod csv_tests {
+    use super::CsvLog;
+
+    #[test]
+    fn a_resumed_log_keeps_exactly_the_rows_up_to_the_saved_state() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.csv");
+        // Rows of updates 1–3, then a row cut short by a kill.
+        std::fs::write(&path, "a,update\n0.5,1\n0.25,2\n0.125,3\n0.0625,").unwrap();
+        let mut log = CsvLog::open(&path, Some(2)).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "a,update\n0.5,1\n0.25,2\n", "rows 3 and the cut one go");
+        log.append(&serde_json::json!({"a": 1.0, "update": 3})).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "a,update\n0.5,1\n0.25,2\n1.0,3\n");
+        // Nothing to cut: the file stays as it is; a fresh log starts empty.
+        CsvLog::open(&path, Some(3)).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "a,update\n0.5,1\n0.25,2\n1.0,3\n");
+        CsvLog::open(&path, None).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "");
+    }
 }

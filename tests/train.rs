@@ -91,6 +91,56 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     assert_ne!(w(&init), w(&policy.net));
 }
 
+/// SIGKILL at an arbitrary moment of a run: the weights on disk are a complete earlier version
+/// a planner can load, and `--resume` ends bit for bit where an uninterrupted run does.
+#[test]
+fn a_run_killed_mid_way_leaves_loadable_weights_and_resumes_to_the_same_end() {
+    use socialdrive_planner::policy::PolicyFile;
+    let dir = tempfile::tempdir().unwrap();
+    let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
+    let steps = 900u64;
+    let out = train(&whole, steps, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_socialdrive"))
+        .args(["train", "--algo", "pa-ppo", "--workers", "1", "--seed", "3", "--steps", &steps.to_string()])
+        .args(["-t", "ppo.rollout_decisions:=150", "-t", "ppo.epochs:=2", "-o"])
+        .arg(&killed)
+        .env("RAYON_NUM_THREADS", "1")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let policy = killed.join("policy.safetensors");
+    let started = std::time::Instant::now();
+    // Kill once the second version is out, a few milliseconds into whatever comes next.
+    loop {
+        assert!(started.elapsed() < std::time::Duration::from_secs(300), "no second version");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it could be killed");
+        if PolicyFile::load(&policy, &candle_core::Device::Cpu).is_ok_and(|p| p.version >= 2) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(150));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let left = PolicyFile::load(&policy, &candle_core::Device::Cpu).expect("the weights on disk load after SIGKILL");
+    assert!((2..6).contains(&left.version), "an earlier complete version: v{}", left.version);
+    let rest = train(&killed, steps, &["--resume"]);
+    assert!(rest.status.success(), "{}", String::from_utf8_lossy(&rest.stderr));
+    let (a, b) = (
+        PolicyFile::load(&whole.join("policy.safetensors"), &candle_core::Device::Cpu).unwrap(),
+        PolicyFile::load(&policy, &candle_core::Device::Cpu).unwrap(),
+    );
+    assert_eq!(a.version, b.version);
+    assert_eq!(
+        std::fs::read(whole.join("policy.safetensors")).unwrap(),
+        std::fs::read(&policy).unwrap(),
+        "the resumed run's weights equal the uninterrupted run's, byte for byte"
+    );
+    assert_eq!(metrics(&whole), metrics(&killed));
+}
+
 #[test]
 fn bad_train_flags_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();

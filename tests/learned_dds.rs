@@ -224,3 +224,101 @@ fn the_trainer_node_trains_on_recorded_bags_and_the_planner_drives_the_new_versi
     let last = seen.last().unwrap();
     assert!(last.last_bag.ends_with("run1") && last.success_rate.is_finite() && last.decisions > 0, "{last:?}");
 }
+
+/// SIGKILL of the DPL node mid-run: the planner decides with zero latents (flagged, counted),
+/// the AV stays safe, and once the node is restarted the planner has latents again.
+#[test]
+fn the_planner_survives_a_killed_dpl_node_and_uses_latents_again_after_its_restart() {
+    use socialdrive_ros::{ContextConfig, RosNode, Shutdown, SimRunOptions, run_in_threads};
+    use std::sync::{Arc, Mutex};
+    use std::time::{Duration, Instant};
+    if in_loopback_netns("the_planner_survives_a_killed_dpl_node_and_uses_latents_again_after_its_restart") {
+        return;
+    }
+    let dpl = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_socialdrive"))
+            .args(["dpl", "node", "--ros-args", "-p"])
+            .arg(format!("node.weights:={}", dpl_weights().display()))
+            .env("RUST_LOG", "warn")
+            .spawn()
+            .unwrap()
+    };
+    let args = |pairs: &[(&str, String)]| RosArgs {
+        param_overrides: pairs.iter().map(|(k, v)| ((*k).to_owned(), v.clone())).collect(),
+        ..Default::default()
+    };
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/policy/pa-ppo/policy.safetensors");
+    let sim = args(&[
+        ("seed", "11".into()),
+        ("node.episodes", "3".into()),
+        ("node.real_time_factor", "2".into()),
+        ("node.startup_timeout", "30".into()),
+    ]);
+    let planner = args(&[("node.policy", shipped.display().to_string()), ("node.prior_wait", "0.2".into())]);
+    // Every latents and action stamp, as they arrive.
+    let (latents, actions) = (Arc::new(Mutex::new(Vec::<(Instant, u64)>::new())), Arc::new(Mutex::new(Vec::new())));
+    let watch = Shutdown::new();
+    let watcher = {
+        let (latents, actions, watch) = (latents.clone(), actions.clone(), watch.clone());
+        std::thread::spawn(move || {
+            let ctx = ContextConfig::from_env().unwrap().create().unwrap();
+            let mut node = RosNode::new(&ctx, "watcher", &RosArgs::default()).unwrap();
+            let qos = socialdrive_ros::qos::state();
+            let l = node.subscription::<msg::DrivingPriorArray>("/dpl/latents", &qos).unwrap();
+            let a = node.subscription::<msg::HighLevelAction>("/planner/action", &qos).unwrap();
+            let stamp = |t: &socialdrive_msgs::builtin_interfaces::Time| socialdrive_sim::convert::nanos_from_time(t);
+            while !watch.requested() {
+                while let Some(m) = l.try_recv() {
+                    latents.lock().unwrap().push((Instant::now(), stamp(&m.header.stamp)));
+                }
+                if let Some(m) = a.recv_timeout(Duration::from_millis(5)) {
+                    actions.lock().unwrap().push((Instant::now(), stamp(&m.header.stamp)));
+                }
+            }
+        })
+    };
+    let mut first_dpl = dpl();
+    let run = std::thread::spawn(move || run_in_threads(&sim, &planner, &Shutdown::new(), &SimRunOptions::default()));
+    // Kill the DPL node once latents flow, restart it two seconds later.
+    let started = Instant::now();
+    while latents.lock().unwrap().len() < 20 {
+        assert!(started.elapsed() < Duration::from_secs(60), "no latents from the DPL node");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    first_dpl.kill().unwrap(); // SIGKILL
+    first_dpl.wait().unwrap();
+    let killed_at = Instant::now();
+    std::thread::sleep(Duration::from_secs(2));
+    let restarted_at = Instant::now();
+    let mut second_dpl = dpl();
+    let (sim_report, planner_report) = run.join().unwrap().unwrap();
+    let _ = second_dpl.kill();
+    second_dpl.wait().unwrap();
+    watch.request();
+    watcher.join().unwrap();
+
+    assert_eq!(sim_report.episodes, 3, "{sim_report:?}");
+    assert!(
+        sim_report.outcomes.iter().all(|o| o.outcome != "collided"),
+        "the AV stays safe: {:?}",
+        sim_report.outcomes
+    );
+    let latents = latents.lock().unwrap().clone();
+    let actions = actions.lock().unwrap().clone();
+    let with_latents = |from: Instant, to: Instant| {
+        let window: Vec<u64> = actions.iter().filter(|(t, _)| *t > from && *t < to).map(|(_, s)| *s).collect();
+        let covered = window.iter().filter(|s| latents.iter().any(|(_, l)| l == *s)).count();
+        (window.len(), covered)
+    };
+    let (during, covered_during) = with_latents(killed_at + Duration::from_millis(300), restarted_at);
+    assert!(
+        during >= 3 && covered_during == 0,
+        "decisions without the DPL node: {during}, with latents {covered_during}"
+    );
+    assert!(planner_report.missing_priors >= during as u64, "each of them flagged and counted: {planner_report:?}");
+    let (after, covered_after) = with_latents(restarted_at + Duration::from_secs(3), Instant::now());
+    assert!(
+        after >= 5 && covered_after * 10 >= after * 9,
+        "latents again after the restart: {covered_after} of {after}"
+    );
+}

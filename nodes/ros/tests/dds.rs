@@ -709,3 +709,98 @@ fn the_planner_brakes_while_states_stop_and_plans_again_when_they_return() {
     assert_eq!(report.state_outages, 1, "{report:?}");
     assert_eq!(report.stale_input_brakes as usize, brakes.len(), "{report:?}");
 }
+
+/// UDP datagrams seen on interface `name` while `run` runs (an AF_PACKET capture: what leaves
+/// through it and what arrives).
+fn udp_datagrams_on(name: &str, run: impl FnOnce()) -> usize {
+    let ifname = std::ffi::CString::new(name).unwrap();
+    let eth_p_all = (libc::ETH_P_ALL as u16).to_be();
+    // SAFETY: plain socket calls on a socket this function owns and closes; the buffers are
+    // local and sized as passed.
+    unsafe {
+        let fd = libc::socket(libc::AF_PACKET, libc::SOCK_RAW, i32::from(eth_p_all));
+        assert!(fd >= 0, "AF_PACKET socket: {}", std::io::Error::last_os_error());
+        let mut sll: libc::sockaddr_ll = std::mem::zeroed();
+        sll.sll_family = libc::AF_PACKET as u16;
+        sll.sll_protocol = eth_p_all;
+        sll.sll_ifindex = libc::if_nametoindex(ifname.as_ptr()) as i32;
+        assert!(sll.sll_ifindex > 0, "no interface {name}");
+        let bound = libc::bind(
+            fd,
+            (&raw const sll).cast::<libc::sockaddr>(),
+            std::mem::size_of::<libc::sockaddr_ll>() as libc::socklen_t,
+        );
+        assert_eq!(bound, 0, "bind: {}", std::io::Error::last_os_error());
+        let timeout = libc::timeval { tv_sec: 0, tv_usec: 50_000 };
+        libc::setsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_RCVTIMEO,
+            (&raw const timeout).cast(),
+            std::mem::size_of::<libc::timeval>() as libc::socklen_t,
+        );
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let counter = {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let (mut udp, mut buf) = (0usize, vec![0u8; 65536]);
+                while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                    let n = libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), 0);
+                    if n < 34 {
+                        continue;
+                    }
+                    let ethertype = u16::from_be_bytes([buf[12], buf[13]]);
+                    let is_udp = match ethertype {
+                        0x0800 => buf[14 + 9] == 17,
+                        0x86DD => buf[14 + 6] == 17,
+                        _ => false,
+                    };
+                    udp += usize::from(is_udp);
+                }
+                libc::close(fd);
+                udp
+            })
+        };
+        run();
+        stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        counter.join().unwrap()
+    }
+}
+
+/// With `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` a node sends nothing through an interface
+/// other than loopback; with the default range it does (which shows the capture sees DDS).
+#[test]
+fn with_localhost_discovery_nothing_leaves_through_another_interface() {
+    if in_loopback_netns("with_localhost_discovery_nothing_leaves_through_another_interface") {
+        return;
+    }
+    init_logs();
+    // A second, multicast-capable interface, as a host's Ethernet would be.
+    let ip = |args: &str| {
+        let ok = std::process::Command::new("ip").args(args.split(' ')).status().unwrap().success();
+        assert!(ok, "ip {args}");
+    };
+    ip("link add sdtest0 type veth peer name sdtest1");
+    ip("addr add 10.203.0.1/24 dev sdtest0");
+    ip("link set sdtest0 up");
+    ip("link set sdtest1 up");
+    std::thread::sleep(Duration::from_millis(300));
+    let publish_for = |range: &str| {
+        let config = ContextConfig::from_vars(None, Some(range), None).unwrap();
+        move || {
+            let ctx = config.create().unwrap();
+            let mut node = RosNode::new(&ctx, "leak_probe", &RosArgs::default()).unwrap();
+            let p = node.publisher::<StepOutcome>("/leak_probe", &socialdrive_ros::qos::state()).unwrap();
+            let start = Instant::now();
+            while start.elapsed() < Duration::from_secs(3) {
+                p.publish(StepOutcome::default()).unwrap();
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    };
+    let localhost = udp_datagrams_on("sdtest0", publish_for("LOCALHOST"));
+    let subnet = udp_datagrams_on("sdtest0", publish_for("SUBNET"));
+    eprintln!("UDP datagrams through sdtest0 in 3 s: LOCALHOST {localhost}, SUBNET {subnet}");
+    assert!(subnet > 0, "the default range discovers through sdtest0 (else the capture sees nothing)");
+    assert_eq!(localhost, 0, "LOCALHOST: nothing through sdtest0 (the default sent {subnet} datagrams)");
+}

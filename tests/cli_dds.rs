@@ -94,7 +94,8 @@ fn a_bag_written_by_rosbags_plays_to_a_subscriber() {
     let mut node = RosNode::new(&context, "play_test", &RosArgs::default()).unwrap();
     // The bag offered reliable keep-last 7.
     let sub = node.subscription::<ControlCommand>("/planner/control", &socialdrive_ros::qos::control()).unwrap();
-    let mut player = socialdrive().args(["play", "--rate", "0"]).arg(&bag).spawn().unwrap();
+    let mut player =
+        socialdrive().args(["play", "--rate", "0", "--wait-for-subscribers", "30"]).arg(&bag).spawn().unwrap();
     let mut got = Vec::new();
     while got.len() < 5 {
         match sub.recv_timeout(Duration::from_secs(15)) {

@@ -3,7 +3,7 @@
 
 use crate::checkpoint::Sidecar;
 use crate::config::ModelConfig;
-use crate::model::DplModel;
+use crate::model::{DplModel, PreparedEncoder};
 use crate::weights::{Weights, WeightsError};
 use crate::window::{Window, WindowBatch};
 use candle_core::Device;
@@ -17,6 +17,8 @@ pub type MuSigma = (Vec<Vec<f32>>, Vec<Vec<f32>>);
 /// A loaded encoder.
 pub struct DplEncoder {
     model: DplModel,
+    /// The encoder's GRU layers prepared once (the weights never change here).
+    prepared: PreparedEncoder,
     device: Device,
 }
 
@@ -31,7 +33,7 @@ impl DplEncoder {
             .map_err(|e| WeightsError::Config { path: path.to_path_buf(), errors: e.into() })?;
         let device = Device::Cpu;
         let weights = Weights::load(path, config, &device)?;
-        Ok(DplEncoder { model: DplModel::new(config.clone(), weights), device })
+        Ok(Self::new(DplModel::new(config.clone(), weights))?)
     }
 
     /// Loads weights with the model config recorded in their sidecar (`<path>.json`).
@@ -40,8 +42,9 @@ impl DplEncoder {
         Ok(Self::from_safetensors(path, &side.model)?)
     }
 
-    pub fn new(model: DplModel) -> Self {
-        DplEncoder { model, device: Device::Cpu }
+    pub fn new(model: DplModel) -> candle_core::Result<Self> {
+        let prepared = model.prepare_encoder()?;
+        Ok(DplEncoder { model, prepared, device: Device::Cpu })
     }
 
     pub fn model(&self) -> &DplModel {
@@ -54,7 +57,7 @@ impl DplEncoder {
             return Ok((Vec::new(), Vec::new()));
         }
         let batch = WindowBatch::new(windows, &self.model.config, &self.device)?;
-        let enc = self.model.encode(&batch)?;
+        let enc = self.model.encode_prepared(&batch, Some(&self.prepared))?;
         Ok((enc.mu.to_vec2()?, enc.sigma()?.to_vec2()?))
     }
 
@@ -122,6 +125,20 @@ mod tests {
         }
         let empty = enc.latents(&HvTrajectoryArray::default()).unwrap();
         assert!(empty.priors.is_empty());
+    }
+
+    #[test]
+    fn prepared_encoder_layers_give_the_model_s_latents_to_the_bit() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = tiny();
+        let enc = DplEncoder::from_safetensors(&saved(&cfg, dir.path()), &cfg).unwrap();
+        let windows: Vec<Window> = message().trajectories.iter().map(Window::from_msg).collect();
+        let (mu, sigma) = enc.encode(&windows).unwrap();
+        let batch = WindowBatch::new(&windows, &cfg, &Device::Cpu).unwrap();
+        let plain = enc.model().encode(&batch).unwrap();
+        let bits = |rows: Vec<Vec<f32>>| rows.into_iter().flatten().map(f32::to_bits).collect::<Vec<_>>();
+        assert_eq!(bits(mu), bits(plain.mu.to_vec2().unwrap()));
+        assert_eq!(bits(sigma), bits(plain.sigma().unwrap().to_vec2().unwrap()));
     }
 
     #[test]

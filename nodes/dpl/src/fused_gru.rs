@@ -13,9 +13,9 @@
 //! with an error, as are inconsistent shapes.
 
 use crate::gru::{GruInput, GruLayer};
-use crate::gru_kernel::{self, Dims, Saved};
+use crate::gru_kernel::{self, Dims, Prepared, Saved};
 use candle_core::backend::BackendStorage;
-use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor, bail};
+use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Storage, Tensor, bail};
 use std::sync::{Arc, Mutex};
 
 /// The op: sizes, the optional step mask and, after a forward pass that will be
@@ -35,6 +35,12 @@ fn contiguous_f32<'a>(s: &'a CpuStorage, l: &Layout, what: &str, len: usize) -> 
         bail!("fused GRU: {what} has {} elements, expected {len}", end - start);
     }
     Ok(&v[start..end])
+}
+
+/// The elements of a contiguous CPU f32 tensor's storage, borrowed in place.
+fn storage_f32<'a>(s: &'a Storage, l: &Layout, what: &str, len: usize) -> Result<&'a [f32]> {
+    let Storage::Cpu(cpu) = s else { bail!("fused GRU: {what} must be on the CPU") };
+    contiguous_f32(cpu, l, what, len)
 }
 
 fn tensor_f32(t: &Tensor) -> Result<Vec<f32>> {
@@ -59,7 +65,7 @@ impl CustomOp3 for GruSequence {
         let x = contiguous_f32(s1, l1, "input", d.x_len())?;
         let p = contiguous_f32(s2, l2, "parameters", d.p_len())?;
         let h0 = contiguous_f32(s3, l3, "initial state", d.batch * d.hidden)?;
-        let (out, saved) = gru_kernel::forward(d, x, p, h0, self.mask.as_deref(), self.keep);
+        let (out, saved) = gru_kernel::forward(d, x, &Prepared::from_packed(d, p), h0, self.mask.as_deref(), self.keep);
         *self.saved.lock().unwrap_or_else(|e| e.into_inner()) = saved;
         Ok((CpuStorage::F32(out), Shape::from((d.steps * d.batch, d.hidden))))
     }
@@ -73,15 +79,31 @@ impl CustomOp3 for GruSequence {
         grad_res: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let d = self.dims;
-        let (x_v, p_v, h0_v) = (tensor_f32(x)?, tensor_f32(p)?, tensor_f32(h0)?);
-        let (out, grad_out) = (tensor_f32(res)?, tensor_f32(grad_res)?);
-        let mut guard = self.saved.lock().unwrap_or_else(|e| e.into_inner());
-        if guard.is_none() {
-            // The forward pass did not keep its gates: recompute them.
-            *guard = gru_kernel::forward(d, &x_v, &p_v, &h0_v, self.mask.as_deref(), true).1;
-        }
-        let Some(saved) = guard.as_ref() else { bail!("fused GRU: no saved gates (a bug)") };
-        let g = gru_kernel::backward(d, &x_v, &p_v, &h0_v, self.mask.as_deref(), &out, saved, &grad_out);
+        // Borrowed in place: the inputs are contiguous (made so before the op); the gradient
+        // may not be.
+        let grad_res = grad_res.contiguous()?;
+        let (sx, lx) = x.storage_and_layout();
+        let (sp, lp) = p.storage_and_layout();
+        let (sh, lh) = h0.storage_and_layout();
+        let (so, lo) = res.storage_and_layout();
+        let (sg, lg) = grad_res.storage_and_layout();
+        let x_v = storage_f32(&sx, lx, "input", d.x_len())?;
+        let p_v = storage_f32(&sp, lp, "parameters", d.p_len())?;
+        let h0_v = storage_f32(&sh, lh, "initial state", d.batch * d.hidden)?;
+        let out = storage_f32(&so, lo, "output", d.out_len())?;
+        let grad_out = storage_f32(&sg, lg, "output gradient", d.out_len())?;
+        // Taken, so that the gates are freed with the gradients; a second backward pass
+        // over the same graph recomputes them.
+        let taken = self.saved.lock().unwrap_or_else(|e| e.into_inner()).take();
+        let saved = match taken {
+            Some(s) => s,
+            None => match gru_kernel::forward(d, x_v, &Prepared::from_packed(d, p_v), h0_v, self.mask.as_deref(), true).1 {
+                Some(s) => s,
+                None => bail!("fused GRU: no saved gates (a bug)"),
+            },
+        };
+        let g = gru_kernel::backward(d, x_v, p_v, h0_v, self.mask.as_deref(), out, &saved, grad_out);
+        drop(saved);
         let dev = x.device();
         Ok((
             Some(Tensor::from_vec(g.x, x.shape(), dev)?),
@@ -97,6 +119,31 @@ impl CustomOp3 for GruSequence {
 /// the state at the other steps. Returns the state after every step as rows, (T·B, H).
 pub fn gru_sequence(
     layer: &GruLayer<'_>,
+    input: &GruInput<'_>,
+    h0: Option<&Tensor>,
+    mask: Option<&Tensor>,
+) -> Result<Tensor> {
+    gru_sequence_prepared(layer, None, input, h0, mask)
+}
+
+/// `layer`'s parameters prepared for [`gru_sequence_prepared`] (transposed copies).
+pub fn prepare(layer: &GruLayer<'_>) -> Result<Prepared> {
+    let v = |t: &Tensor| tensor_f32(&t.to_dtype(DType::F32)?);
+    let (w_ih, w_hh, b_ih, b_hh) = (v(layer.w_ih)?, v(layer.w_hh)?, v(layer.b_ih)?, v(layer.b_hh)?);
+    match Prepared::from_parts(&w_ih, &w_hh, &b_ih, &b_hh) {
+        Some(p) => Ok(p),
+        None => bail!("fused GRU: parameters of shapes {:?}, {:?}, {:?}, {:?} are not one layer's",
+            layer.w_ih.dims(), layer.w_hh.dims(), layer.b_ih.dims(), layer.b_hh.dims()),
+    }
+}
+
+/// [`gru_sequence`] with `layer`'s parameters already [`prepare`]d, for an encoder whose
+/// weights do not change: used where nothing is differentiated (`prepared` must be of
+/// `layer`'s current values). Inference runs outside candle's op machinery either way,
+/// with the same products in the same order, so its results are the same to the bit.
+pub fn gru_sequence_prepared(
+    layer: &GruLayer<'_>,
+    prepared: Option<&Prepared>,
     input: &GruInput<'_>,
     h0: Option<&Tensor>,
     mask: Option<&Tensor>,
@@ -144,11 +191,32 @@ pub fn gru_sequence(
         Some(m) => bail!("fused GRU: mask has shape {:?}, expected [{steps}, {batch}]", m.dims()),
         None => None,
     };
-    let p = Tensor::cat(&[layer.w_ih, layer.w_hh, &layer.b_hh.unsqueeze(1)?, &layer.b_ih.unsqueeze(1)?], 1)?;
     let x = x.contiguous()?;
-    let keep = x.track_op() || p.track_op() || h0.track_op();
+    let tracked = [layer.w_ih, layer.w_hh, layer.b_ih, layer.b_hh].iter().any(|t| t.track_op());
+    let keep = x.track_op() || tracked || h0.track_op();
+    if !keep {
+        // Inference: no packing of the parameters, no op.
+        let owned;
+        let w = match prepared {
+            Some(w) => w,
+            None => {
+                owned = prepare(layer)?;
+                &owned
+            }
+        };
+        if (w.input, w.hidden) != (input_size, hidden) {
+            bail!("fused GRU: prepared parameters of sizes ({}, {}), the layer has ({input_size}, {hidden})", w.input, w.hidden);
+        }
+        let (sx, lx) = x.storage_and_layout();
+        let (sh, lh) = h0.storage_and_layout();
+        let x_v = storage_f32(&sx, lx, "input", dims.x_len())?;
+        let h0_v = storage_f32(&sh, lh, "initial state", batch * hidden)?;
+        let (out, _) = gru_kernel::forward(dims, x_v, w, h0_v, mask.as_deref(), false);
+        return Tensor::from_vec(out, (steps * batch, hidden), x.device());
+    }
+    let p = Tensor::cat(&[layer.w_ih, layer.w_hh, &layer.b_hh.unsqueeze(1)?, &layer.b_ih.unsqueeze(1)?], 1)?;
     let op = GruSequence { dims, mask, keep, saved: Mutex::new(None) };
-    if keep { x.apply_op3_arc(&p, &h0, Arc::new(Box::new(op))) } else { x.apply_op3_no_bwd(&p, &h0, &op) }
+    x.apply_op3_arc(&p, &h0, Arc::new(Box::new(op)))
 }
 
 #[cfg(test)]

@@ -142,6 +142,74 @@ fn equal_to_the_reference_at_blocked_matmul_sizes() {
     }
 }
 
+#[test]
+fn equal_to_the_reference_on_random_larger_batches_and_shapes() {
+    // Batches past gemm's register tiles and the element-wise vector width, random masks:
+    // the backward pass's whole-sequence products run over T·B rows here.
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let mut worst = 0.0f32;
+    for k in 0..8 {
+        let case = Case {
+            batch: rng.random_range(10..=150),
+            steps: rng.random_range(1..=20),
+            input: rng.random_range(1..=40),
+            hidden: rng.random_range(1..=48),
+            masking: [Masking::None, Masking::Prefix, Masking::Random][k % 3],
+            constant: k % 4 == 3,
+            h0: k % 2 == 1,
+        };
+        worst = worst.max(assert_same(case, 500 + k as u64, 1e-5));
+    }
+    eprintln!("worst relative error over the larger random cases: {worst:e}");
+}
+
+/// A random layer of `input` → `hidden` and a time-major input of `steps` × `batch` rows.
+fn random_layer(seed: u64, batch: usize, steps: usize, input: usize, hidden: usize) -> ([Tensor; 4], Tensor) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let bound = 1.0 / (hidden as f32).sqrt();
+    let w = [
+        uniform(&mut rng, &[3 * hidden, input], bound),
+        uniform(&mut rng, &[3 * hidden, hidden], bound),
+        uniform(&mut rng, &[3 * hidden], bound),
+        uniform(&mut rng, &[3 * hidden], bound),
+    ];
+    (w, uniform(&mut rng, &[steps * batch, input], 2.0))
+}
+
+fn bits(t: &Tensor) -> Vec<u32> {
+    t.flatten_all().unwrap().to_vec1::<f32>().unwrap().into_iter().map(f32::to_bits).collect()
+}
+
+#[test]
+fn inference_with_prepared_parameters_is_bit_identical_and_equals_the_training_forward() {
+    for (seed, (batch, steps, input, hidden)) in [(1, 20, 32, 64), (15, 20, 64, 64), (7, 3, 5, 130), (40, 20, 2, 9)]
+        .into_iter()
+        .enumerate()
+    {
+        let ([w_ih, w_hh, b_ih, b_hh], x) = random_layer(seed as u64, batch, steps, input, hidden);
+        let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b_ih, b_hh: &b_hh };
+        let rows = GruInput::Rows { input: &x, steps };
+        let plain = gru_sequence(&layer, &rows, None, None).unwrap();
+        let prepared = prepare(&layer).unwrap();
+        let with = gru_sequence_prepared(&layer, Some(&prepared), &rows, None, None).unwrap();
+        assert_eq!(bits(&plain), bits(&with), "batch {batch}: prepared parameters change the bits");
+        // The same products and steps as the op that autograd runs (its input projection is
+        // one product over all steps, as in inference at these sizes).
+        let x_var = Var::from_tensor(&x).unwrap();
+        let tracked = GruInput::Rows { input: x_var.as_tensor(), steps };
+        let trained = gru_sequence(&layer, &tracked, None, None).unwrap();
+        assert_eq!(bits(&plain), bits(&trained), "batch {batch}: inference and training forward differ");
+    }
+    let ([w_ih, w_hh, b_ih, b_hh], x) = random_layer(9, 4, 2, 3, 5);
+    let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b_ih, b_hh: &b_hh };
+    let other = prepare(&GruLayer { b_ih: &w_hh, ..layer }).err();
+    assert!(other.is_some_and(|e| e.to_string().contains("not one layer")));
+    let ([w_ih2, w_hh2, b_ih2, b_hh2], _) = random_layer(9, 4, 2, 3, 6);
+    let wrong = prepare(&GruLayer { w_ih: &w_ih2, w_hh: &w_hh2, b_ih: &b_ih2, b_hh: &b_hh2 }).unwrap();
+    let err = gru_sequence_prepared(&layer, Some(&wrong), &GruInput::Rows { input: &x, steps: 2 }, None, None);
+    assert!(err.unwrap_err().to_string().contains("prepared parameters of sizes (3, 6)"));
+}
+
 /// The 1-unit layer of the reference's hand-computed test, with a mask.
 fn unit_layer() -> [Var; 4] {
     let d = Device::Cpu;

@@ -9,11 +9,12 @@
 //! h' = n + z ⊙ (h − n)          masked: h_t = h + m_t (h' − h), m_t ∈ {0, 1}
 //! ```
 //!
-//! Per step, forward: (B, I) × (I, 3H) and (B, H) × (H, 3H) products, then the element-wise
-//! step ([`crate::gru_step`]); backward: the element-wise step, then (B, 3H) × (3H, H) for
-//! ∂h_{t−1}, (3H, B) × (B, H) for ∂W_hh, (B, 3H) × (3H, I) for ∂x_t and (3H, B) × (B, I)
-//! for ∂W_ih. All products use the `gemm` crate (candle's own matmul kernel) on whole-batch
-//! blocks; no (T, B, 3H) buffer is ever allocated.
+//! Forward: the input projections of all steps as one (T·B, I) × (I, 3H) product (step by
+//! step in inference when that buffer would pass 16 MB), then per step one (B, H) × (H, 3H)
+//! product and the element-wise step ([`crate::gru_step`]). Backward: per step the
+//! element-wise step and (B, 3H) × (3H, H) for ∂h_{t−1}; then ∂W_hh, ∂x and ∂W_ih as one
+//! product each over all steps. All products use the `gemm` crate (candle's own matmul
+//! kernel).
 //!
 //! Layouts, row-major and time-major (row t·B + b is sequence b at step t): `x` (T·B, I), or
 //! (B, I) when the input is the same at every step; `p` (3H, I + H + 2) =
@@ -188,25 +189,76 @@ fn transposed(p: &[f32], rows: usize, cols: usize, from: usize, n: usize) -> Vec
     out
 }
 
-/// `rows` (r × n) summed into `sum` (n).
-fn add_rows(sum: &mut [f32], rows: &[f32]) {
-    for row in rows.chunks_exact(sum.len()) {
+/// The column sums of the row-major `rows` (r × n), n long.
+fn column_sums(rows: &[f32], n: usize) -> Vec<f32> {
+    let mut sum = vec![0.0f32; n];
+    for row in rows.chunks_exact(n) {
         sum.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+    }
+    sum
+}
+
+/// One layer's parameters as the forward pass reads them: W_ihᵀ (I, 3H) and W_hhᵀ (H, 3H)
+/// row-major, b_ih and b_hh (3H). Read in place, the weights would be repacked by gemm at
+/// every step, which dominates for small batches; an encoder whose weights do not change
+/// prepares them once ([`crate::encoder::DplEncoder`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prepared {
+    pub input: usize,
+    pub hidden: usize,
+    pub w_ih_t: Vec<f32>,
+    pub w_hh_t: Vec<f32>,
+    pub b_ih: Vec<f32>,
+    pub b_hh: Vec<f32>,
+}
+
+impl Prepared {
+    /// From the packed `p` = [W_ih | W_hh | b_hh | b_ih] of `d`.
+    pub fn from_packed(d: Dims, p: &[f32]) -> Self {
+        let (g, c) = (d.gates(), d.p_cols());
+        let col = columns(d);
+        Prepared {
+            input: d.input,
+            hidden: d.hidden,
+            w_ih_t: transposed(p, g, c, 0, d.input),
+            w_hh_t: transposed(p, g, c, col.w_hh, d.hidden),
+            b_ih: column(d, p, col.b_ih),
+            b_hh: column(d, p, col.b_hh),
+        }
+    }
+
+    /// From the four row-major parameters: `w_ih` (3H, I), `w_hh` (3H, H), `b_ih`, `b_hh`
+    /// (3H); `None` when their lengths do not fit one layer.
+    pub fn from_parts(w_ih: &[f32], w_hh: &[f32], b_ih: &[f32], b_hh: &[f32]) -> Option<Self> {
+        let g = b_ih.len();
+        let hidden = g / 3;
+        if g % 3 != 0 || b_hh.len() != g || w_hh.len() != g * hidden || (g > 0 && w_ih.len() % g != 0) {
+            return None;
+        }
+        let input = if g == 0 { 0 } else { w_ih.len() / g };
+        Some(Prepared {
+            input,
+            hidden,
+            w_ih_t: transposed(w_ih, g, input, 0, input),
+            w_hh_t: transposed(w_hh, g, hidden, 0, hidden),
+            b_ih: b_ih.to_vec(),
+            b_hh: b_hh.to_vec(),
+        })
     }
 }
 
 /// The forward pass: every step's state (T·B, H) and, when `keep`, what the backward pass
-/// needs. Slices must have the lengths of `d` (checked by the caller).
+/// needs. Slices must have the lengths of `d` (checked by the caller), `w` its sizes.
 pub fn forward(
     d: Dims,
     x: &[f32],
-    p: &[f32],
+    w: &Prepared,
     h0: &[f32],
     mask: Option<&[f32]>,
     keep: bool,
 ) -> (Vec<f32>, Option<Saved>) {
-    let (bs, h, g, c) = (d.batch, d.hidden, d.gates(), d.p_cols());
-    let col = columns(d);
+    assert!(w.input == d.input && w.hidden == d.hidden, "fused GRU: prepared weights of another size (a bug)");
+    let (bs, h, g) = (d.batch, d.hidden, d.gates());
     // Grown step by step, so that each block is zeroed just before it is written.
     let mut out = Vec::with_capacity(d.out_len());
     let mut saved = keep.then(|| Vec::with_capacity(4 * d.out_len()));
@@ -220,15 +272,13 @@ pub fn forward(
             }),
         );
     }
-    let (b_ih, b_hh) = (column(d, p, col.b_ih), column(d, p, col.b_hh));
-    // W_ihᵀ (I, 3H) and W_hhᵀ (H, 3H) copied out row-major once: read in place they would be
-    // repacked by gemm at every step, which dominates for small batches.
-    let (w_ih_t, w_hh_t) = (transposed(p, g, c, 0, d.input), transposed(p, g, c, col.w_hh, h));
-    let w_ih_t = View { data: &w_ih_t, rs: g, cs: 1 };
-    let w_hh_t = View { data: &w_hh_t, rs: g, cs: 1 };
-    // The input projections of all steps in one product while they fit in 16 MB (small
-    // batches: the weights are then read once, not once per step); else step by step.
-    let all_at_once = !d.constant_input && d.steps * bs * g <= ALL_STEPS_MAX;
+    let (b_ih, b_hh) = (&w.b_ih, &w.b_hh);
+    let w_ih_t = View { data: &w.w_ih_t, rs: g, cs: 1 };
+    let w_hh_t = View { data: &w.w_hh_t, rs: g, cs: 1 };
+    // The input projections of all steps in one product (the weights are then read once,
+    // not once per step): always in training, whose backward pass keeps buffers of that
+    // size anyway; in inference while they fit in 16 MB, else step by step.
+    let all_at_once = !d.constant_input && (keep || d.steps * bs * g <= ALL_STEPS_MAX);
     let mut gx = vec![0.0f32; if all_at_once { d.steps * bs * g } else { bs * g }];
     if all_at_once {
         matmul(d.steps * bs, g, d.input, &mut gx, g, false, View { data: x, rs: d.input, cs: 1 }, w_ih_t);
@@ -254,8 +304,8 @@ pub fn forward(
             hidden: h,
             gx: gx_t,
             gh: &gh,
-            b_ih: &b_ih,
-            b_hh: &b_hh,
+            b_ih,
+            b_hh,
             prev,
             mask: mask.map(|m| &m[t * bs..(t + 1) * bs]),
             out: step,
@@ -267,6 +317,11 @@ pub fn forward(
 
 /// The backward pass through time, from the forward pass's inputs, outputs `out`, `saved`
 /// and the gradient of the outputs `grad_out` (T·B, H).
+///
+/// Only ∂h_{t−1} += ∂gh_t · W_hh has to run step by step; every step's ∂gh and ∂gx are kept,
+/// (T·B, 3H) each, so that ∂W_hh, ∂W_ih and ∂x are one product over all steps each, with
+/// T·B as the inner dimension (the weights' gradients are then read and written once, not
+/// once per step).
 #[allow(clippy::too_many_arguments)]
 pub fn backward(
     d: Dims,
@@ -284,16 +339,19 @@ pub fn backward(
     if d.is_empty() {
         return grads;
     }
-    // This step's ∂L/∂gh and ∂L/∂gx, (B, 3H); for a constant input dgx sums over the steps.
-    let (mut dgh, mut dgx) = (vec![0.0f32; bs * g], vec![0.0f32; bs * g]);
+    // ∂L/∂gh and ∂L/∂gx of every step, (T·B, 3H); for a constant input ∂gx is one (B, 3H)
+    // block summed over the steps.
+    let mut dgh = vec![0.0f32; d.steps * bs * g];
+    let mut dgx = vec![0.0f32; d.x_rows() * g];
     // ∂L/∂h_{t−1}, carried backwards; ends as ∂L/∂h0.
     let mut dh = vec![0.0f32; bs * h];
-    let (mut db_hh, mut db_ih) = (vec![0.0f32; g], vec![0.0f32; g]);
     let w_ih = View { data: p, rs: c, cs: 1 };
     let w_hh = View { data: &p[col.w_hh..], rs: c, cs: 1 };
     for t in (0..d.steps).rev() {
         let prev = if t == 0 { h0 } else { &out[(t - 1) * bs * h..t * bs * h] };
         let rows = t * bs..(t + 1) * bs;
+        let dgh_t = &mut dgh[rows.start * g..rows.end * g];
+        let dgx_t = if d.constant_input { &mut dgx[..] } else { &mut dgx[rows.start * g..rows.end * g] };
         gru_step::backward(BackwardStep {
             hidden: h,
             saved: &saved.gates[rows.start * 4 * h..rows.end * 4 * h],
@@ -301,30 +359,24 @@ pub fn backward(
             grad_out: &grad_out[rows.start * h..rows.end * h],
             mask: mask.map(|m| &m[rows.clone()]),
             dh: &mut dh,
-            dgh: &mut dgh,
-            dgx: &mut dgx,
+            dgh: dgh_t,
+            dgx: dgx_t,
             accumulate: d.constant_input,
         });
-        // ∂h_{t−1} += dgh · W_hh;  ∂W_hh += dghᵀ · h_{t−1}.
-        matmul(bs, h, g, &mut dh, h, true, View { data: &dgh, rs: g, cs: 1 }, w_hh);
-        let dgh_t = View { data: &dgh, rs: 1, cs: g };
-        matmul(g, h, bs, &mut grads.p[col.w_hh..], c, true, dgh_t, View { data: prev, rs: h, cs: 1 });
-        add_rows(&mut db_hh, &dgh);
-        if !d.constant_input {
-            // ∂x_t = dgx · W_ih;  ∂W_ih += dgxᵀ · x_t.
-            let dx = &mut grads.x[rows.start * i..rows.end * i];
-            matmul(bs, i, g, dx, i, false, View { data: &dgx, rs: g, cs: 1 }, w_ih);
-            let xt = View { data: d.x_block(x, t), rs: i, cs: 1 };
-            matmul(g, i, bs, &mut grads.p, c, true, View { data: &dgx, rs: 1, cs: g }, xt);
-            add_rows(&mut db_ih, &dgx);
-        }
+        // ∂h_{t−1} += ∂gh_t · W_hh.
+        matmul(bs, h, g, &mut dh, h, true, View { data: dgh_t, rs: g, cs: 1 }, w_hh);
     }
-    if d.constant_input {
-        matmul(bs, i, g, &mut grads.x, i, false, View { data: &dgx, rs: g, cs: 1 }, w_ih);
-        let x0 = View { data: d.x_block(x, 0), rs: i, cs: 1 };
-        matmul(g, i, bs, &mut grads.p, c, true, View { data: &dgx, rs: 1, cs: g }, x0);
-        add_rows(&mut db_ih, &dgx);
-    }
+    // ∂W_hh = Σ_t ∂gh_tᵀ · h_{t−1}: h0 for step 0, then the outputs of steps 0..T−1.
+    let dgh_rows = |from: usize| View { data: &dgh[from * g..], rs: 1, cs: g };
+    matmul(g, h, bs, &mut grads.p[col.w_hh..], c, true, dgh_rows(0), View { data: h0, rs: h, cs: 1 });
+    let later = (d.steps - 1) * bs;
+    matmul(g, h, later, &mut grads.p[col.w_hh..], c, true, dgh_rows(bs), View { data: out, rs: h, cs: 1 });
+    // ∂x = ∂gx · W_ih;  ∂W_ih = ∂gxᵀ · x (the one block of a constant input: its ∂gx is summed).
+    let rows = d.x_rows();
+    matmul(rows, i, g, &mut grads.x, i, false, View { data: &dgx, rs: g, cs: 1 }, w_ih);
+    let x_all = View { data: &x[..rows * i], rs: i, cs: 1 };
+    matmul(g, i, rows, &mut grads.p, c, true, View { data: &dgx, rs: 1, cs: g }, x_all);
+    let (db_hh, db_ih) = (column_sums(&dgh, g), column_sums(&dgx, g));
     for k in 0..g {
         grads.p[k * c + col.b_hh] = db_hh[k];
         grads.p[k * c + col.b_ih] = db_ih[k];

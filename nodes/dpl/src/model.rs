@@ -11,7 +11,9 @@
 //!   would make the latent δ times larger than the prior fed to the policy).
 
 use crate::config::{ModelConfig, WINDOW_LEN};
-use crate::gru::{GruInput, GruLayer};
+use crate::fused_gru::{gru_sequence_prepared, prepare};
+use crate::gru::{GruImpl, GruInput, GruLayer};
+use crate::gru_kernel::Prepared;
 use crate::weights::Weights;
 use crate::window::WindowBatch;
 use candle_core::{D, Result, Tensor};
@@ -36,6 +38,12 @@ impl Encoded {
     pub fn sigma(&self) -> Result<Tensor> {
         (&self.logvar * 0.5)?.exp()
     }
+}
+
+/// The encoder's GRU layers [`prepare`]d once, for a model whose weights no longer change
+/// (inference: [`crate::encoder::DplEncoder`]); it gives the same results to the bit.
+pub struct PreparedEncoder {
+    layers: Vec<Prepared>,
 }
 
 /// Loss terms of a batch (scalars).
@@ -66,8 +74,21 @@ impl DplModel {
         GruLayer { w_ih: p("w_ih"), w_hh: p("w_hh"), b_ih: p("b_ih"), b_hh: p("b_hh") }
     }
 
+    /// The encoder's GRU layers prepared for [`Self::encode_prepared`]: valid while the
+    /// weights keep their current values.
+    pub fn prepare_encoder(&self) -> Result<PreparedEncoder> {
+        let layers = (0..self.config.gru_layers).map(|l| prepare(&self.gru("enc", l))).collect::<Result<_>>()?;
+        Ok(PreparedEncoder { layers })
+    }
+
     /// μ and log σ² of every window of the batch.
     pub fn encode(&self, batch: &WindowBatch) -> Result<Encoded> {
+        self.encode_prepared(batch, None)
+    }
+
+    /// [`Self::encode`] with the encoder's GRU layers prepared by [`Self::prepare_encoder`]
+    /// from the current weights (used with the fused GRU, in inference).
+    pub fn encode_prepared(&self, batch: &WindowBatch, prepared: Option<&PreparedEncoder>) -> Result<Encoded> {
         let (b, t) = (batch.inputs.dim(0)?, batch.inputs.dim(1)?);
         // Time-major from here on, (T, B, ·): each GRU step is one contiguous block.
         // Time-major rows from here on, (T·B, ·): each GRU step is one contiguous block.
@@ -76,7 +97,11 @@ impl DplModel {
         for l in 0..self.config.gru_layers {
             // No per-step mask: states after a window's last valid step are computed but
             // never read (each layer only feeds later steps and the layer above).
-            rows = self.gru("enc", l).run_with(self.config.gru, GruInput::Rows { input: &rows, steps: t }, None)?;
+            let input = GruInput::Rows { input: &rows, steps: t };
+            rows = match (self.config.gru, prepared) {
+                (GruImpl::Fused, Some(p)) => gru_sequence_prepared(&self.gru("enc", l), Some(&p.layers[l]), &input, None, None)?,
+                (how, _) => self.gru("enc", l).run_with(how, input, None)?,
+            };
         }
         // The last layer's state at each window's last valid step, (B, H).
         let last = batch.last_valid.t()?.contiguous()?.unsqueeze(2)?; // (T, B, 1)

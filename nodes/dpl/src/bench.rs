@@ -133,9 +133,11 @@ pub fn run(
         let cfg = ModelConfig { gru, ..cfg.clone() };
         let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 1, &device)?);
         let windows = synthetic_windows(ENCODER_BATCH);
+        // As the node's encoder runs it: GRU layers prepared once for the fixed weights.
+        let prepared = model.prepare_encoder()?;
         timings.push(time("encoder, 15 HVs", preset, gru, encoder_repeats, || {
             let batch = WindowBatch::new(&windows, &cfg, &device)?;
-            let enc = model.encode(&batch)?;
+            let enc = model.encode_prepared(&batch, Some(&prepared))?;
             let _ = enc.mu.to_vec2::<f32>()?;
             Ok(())
         })?);

@@ -97,10 +97,12 @@ impl CustomOp3 for GruSequence {
         let taken = self.saved.lock().unwrap_or_else(|e| e.into_inner()).take();
         let saved = match taken {
             Some(s) => s,
-            None => match gru_kernel::forward(d, x_v, &Prepared::from_packed(d, p_v), h0_v, self.mask.as_deref(), true).1 {
-                Some(s) => s,
-                None => bail!("fused GRU: no saved gates (a bug)"),
-            },
+            None => {
+                match gru_kernel::forward(d, x_v, &Prepared::from_packed(d, p_v), h0_v, self.mask.as_deref(), true).1 {
+                    Some(s) => s,
+                    None => bail!("fused GRU: no saved gates (a bug)"),
+                }
+            }
         };
         let g = gru_kernel::backward(d, x_v, p_v, h0_v, self.mask.as_deref(), out, &saved, grad_out);
         drop(saved);
@@ -132,15 +134,21 @@ pub fn prepare(layer: &GruLayer<'_>) -> Result<Prepared> {
     let (w_ih, w_hh, b_ih, b_hh) = (v(layer.w_ih)?, v(layer.w_hh)?, v(layer.b_ih)?, v(layer.b_hh)?);
     match Prepared::from_parts(&w_ih, &w_hh, &b_ih, &b_hh) {
         Some(p) => Ok(p),
-        None => bail!("fused GRU: parameters of shapes {:?}, {:?}, {:?}, {:?} are not one layer's",
-            layer.w_ih.dims(), layer.w_hh.dims(), layer.b_ih.dims(), layer.b_hh.dims()),
+        None => bail!(
+            "fused GRU: parameters of shapes {:?}, {:?}, {:?}, {:?} are not one layer's",
+            layer.w_ih.dims(),
+            layer.w_hh.dims(),
+            layer.b_ih.dims(),
+            layer.b_hh.dims()
+        ),
     }
 }
 
 /// [`gru_sequence`] with `layer`'s parameters already [`prepare`]d, for an encoder whose
-/// weights do not change: used where nothing is differentiated (`prepared` must be of
-/// `layer`'s current values). Inference runs outside candle's op machinery either way,
-/// with the same products in the same order, so its results are the same to the bit.
+/// weights do not change (`prepared` must hold `layer`'s current values): inference, its
+/// result is not differentiated. It runs outside candle's op machinery, as does any call
+/// that nothing tracks, with the same products in the same order as the op, so its
+/// results are the same to the bit.
 pub fn gru_sequence_prepared(
     layer: &GruLayer<'_>,
     prepared: Option<&Prepared>,
@@ -193,9 +201,11 @@ pub fn gru_sequence_prepared(
     };
     let x = x.contiguous()?;
     let tracked = [layer.w_ih, layer.w_hh, layer.b_ih, layer.b_hh].iter().any(|t| t.track_op());
-    let keep = x.track_op() || tracked || h0.track_op();
+    // Parameters are candle `Var`s, tracked even in inference: a prepared call is what says
+    // that nothing is differentiated.
+    let keep = prepared.is_none() && (x.track_op() || tracked || h0.track_op());
     if !keep {
-        // Inference: no packing of the parameters, no op.
+        // Inference: no packing of the parameters, no op, no gates kept.
         let owned;
         let w = match prepared {
             Some(w) => w,
@@ -205,7 +215,11 @@ pub fn gru_sequence_prepared(
             }
         };
         if (w.input, w.hidden) != (input_size, hidden) {
-            bail!("fused GRU: prepared parameters of sizes ({}, {}), the layer has ({input_size}, {hidden})", w.input, w.hidden);
+            bail!(
+                "fused GRU: prepared parameters of sizes ({}, {}), the layer has ({input_size}, {hidden})",
+                w.input,
+                w.hidden
+            );
         }
         let (sx, lx) = x.storage_and_layout();
         let (sh, lh) = h0.storage_and_layout();

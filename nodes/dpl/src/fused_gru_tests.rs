@@ -182,9 +182,8 @@ fn bits(t: &Tensor) -> Vec<u32> {
 
 #[test]
 fn inference_with_prepared_parameters_is_bit_identical_and_equals_the_training_forward() {
-    for (seed, (batch, steps, input, hidden)) in [(1, 20, 32, 64), (15, 20, 64, 64), (7, 3, 5, 130), (40, 20, 2, 9)]
-        .into_iter()
-        .enumerate()
+    for (seed, (batch, steps, input, hidden)) in
+        [(1, 20, 32, 64), (15, 20, 64, 64), (7, 3, 5, 130), (40, 20, 2, 9)].into_iter().enumerate()
     {
         let ([w_ih, w_hh, b_ih, b_hh], x) = random_layer(seed as u64, batch, steps, input, hidden);
         let layer = GruLayer { w_ih: &w_ih, w_hh: &w_hh, b_ih: &b_ih, b_hh: &b_hh };

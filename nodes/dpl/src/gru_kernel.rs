@@ -9,12 +9,13 @@
 //! h' = n + z ⊙ (h − n)          masked: h_t = h + m_t (h' − h), m_t ∈ {0, 1}
 //! ```
 //!
-//! Forward: the input projections of all steps as one (T·B, I) × (I, 3H) product (step by
-//! step in inference when that buffer would pass 16 MB), then per step one (B, H) × (H, 3H)
-//! product and the element-wise step ([`crate::gru_step`]). Backward: per step the
-//! element-wise step and (B, 3H) × (3H, H) for ∂h_{t−1}; then ∂W_hh, ∂x and ∂W_ih as one
-//! product each over all steps. All products use the `gemm` crate (candle's own matmul
-//! kernel).
+//! Per step, forward: (B, I) × (I, 3H) and (B, H) × (H, 3H) products, then the element-wise
+//! step ([`crate::gru_step`]); backward: the element-wise step, then (B, 3H) × (3H, H) for
+//! ∂h_{t−1}, (3H, B) × (B, H) for ∂W_hh, (B, 3H) × (3H, I) for ∂x_t and (3H, B) × (B, I)
+//! for ∂W_ih. All products use the `gemm` crate (candle's own matmul kernel) on whole-batch
+//! blocks; no (T, B, 3H) buffer is allocated in the backward pass. (Products over all steps
+//! at once, with T·B as the inner dimension, measured 10–20 % slower for the whole training
+//! step at batch 1024 on this project's 2-core machine: the per-step blocks stay in cache.)
 //!
 //! Layouts, row-major and time-major (row t·B + b is sequence b at step t): `x` (T·B, I), or
 //! (B, I) when the input is the same at every step; `p` (3H, I + H + 2) =
@@ -189,13 +190,11 @@ fn transposed(p: &[f32], rows: usize, cols: usize, from: usize, n: usize) -> Vec
     out
 }
 
-/// The column sums of the row-major `rows` (r × n), n long.
-fn column_sums(rows: &[f32], n: usize) -> Vec<f32> {
-    let mut sum = vec![0.0f32; n];
-    for row in rows.chunks_exact(n) {
+/// `rows` (r × n) summed into `sum` (n).
+fn add_rows(sum: &mut [f32], rows: &[f32]) {
+    for row in rows.chunks_exact(sum.len()) {
         sum.iter_mut().zip(row).for_each(|(s, v)| *s += v);
     }
-    sum
 }
 
 /// One layer's parameters as the forward pass reads them: W_ihᵀ (I, 3H) and W_hhᵀ (H, 3H)
@@ -275,10 +274,10 @@ pub fn forward(
     let (b_ih, b_hh) = (&w.b_ih, &w.b_hh);
     let w_ih_t = View { data: &w.w_ih_t, rs: g, cs: 1 };
     let w_hh_t = View { data: &w.w_hh_t, rs: g, cs: 1 };
-    // The input projections of all steps in one product (the weights are then read once,
-    // not once per step): always in training, whose backward pass keeps buffers of that
-    // size anyway; in inference while they fit in 16 MB, else step by step.
-    let all_at_once = !d.constant_input && (keep || d.steps * bs * g <= ALL_STEPS_MAX);
+    // The input projections of all steps in one product while they fit in 16 MB (small
+    // batches: the weights are then read once, not once per step); else step by step, which
+    // keeps each step's block in cache (measured faster at batch 1024 than one product).
+    let all_at_once = !d.constant_input && d.steps * bs * g <= ALL_STEPS_MAX;
     let mut gx = vec![0.0f32; if all_at_once { d.steps * bs * g } else { bs * g }];
     if all_at_once {
         matmul(d.steps * bs, g, d.input, &mut gx, g, false, View { data: x, rs: d.input, cs: 1 }, w_ih_t);
@@ -317,11 +316,6 @@ pub fn forward(
 
 /// The backward pass through time, from the forward pass's inputs, outputs `out`, `saved`
 /// and the gradient of the outputs `grad_out` (T·B, H).
-///
-/// Only ∂h_{t−1} += ∂gh_t · W_hh has to run step by step; every step's ∂gh and ∂gx are kept,
-/// (T·B, 3H) each, so that ∂W_hh, ∂W_ih and ∂x are one product over all steps each, with
-/// T·B as the inner dimension (the weights' gradients are then read and written once, not
-/// once per step).
 #[allow(clippy::too_many_arguments)]
 pub fn backward(
     d: Dims,
@@ -339,19 +333,16 @@ pub fn backward(
     if d.is_empty() {
         return grads;
     }
-    // ∂L/∂gh and ∂L/∂gx of every step, (T·B, 3H); for a constant input ∂gx is one (B, 3H)
-    // block summed over the steps.
-    let mut dgh = vec![0.0f32; d.steps * bs * g];
-    let mut dgx = vec![0.0f32; d.x_rows() * g];
+    // This step's ∂L/∂gh and ∂L/∂gx, (B, 3H); for a constant input dgx sums over the steps.
+    let (mut dgh, mut dgx) = (vec![0.0f32; bs * g], vec![0.0f32; bs * g]);
     // ∂L/∂h_{t−1}, carried backwards; ends as ∂L/∂h0.
     let mut dh = vec![0.0f32; bs * h];
+    let (mut db_hh, mut db_ih) = (vec![0.0f32; g], vec![0.0f32; g]);
     let w_ih = View { data: p, rs: c, cs: 1 };
     let w_hh = View { data: &p[col.w_hh..], rs: c, cs: 1 };
     for t in (0..d.steps).rev() {
         let prev = if t == 0 { h0 } else { &out[(t - 1) * bs * h..t * bs * h] };
         let rows = t * bs..(t + 1) * bs;
-        let dgh_t = &mut dgh[rows.start * g..rows.end * g];
-        let dgx_t = if d.constant_input { &mut dgx[..] } else { &mut dgx[rows.start * g..rows.end * g] };
         gru_step::backward(BackwardStep {
             hidden: h,
             saved: &saved.gates[rows.start * 4 * h..rows.end * 4 * h],
@@ -359,24 +350,30 @@ pub fn backward(
             grad_out: &grad_out[rows.start * h..rows.end * h],
             mask: mask.map(|m| &m[rows.clone()]),
             dh: &mut dh,
-            dgh: dgh_t,
-            dgx: dgx_t,
+            dgh: &mut dgh,
+            dgx: &mut dgx,
             accumulate: d.constant_input,
         });
-        // ∂h_{t−1} += ∂gh_t · W_hh.
-        matmul(bs, h, g, &mut dh, h, true, View { data: dgh_t, rs: g, cs: 1 }, w_hh);
+        // ∂h_{t−1} += dgh · W_hh;  ∂W_hh += dghᵀ · h_{t−1}.
+        matmul(bs, h, g, &mut dh, h, true, View { data: &dgh, rs: g, cs: 1 }, w_hh);
+        let dgh_t = View { data: &dgh, rs: 1, cs: g };
+        matmul(g, h, bs, &mut grads.p[col.w_hh..], c, true, dgh_t, View { data: prev, rs: h, cs: 1 });
+        add_rows(&mut db_hh, &dgh);
+        if !d.constant_input {
+            // ∂x_t = dgx · W_ih;  ∂W_ih += dgxᵀ · x_t.
+            let dx = &mut grads.x[rows.start * i..rows.end * i];
+            matmul(bs, i, g, dx, i, false, View { data: &dgx, rs: g, cs: 1 }, w_ih);
+            let xt = View { data: d.x_block(x, t), rs: i, cs: 1 };
+            matmul(g, i, bs, &mut grads.p, c, true, View { data: &dgx, rs: 1, cs: g }, xt);
+            add_rows(&mut db_ih, &dgx);
+        }
     }
-    // ∂W_hh = Σ_t ∂gh_tᵀ · h_{t−1}: h0 for step 0, then the outputs of steps 0..T−1.
-    let dgh_rows = |from: usize| View { data: &dgh[from * g..], rs: 1, cs: g };
-    matmul(g, h, bs, &mut grads.p[col.w_hh..], c, true, dgh_rows(0), View { data: h0, rs: h, cs: 1 });
-    let later = (d.steps - 1) * bs;
-    matmul(g, h, later, &mut grads.p[col.w_hh..], c, true, dgh_rows(bs), View { data: out, rs: h, cs: 1 });
-    // ∂x = ∂gx · W_ih;  ∂W_ih = ∂gxᵀ · x (the one block of a constant input: its ∂gx is summed).
-    let rows = d.x_rows();
-    matmul(rows, i, g, &mut grads.x, i, false, View { data: &dgx, rs: g, cs: 1 }, w_ih);
-    let x_all = View { data: &x[..rows * i], rs: i, cs: 1 };
-    matmul(g, i, rows, &mut grads.p, c, true, View { data: &dgx, rs: 1, cs: g }, x_all);
-    let (db_hh, db_ih) = (column_sums(&dgh, g), column_sums(&dgx, g));
+    if d.constant_input {
+        matmul(bs, i, g, &mut grads.x, i, false, View { data: &dgx, rs: g, cs: 1 }, w_ih);
+        let x0 = View { data: d.x_block(x, 0), rs: i, cs: 1 };
+        matmul(g, i, bs, &mut grads.p, c, true, View { data: &dgx, rs: 1, cs: g }, x0);
+        add_rows(&mut db_ih, &dgx);
+    }
     for k in 0..g {
         grads.p[k * c + col.b_hh] = db_hh[k];
         grads.p[k * c + col.b_ih] = db_ih[k];

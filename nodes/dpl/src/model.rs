@@ -99,7 +99,9 @@ impl DplModel {
             // never read (each layer only feeds later steps and the layer above).
             let input = GruInput::Rows { input: &rows, steps: t };
             rows = match (self.config.gru, prepared) {
-                (GruImpl::Fused, Some(p)) => gru_sequence_prepared(&self.gru("enc", l), Some(&p.layers[l]), &input, None, None)?,
+                (GruImpl::Fused, Some(p)) => {
+                    gru_sequence_prepared(&self.gru("enc", l), Some(&p.layers[l]), &input, None, None)?
+                }
                 (how, _) => self.gru("enc", l).run_with(how, input, None)?,
             };
         }

@@ -231,10 +231,10 @@ impl Prepared {
     pub fn from_parts(w_ih: &[f32], w_hh: &[f32], b_ih: &[f32], b_hh: &[f32]) -> Option<Self> {
         let g = b_ih.len();
         let hidden = g / 3;
-        if g % 3 != 0 || b_hh.len() != g || w_hh.len() != g * hidden || (g > 0 && w_ih.len() % g != 0) {
+        if !g.is_multiple_of(3) || b_hh.len() != g || w_hh.len() != g * hidden || !w_ih.len().is_multiple_of(g) {
             return None;
         }
-        let input = if g == 0 { 0 } else { w_ih.len() / g };
+        let input = w_ih.len().checked_div(g).unwrap_or(0);
         Some(Prepared {
             input,
             hidden,

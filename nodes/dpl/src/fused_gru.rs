@@ -9,6 +9,10 @@
 //! copy of its gradient). The op-by-op layer in [`crate::gru`] stays as the reference the
 //! tests compare it with.
 //!
+//! Inference (a call with [`prepare`]d parameters, or one nothing tracks) skips the op: the
+//! same forward pass runs on the prepared, transposed weights and keeps no gates, giving
+//! the op's outputs to the bit.
+//!
 //! CPU and f32 only (the crate runs on CPU); a tensor of another dtype or device is refused
 //! with an error, as are inconsistent shapes.
 
@@ -24,6 +28,7 @@ struct GruSequence {
     dims: Dims,
     /// (T, B), 1 where a step is valid; the state is held at other steps.
     mask: Option<Vec<f32>>,
+    /// Whether the forward pass keeps the gates (always, now that inference skips the op).
     keep: bool,
     saved: Mutex<Option<Saved>>,
 }

@@ -13,7 +13,9 @@
 //! step ([`crate::gru_step`]); backward: the element-wise step, then (B, 3H) × (3H, H) for
 //! ∂h_{t−1}, (3H, B) × (B, H) for ∂W_hh, (B, 3H) × (3H, I) for ∂x_t and (3H, B) × (B, I)
 //! for ∂W_ih. All products use the `gemm` crate (candle's own matmul kernel) on whole-batch
-//! blocks; no (T, B, 3H) buffer is ever allocated.
+//! blocks; no (T, B, 3H) buffer is allocated in the backward pass. (Products over all steps
+//! at once, with T·B as the inner dimension, measured 10–20 % slower for the whole training
+//! step at batch 1024 on this project's 2-core machine: the per-step blocks stay in cache.)
 //!
 //! Layouts, row-major and time-major (row t·B + b is sequence b at step t): `x` (T·B, I), or
 //! (B, I) when the input is the same at every step; `p` (3H, I + H + 2) =
@@ -195,18 +197,67 @@ fn add_rows(sum: &mut [f32], rows: &[f32]) {
     }
 }
 
+/// One layer's parameters as the forward pass reads them: W_ihᵀ (I, 3H) and W_hhᵀ (H, 3H)
+/// row-major, b_ih and b_hh (3H). Read in place, the weights would be repacked by gemm at
+/// every step, which dominates for small batches; an encoder whose weights do not change
+/// prepares them once ([`crate::encoder::DplEncoder`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prepared {
+    pub input: usize,
+    pub hidden: usize,
+    pub w_ih_t: Vec<f32>,
+    pub w_hh_t: Vec<f32>,
+    pub b_ih: Vec<f32>,
+    pub b_hh: Vec<f32>,
+}
+
+impl Prepared {
+    /// From the packed `p` = [W_ih | W_hh | b_hh | b_ih] of `d`.
+    pub fn from_packed(d: Dims, p: &[f32]) -> Self {
+        let (g, c) = (d.gates(), d.p_cols());
+        let col = columns(d);
+        Prepared {
+            input: d.input,
+            hidden: d.hidden,
+            w_ih_t: transposed(p, g, c, 0, d.input),
+            w_hh_t: transposed(p, g, c, col.w_hh, d.hidden),
+            b_ih: column(d, p, col.b_ih),
+            b_hh: column(d, p, col.b_hh),
+        }
+    }
+
+    /// From the four row-major parameters: `w_ih` (3H, I), `w_hh` (3H, H), `b_ih`, `b_hh`
+    /// (3H); `None` when their lengths do not fit one layer.
+    pub fn from_parts(w_ih: &[f32], w_hh: &[f32], b_ih: &[f32], b_hh: &[f32]) -> Option<Self> {
+        let g = b_ih.len();
+        let hidden = g / 3;
+        if !g.is_multiple_of(3) || b_hh.len() != g || w_hh.len() != g * hidden || !w_ih.len().is_multiple_of(g) {
+            return None;
+        }
+        let input = w_ih.len().checked_div(g).unwrap_or(0);
+        Some(Prepared {
+            input,
+            hidden,
+            w_ih_t: transposed(w_ih, g, input, 0, input),
+            w_hh_t: transposed(w_hh, g, hidden, 0, hidden),
+            b_ih: b_ih.to_vec(),
+            b_hh: b_hh.to_vec(),
+        })
+    }
+}
+
 /// The forward pass: every step's state (T·B, H) and, when `keep`, what the backward pass
-/// needs. Slices must have the lengths of `d` (checked by the caller).
+/// needs. Slices must have the lengths of `d` (checked by the caller), `w` its sizes.
 pub fn forward(
     d: Dims,
     x: &[f32],
-    p: &[f32],
+    w: &Prepared,
     h0: &[f32],
     mask: Option<&[f32]>,
     keep: bool,
 ) -> (Vec<f32>, Option<Saved>) {
-    let (bs, h, g, c) = (d.batch, d.hidden, d.gates(), d.p_cols());
-    let col = columns(d);
+    assert!(w.input == d.input && w.hidden == d.hidden, "fused GRU: prepared weights of another size (a bug)");
+    let (bs, h, g) = (d.batch, d.hidden, d.gates());
     // Grown step by step, so that each block is zeroed just before it is written.
     let mut out = Vec::with_capacity(d.out_len());
     let mut saved = keep.then(|| Vec::with_capacity(4 * d.out_len()));
@@ -220,14 +271,12 @@ pub fn forward(
             }),
         );
     }
-    let (b_ih, b_hh) = (column(d, p, col.b_ih), column(d, p, col.b_hh));
-    // W_ihᵀ (I, 3H) and W_hhᵀ (H, 3H) copied out row-major once: read in place they would be
-    // repacked by gemm at every step, which dominates for small batches.
-    let (w_ih_t, w_hh_t) = (transposed(p, g, c, 0, d.input), transposed(p, g, c, col.w_hh, h));
-    let w_ih_t = View { data: &w_ih_t, rs: g, cs: 1 };
-    let w_hh_t = View { data: &w_hh_t, rs: g, cs: 1 };
+    let (b_ih, b_hh) = (&w.b_ih, &w.b_hh);
+    let w_ih_t = View { data: &w.w_ih_t, rs: g, cs: 1 };
+    let w_hh_t = View { data: &w.w_hh_t, rs: g, cs: 1 };
     // The input projections of all steps in one product while they fit in 16 MB (small
-    // batches: the weights are then read once, not once per step); else step by step.
+    // batches: the weights are then read once, not once per step); else step by step, which
+    // keeps each step's block in cache (measured faster at batch 1024 than one product).
     let all_at_once = !d.constant_input && d.steps * bs * g <= ALL_STEPS_MAX;
     let mut gx = vec![0.0f32; if all_at_once { d.steps * bs * g } else { bs * g }];
     if all_at_once {
@@ -254,8 +303,8 @@ pub fn forward(
             hidden: h,
             gx: gx_t,
             gh: &gh,
-            b_ih: &b_ih,
-            b_hh: &b_hh,
+            b_ih,
+            b_hh,
             prev,
             mask: mask.map(|m| &m[t * bs..(t + 1) * bs]),
             out: step,

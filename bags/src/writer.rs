@@ -46,6 +46,15 @@ pub struct WriterOptions {
     /// Target uncompressed chunk size [bytes] (default 1 MiB); a chunk is closed once it is
     /// this large, or on [`BagWriter::flush`].
     pub chunk_size: u64,
+    /// Longest span of log time one chunk holds [ns] (default 1 s; `None`: no limit): a
+    /// message whose log time is this much or more after the first message of the open chunk
+    /// closes that chunk first, and the closed chunk is flushed to the operating system. With
+    /// log times that follow the wall clock (a recorder), a SIGKILL then loses at most the
+    /// open chunk: the last `max_chunk_duration_ns` of messages, or `chunk_size` bytes if
+    /// fewer (less when part of it reached the file: see [`crate::recover`]). The check runs as
+    /// messages arrive; a writer that must bound the loss while no message comes also calls
+    /// [`BagWriter::flush`] on a timer (the recorder does).
+    pub max_chunk_duration_ns: Option<u64>,
     /// rosbag2's `custom_data` (free key → value strings, e.g. what produced the bag: see
     /// [`crate::Provenance`]): written to `metadata.yaml` and, as the MCAP Metadata record
     /// [`CUSTOM_DATA_RECORD`], at the start of the file (default: none).
@@ -54,7 +63,12 @@ pub struct WriterOptions {
 
 impl Default for WriterOptions {
     fn default() -> Self {
-        Self { compression: Compression::Zstd, chunk_size: 1024 * 1024, custom_data: BTreeMap::new() }
+        Self {
+            compression: Compression::Zstd,
+            chunk_size: 1024 * 1024,
+            max_chunk_duration_ns: Some(1_000_000_000),
+            custom_data: BTreeMap::new(),
+        }
     }
 }
 
@@ -104,6 +118,9 @@ pub struct BagWriter {
     end_time_ns: u64,
     last_log_time_ns: u64,
     custom_data: BTreeMap<String, String>,
+    max_chunk_duration_ns: Option<u64>,
+    /// Log time of the first message written since the last close of a chunk [ns].
+    chunk_start_ns: Option<u64>,
 }
 
 impl BagWriter {
@@ -131,6 +148,12 @@ impl BagWriter {
             .to_string();
         if options.chunk_size == 0 {
             return Err(BagError::Invalid { path: dir, reason: "chunk_size must be > 0 bytes".into() });
+        }
+        if options.max_chunk_duration_ns == Some(0) {
+            return Err(BagError::Invalid {
+                path: dir,
+                reason: "max_chunk_duration_ns must be > 0 ns (or None)".into(),
+            });
         }
         let file_name = format!("{stem}_0.mcap");
         let mcap_path = dir.join(&file_name);
@@ -165,6 +188,8 @@ impl BagWriter {
             end_time_ns: 0,
             last_log_time_ns: 0,
             custom_data: options.custom_data,
+            max_chunk_duration_ns: options.max_chunk_duration_ns,
+            chunk_start_ns: None,
         })
     }
 
@@ -304,6 +329,12 @@ impl BagWriter {
             .get_mut(topic)
             .ok_or_else(|| BagError::UnknownTopic { path: self.dir.clone(), topic: topic.to_string() })?;
         let mcap = self.mcap.as_mut().ok_or_else(|| finished_error(&path))?;
+        if let (Some(limit), Some(start)) = (self.max_chunk_duration_ns, self.chunk_start_ns)
+            && log_time_ns.saturating_sub(start) >= limit
+        {
+            mcap.flush().map_err(|source| BagError::McapWrite { path: path.clone(), source })?;
+            self.chunk_start_ns = None;
+        }
         let header = mcap::records::MessageHeader {
             channel_id: entry.channel_id,
             sequence: entry.sequence,
@@ -311,6 +342,7 @@ impl BagWriter {
             publish_time: publish_time_ns,
         };
         mcap.write_to_known_channel(&header, data).map_err(|source| BagError::McapWrite { path, source })?;
+        self.chunk_start_ns.get_or_insert(log_time_ns);
         entry.sequence = entry.sequence.wrapping_add(1);
         entry.count += 1;
         if log_time_ns < self.last_log_time_ns {
@@ -333,7 +365,9 @@ impl BagWriter {
     pub fn flush(&mut self) -> Result<(), BagError> {
         let path = self.mcap_path.clone();
         let mcap = self.mcap.as_mut().ok_or_else(|| finished_error(&path))?;
-        mcap.flush().map_err(|source| BagError::McapWrite { path, source })
+        mcap.flush().map_err(|source| BagError::McapWrite { path, source })?;
+        self.chunk_start_ns = None;
+        Ok(())
     }
 
     /// Messages written so far.

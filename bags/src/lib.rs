@@ -9,8 +9,9 @@
 //! channel carrying `offered_qos_profiles` equal to the QoS in `metadata.yaml`.
 //!
 //! - [`BagWriter`] writes; [`BagReader`] reads a directory bag or a bare `.mcap`;
-//! - reading is linear and damage-tolerant: every intact message comes out, then an error
-//!   naming the file and byte offset; [`recover`] writes those messages to a clean bag;
+//! - reading is linear and damage-tolerant: every intact message comes out (those wholly
+//!   inside the readable part of a chunk cut short included), then an error naming the file
+//!   and byte offset; [`recover`] writes those messages to a clean bag;
 //! - [`Provenance`] is what produced a bag, in its `custom_data` (`metadata.yaml` and an MCAP
 //!   Metadata record); [`diff_bags`] compares two bags topic by topic, field by field;
 //! - [`QosProfile`] is a topic's `offered_qos_profiles` entry as `metadata.yaml` and the MCAP
@@ -24,6 +25,7 @@ mod qos;
 mod reader;
 mod records;
 mod recover;
+mod salvage;
 mod walk;
 mod writer;
 
@@ -31,7 +33,7 @@ pub use diff::{BagDiff, DiffOptions, Tolerances, diff_bags};
 pub use error::BagError;
 pub use provenance::{KEY_PREFIX, Provenance, ProvenanceError};
 pub use qos::{Durability, History, Liveliness, QosDuration, QosProfile, Reliability};
-pub use reader::{BagInfo, BagReader, RawMessage, TopicInfo};
+pub use reader::{BagInfo, BagReader, Damage, RawMessage, TopicInfo};
 pub use recover::{RecoverReport, recover};
 pub use writer::{
     BagSummary, BagWriter, CUSTOM_DATA_RECORD, Compression, LIBRARY, MESSAGE_ENCODING, PROFILE, QOS_METADATA_KEY,

@@ -72,6 +72,29 @@ pub struct BagInfo {
     /// rosbag2's `custom_data` (for this suite's bags, what produced them: see
     /// [`crate::Provenance`]).
     pub custom_data: BTreeMap<String, String>,
+    /// Damage found while indexing, file by file (empty for an intact bag). The counts above
+    /// are then those of the messages still readable. A file whose summary is intact is
+    /// indexed from it, so damage inside its chunks shows only when its messages are read.
+    pub damage: Vec<Damage>,
+}
+
+/// Damage found in one file of a bag.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Damage {
+    /// The `.mcap` file.
+    pub file: PathBuf,
+    /// Byte offset in the file where the damage was found (`None` for an error without one,
+    /// e.g. a read failure).
+    pub offset: Option<u64>,
+    /// The error, as [`BagError`] displays it (it names the file and the offset).
+    pub description: String,
+}
+
+impl BagInfo {
+    /// Whether indexing found damage.
+    pub fn is_damaged(&self) -> bool {
+        !self.damage.is_empty()
+    }
 }
 
 impl BagInfo {
@@ -94,6 +117,7 @@ pub struct BagReader {
     end_time_ns: u64,
     message_count: u64,
     custom_data: BTreeMap<String, String>,
+    damage: Vec<Damage>,
 }
 
 impl BagReader {
@@ -145,11 +169,17 @@ impl BagReader {
         let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
         let mut order: Vec<String> = Vec::new();
         let (mut start, mut end, mut total) = (u64::MAX, 0u64, 0u64);
+        let mut damage = Vec::new();
         for file in &files {
             let index = index_file(file);
-            if let Some(e) = &index.first_error {
+            if let Some(e) = index.errors.first() {
                 tracing::warn!(file = %file.display(), error = %e, "bag file is damaged; its index comes from a linear scan");
             }
+            damage.extend(index.errors.iter().map(|e| Damage {
+                file: file.clone(),
+                offset: e.damage_offset(),
+                description: e.to_string(),
+            }));
             for (channel, count) in &index.channels {
                 let info = topic_info(channel, *count);
                 match topics.get_mut(&info.name) {
@@ -216,6 +246,7 @@ impl BagReader {
             end_time_ns: end,
             message_count: total,
             custom_data,
+            damage,
         })
     }
 
@@ -296,7 +327,13 @@ impl BagReader {
             message_count: self.message_count,
             topics: self.topics.clone(),
             custom_data: self.custom_data.clone(),
+            damage: self.damage.clone(),
         }
+    }
+
+    /// Damage found while indexing (see [`BagInfo::damage`]).
+    pub fn damage(&self) -> &[Damage] {
+        &self.damage
     }
 }
 
@@ -329,7 +366,8 @@ struct FileIndex {
     message_count: u64,
     start: u64,
     end: u64,
-    first_error: Option<BagError>,
+    /// Damage the linear scan found, in file order (none when the summary was used).
+    errors: Vec<BagError>,
 }
 
 fn index_file(path: &Path) -> FileIndex {
@@ -345,12 +383,12 @@ fn index_file(path: &Path) -> FileIndex {
             message_count: summary.stats.message_count,
             start: summary.stats.message_start_time,
             end: summary.stats.message_end_time,
-            first_error: None,
+            errors: Vec::new(),
         };
     }
     let mut walker = Walker::open(path);
     let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
-    let (mut start, mut end, mut total, mut first_error) = (u64::MAX, 0, 0, None);
+    let (mut start, mut end, mut total, mut errors) = (u64::MAX, 0, 0, Vec::new());
     for item in walker.by_ref() {
         match item {
             Ok(m) => {
@@ -359,17 +397,13 @@ fn index_file(path: &Path) -> FileIndex {
                 end = end.max(m.log_time);
                 total += 1;
             }
-            Err(e) => {
-                if first_error.is_none() {
-                    first_error = Some(e);
-                }
-            }
+            Err(e) => errors.push(e),
         }
     }
     let mut channels: Vec<_> =
         walker.channels().map(|c| (c.clone(), counts.get(&c.id).copied().unwrap_or(0))).collect();
     channels.sort_by_key(|(c, _)| c.id);
-    FileIndex { channels, message_count: total, start, end, first_error }
+    FileIndex { channels, message_count: total, start, end, errors }
 }
 
 struct MergedMessages {
@@ -461,6 +495,17 @@ impl fmt::Display for BagInfo {
         writeln!(f, "{:<W$}{}", "Start:", format_time(self.start_time_ns))?;
         writeln!(f, "{:<W$}{}", "End:", format_time(self.end_time_ns))?;
         writeln!(f, "{:<W$}{}", "Messages:", self.message_count)?;
+        if self.is_damaged() {
+            // Not in `ros2 bag info`'s output: the counts are those of the readable messages.
+            writeln!(f, "{:<W$}yes: only the {} messages counted here are readable", "Damaged:", self.message_count)?;
+            const SHOWN: usize = 5;
+            for d in self.damage.iter().take(SHOWN) {
+                writeln!(f, "{:W$}{}", "", d.description)?;
+            }
+            if self.damage.len() > SHOWN {
+                writeln!(f, "{:W$}… and {} more", "", self.damage.len() - SHOWN)?;
+            }
+        }
         let name_w = self.topics.iter().map(|t| t.name.len()).max().unwrap_or(0);
         let type_w = self.topics.iter().map(|t| t.type_name.len()).max().unwrap_or(0);
         let count_w = self.topics.iter().map(|t| t.message_count.to_string().len()).max().unwrap_or(0);

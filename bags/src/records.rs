@@ -231,17 +231,34 @@ pub struct Chunk<'a> {
 }
 
 pub fn parse_chunk(body: &[u8]) -> Parse<Chunk<'_>> {
+    let (chunk, declared) = parse_cut_chunk(body)?;
+    if (chunk.records.len() as u64) < declared {
+        return Err(ParseError {
+            at: chunk.records_offset,
+            what: format!(
+                "chunk records: needs {declared} bytes, {} left in the record",
+                body.len() - chunk.records_offset
+            ),
+        });
+    }
+    Ok(chunk)
+}
+
+/// The start of a Chunk record whose body may be cut short: its fields, with `records` holding
+/// only the bytes present, and the records length the chunk declares [bytes]. The fields before
+/// the records must all be present.
+pub fn parse_cut_chunk(body: &[u8]) -> Parse<(Chunk<'_>, u64)> {
     let mut c = Cursor::new(body);
     let message_start_time = c.u64("chunk message start time")?;
     let message_end_time = c.u64("chunk message end time")?;
     let uncompressed_size = c.u64("chunk uncompressed size")?;
     let uncompressed_crc = c.u32("chunk uncompressed crc")?;
     let compression = c.string("chunk compression")?;
-    let len = c.u64("chunk records length")?;
+    let declared = c.u64("chunk records length")?;
     let records_offset = c.position();
-    let len = usize::try_from(len).unwrap_or(usize::MAX);
-    let records = c.bytes(len, "chunk records")?;
-    Ok(Chunk {
+    let present = usize::try_from(declared).unwrap_or(usize::MAX).min(c.remaining());
+    let records = c.bytes(present, "chunk records")?;
+    let chunk = Chunk {
         message_start_time,
         message_end_time,
         uncompressed_size,
@@ -249,7 +266,8 @@ pub fn parse_chunk(body: &[u8]) -> Parse<Chunk<'_>> {
         compression,
         records_offset,
         records,
-    })
+    };
+    Ok((chunk, declared))
 }
 
 /// Footer record.

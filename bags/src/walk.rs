@@ -5,6 +5,10 @@
 //! naming the file and byte offset, skips a chunk whose CRC or decompression fails, and stops at
 //! the first record whose framing cannot be trusted (cut short, a length past the end). CRCs
 //! checked: each chunk's, the data section's (DataEnd) and the summary section's (Footer).
+//!
+//! A Chunk record that runs past the end of the file (the file was cut inside it) is salvaged
+//! before the walk stops: every message wholly inside the decodable part of its records comes
+//! out ([`crate::salvage`]), unchecked by the chunk's CRC, which needs all of them.
 
 use std::collections::{HashMap, VecDeque};
 use std::fs::File;
@@ -14,6 +18,7 @@ use std::sync::Arc;
 
 use crate::error::BagError;
 use crate::records::{self, MAGIC, op, op_name};
+use crate::salvage;
 
 /// Largest decompressed chunk accepted [bytes]; larger claims are treated as damage rather than
 /// allocated.
@@ -179,14 +184,16 @@ impl Walker {
         len_bytes.copy_from_slice(&head[1..9]);
         let len = u64::from_le_bytes(len_bytes);
         if len > left - 9 {
-            let e = self.damage(
-                offset,
-                format!(
-                    "{} record (opcode 0x{opcode:02x}) claims {len} bytes but only {} remain in the file (cut short or damaged length)",
-                    op_name(opcode),
-                    left - 9
-                ),
+            let mut reason = format!(
+                "{} record (opcode 0x{opcode:02x}) claims {len} bytes but only {} remain in the file (cut short or damaged length)",
+                op_name(opcode),
+                left - 9
             );
+            if opcode == op::CHUNK {
+                reason.push_str("; ");
+                reason.push_str(&self.salvage_cut_chunk(offset, left - 9));
+            }
+            let e = self.damage(offset, reason);
             self.fail(e);
             return true;
         }
@@ -418,20 +425,26 @@ impl Walker {
 
     fn on_chunk(&mut self, offset: u64, body: &[u8]) {
         self.chunks_seen += 1;
-        let chunk = match records::parse_chunk(body) {
-            Ok(c) => c,
+        match records::parse_chunk(body) {
+            Ok(chunk) => {
+                self.on_whole_chunk(offset, &chunk);
+            }
             Err(e) => {
                 let err = self.damage(offset + 9 + e.at as u64, format!("chunk skipped: {}", e.what));
                 self.pending.push_back(Err(err));
-                return;
             }
-        };
-        let data = match self.decompress(&chunk) {
+        }
+    }
+
+    /// A chunk whose records are all present: decompressed, CRC-checked, its messages queued
+    /// in log-time order. Returns how many messages it queued.
+    fn on_whole_chunk(&mut self, offset: u64, chunk: &records::Chunk<'_>) -> usize {
+        let data = match self.decompress(chunk) {
             Ok(d) => d,
             Err(reason) => {
                 let err = self.damage(offset, format!("chunk skipped: {reason}"));
                 self.pending.push_back(Err(err));
-                return;
+                return 0;
             }
         };
         if chunk.uncompressed_crc != 0 {
@@ -445,22 +458,72 @@ impl Walker {
                     ),
                 );
                 self.pending.push_back(Err(err));
-                return;
+                return 0;
             }
         }
+        self.queue_chunk_records(offset, &data, true)
+    }
+
+    /// Queues the messages of a chunk's uncompressed records `data` (sorted by log time);
+    /// stops at the first record that cannot be framed, which is damage when the records are
+    /// meant to be `whole` and the expected end of a cut chunk's decoded prefix otherwise.
+    fn queue_chunk_records(&mut self, offset: u64, data: &[u8], whole: bool) -> usize {
         let mut messages = Vec::new();
-        for item in records::split_records(&data) {
+        for item in records::split_records(data) {
             match item {
                 Ok((_, opcode, rec)) => self.on_record(offset, opcode, rec, Some((offset, &mut messages))),
                 Err(e) => {
-                    let err = self.damage(offset, format!("inside the chunk at offset {offset}: {}", e.what));
-                    self.pending.push_back(Err(err));
+                    if whole {
+                        let err = self.damage(offset, format!("inside the chunk at offset {offset}: {}", e.what));
+                        self.pending.push_back(Err(err));
+                    }
                     break;
                 }
             }
         }
         messages.sort_by_key(|m| m.log_time);
+        let n = messages.len();
         self.pending.extend(messages.into_iter().map(Ok));
+        n
+    }
+
+    /// The Chunk record at `offset` runs past the end of the file, `present` bytes of its
+    /// body being there: queues every message wholly inside what can be decoded of it (see
+    /// [`crate::salvage`]; its CRC cannot be checked) and says what was salvaged, for the
+    /// damage report. The read position is left undefined: the walk ends after this.
+    fn salvage_cut_chunk(&mut self, offset: u64, present: u64) -> String {
+        self.chunks_seen += 1;
+        if present > MAX_CHUNK_UNCOMPRESSED + 1024 {
+            return format!("nothing salvaged: over the {MAX_CHUNK_UNCOMPRESSED}-byte chunk limit");
+        }
+        let body = match self.read_exact(present as usize) {
+            Ok(b) => b,
+            Err(e) => return format!("nothing salvaged: reading the chunk failed: {e}"),
+        };
+        let (chunk, declared) = match records::parse_cut_chunk(&body) {
+            Ok(c) => c,
+            Err(e) => return format!("nothing salvaged: the chunk's header is cut too ({})", e.what),
+        };
+        if chunk.records.len() as u64 == declared {
+            // Only the record's length is wrong: the records are whole, and their CRC vouches.
+            let n = self.on_whole_chunk(offset, &chunk);
+            return format!("its records are whole: {n} message(s) read from them");
+        }
+        let limit = chunk.uncompressed_size.min(MAX_CHUNK_UNCOMPRESSED);
+        let decoded = match salvage::decode_prefix(&chunk.compression, chunk.records, limit) {
+            Ok(d) => d,
+            Err(reason) => return format!("nothing salvaged: {reason}"),
+        };
+        let n = self.queue_chunk_records(offset, &decoded.bytes, false);
+        let mut note = format!(
+            "{n} complete message(s) salvaged from the first {} of its {} uncompressed bytes (a cut chunk's CRC cannot be checked)",
+            decoded.bytes.len(),
+            chunk.uncompressed_size
+        );
+        if let Some(why) = decoded.stopped {
+            note.push_str(&format!("; decoding stopped early: {why}"));
+        }
+        note
     }
 
     fn decompress(&self, chunk: &records::Chunk<'_>) -> Result<Vec<u8>, String> {

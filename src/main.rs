@@ -422,6 +422,8 @@ enum CompressionArg {
 #[derive(Debug, Subcommand)]
 enum BagCommand {
     /// Summary of a bag, like `ros2 bag info`: files, duration, topics with types and counts.
+    /// On a damaged bag (cut short, corrupted) it says so, where, and how many messages are
+    /// readable, and exits 3 (`bag recover` copies those messages to a clean bag).
     Info {
         /// A bag directory (with metadata.yaml) or a bare .mcap file.
         bag: std::path::PathBuf,
@@ -450,7 +452,8 @@ enum BagCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Write a clean bag holding every intact message of a damaged one (cut or corrupted).
+    /// Write a clean bag holding every intact message of a damaged one (cut or corrupted),
+    /// the complete messages of a chunk cut short included; prints the damage found.
     Recover {
         /// The damaged bag (directory or .mcap).
         damaged: std::path::PathBuf,
@@ -517,6 +520,10 @@ enum BenchCommand {
         json: bool,
     },
 }
+
+/// Exit status of `bag info` on a damaged bag (its readable part was summarised); 2 stays the
+/// status of an error, 1 that of a difference (`bag diff`, `regress`).
+const BAG_DAMAGED: u8 = 3;
 
 fn main() -> std::process::ExitCode {
     end_quietly_on_closed_pipes();
@@ -1054,7 +1061,16 @@ fn real_main() -> Result<std::process::ExitCode> {
         }
         Command::Bag { what: BagCommand::Info { bag } } => {
             let reader = socialdrive_bags::BagReader::open(&bag)?;
-            print!("{}", reader.info());
+            let info = reader.info();
+            print!("{info}");
+            if info.is_damaged() {
+                println!(
+                    "This bag is damaged (see `Damaged:` above): {} messages are readable. To copy them to a clean bag, run `socialdrive bag recover {} <out>`.",
+                    info.message_count,
+                    bag.display()
+                );
+                return Ok(std::process::ExitCode::from(BAG_DAMAGED));
+            }
         }
         Command::Bag { what: BagCommand::Diff { a, b, topics, tolerance, drop_repeats, log_times, json } } => {
             let tolerances = socialdrive_bags::Tolerances::parse(&tolerance).map_err(anyhow::Error::msg)?;
@@ -1169,6 +1185,9 @@ fn real_main() -> Result<std::process::ExitCode> {
                 damaged.display(),
                 out.display()
             );
+            for d in &report.damage {
+                println!("  damage: {d}");
+            }
         }
         Command::Bench { what: BenchCommand::Dds { steps, no_netns, json } } => {
             anyhow::ensure!(steps > 0, "--steps must be > 0");

@@ -13,9 +13,16 @@
 //! - **Times**: log time = receive time on the recorder's clock (wall clock, or the latest
 //!   `/clock` with `use_sim_time`); publish time = the DDS source timestamp when the sample
 //!   carries one, else the log time.
-//! - **Durability of the file**: the chunk is closed and flushed at least every
-//!   `flush_interval`, so a SIGKILL loses at most that much; on SIGINT / SIGTERM (via
-//!   [`Shutdown`]), `max_duration` or `max_messages` the bag and `metadata.yaml` are finished.
+//! - **Durability of the file**: the chunk is closed and flushed to the operating system at
+//!   least every `flush_interval` (500 ms by default; `--flush-interval-ms`, or the ROS
+//!   parameter `flush_interval_ms`), by the wall clock while messages are scarce and by their
+//!   log times while they stream in (the writer's `max_chunk_duration_ns` is capped at it). A
+//!   SIGKILL so loses at most the messages of the open chunk, those logged in the last
+//!   `flush_interval` (fewer when the chunk reaches its `chunk_size`, 1 MiB, first; `bag
+//!   recover` also salvages the part of the open chunk that reached the file), plus the samples
+//!   received but not yet written (queued between the reader threads and the writer). On
+//!   SIGINT / SIGTERM (via [`Shutdown`]), `max_duration` or `max_messages` the bag and
+//!   `metadata.yaml` are finished.
 //!
 //! Each subscribed topic has a reader thread that hands samples to the writing thread over a
 //! channel, so compressing a chunk never holds up reception.
@@ -67,7 +74,9 @@ pub struct RecordConfig {
     /// Subscription history depth, keep-last [samples]: how many samples a topic may queue
     /// in the DDS reader before the oldest is lost.
     pub history_depth: u32,
-    /// Longest time between chunk flushes [s]: what a SIGKILL can lose at most.
+    /// Longest time between chunk flushes [s]: what a SIGKILL can lose at most (see the
+    /// module's documentation). It also caps `writer.max_chunk_duration_ns`, so that a steady
+    /// stream of messages, which keeps the writing loop busy, still closes chunks this often.
     pub flush_interval: Duration,
     /// How often DDS discovery is polled for new topics [s].
     pub discovery_interval: Duration,
@@ -128,6 +137,15 @@ impl RecordConfig {
         }
         self.topics.iter().map(|t| names::absolute_topic_name(t).map_err(invalid)).collect()
     }
+
+    /// The bag's writer options: `writer`, with `max_chunk_duration_ns` capped at
+    /// `flush_interval`.
+    fn writer_options(&self) -> WriterOptions {
+        let mut options = self.writer.clone();
+        let flush_ns = u64::try_from(self.flush_interval.as_nanos()).unwrap_or(u64::MAX);
+        options.max_chunk_duration_ns = Some(options.max_chunk_duration_ns.map_or(flush_ns, |d| d.min(flush_ns)));
+        options
+    }
 }
 
 /// What a reader thread hands to the writing thread.
@@ -183,7 +201,7 @@ pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, 
     let subscriber =
         participant.create_subscriber(&QosPolicies::qos_none()).map_err(|e| dds("creating the DDS subscriber", &e))?;
 
-    let mut writer = BagWriter::create(&config.output, config.writer.clone())?;
+    let mut writer = BagWriter::create(&config.output, config.writer_options())?;
     let (tx, rx) = mpsc::channel::<Received>();
     let stop_readers = Shutdown::new();
     let mut subscribed: Vec<Subscribed> = Vec::new();
@@ -468,6 +486,20 @@ mod tests {
         assert_eq!(timestamp_ns(t), Some(1_700_000_000_500_000_000));
         assert_eq!(timestamp_ns(Timestamp::INVALID), None);
         assert_eq!(timestamp_ns(Timestamp::ZERO), None);
+    }
+
+    #[test]
+    fn chunks_span_at_most_the_flush_interval() {
+        let c = RecordConfig::default();
+        assert_eq!(c.writer_options().max_chunk_duration_ns, Some(500_000_000), "500 ms, under the writer's 1 s");
+        let c = RecordConfig {
+            flush_interval: Duration::from_secs(5),
+            writer: WriterOptions { max_chunk_duration_ns: None, ..Default::default() },
+            ..Default::default()
+        };
+        assert_eq!(c.writer_options().max_chunk_duration_ns, Some(5_000_000_000));
+        let c = RecordConfig { flush_interval: Duration::from_secs(5), ..Default::default() };
+        assert_eq!(c.writer_options().max_chunk_duration_ns, Some(1_000_000_000), "the writer's own limit is kept");
     }
 
     #[test]

@@ -53,7 +53,8 @@ pub struct RecordArgs {
     /// Subscription history depth [samples].
     #[arg(long, default_value_t = 1000)]
     pub history_depth: u32,
-    /// Longest time between flushes to disk [ms].
+    /// Longest time between flushes to disk [ms]: what a SIGKILL of the recorder can lose at
+    /// most (also the ROS parameter `flush_interval_ms`, which overrides it).
     #[arg(long, default_value_t = 500, value_name = "MS")]
     pub flush_interval_ms: u64,
 }
@@ -69,8 +70,9 @@ impl RecordArgs {
             Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
             Some(s) => bail!("--max-duration {s}: must be a positive number of seconds"),
         };
-        if self.flush_interval_ms == 0 {
-            bail!("--flush-interval-ms 0: must be ≥ 1 ms");
+        let flush_interval_ms = param_u64(&ros_args, "flush_interval_ms")?.unwrap_or(self.flush_interval_ms);
+        if flush_interval_ms == 0 {
+            bail!("--flush-interval-ms / flush_interval_ms 0: must be ≥ 1 ms");
         }
         let use_sim_time = self.use_sim_time || param_bool(&ros_args, "use_sim_time")?.unwrap_or(false);
         Ok(RecordConfig {
@@ -87,7 +89,7 @@ impl RecordArgs {
                 ..WriterOptions::default()
             },
             history_depth: self.history_depth,
-            flush_interval: Duration::from_millis(self.flush_interval_ms),
+            flush_interval: Duration::from_millis(flush_interval_ms),
             max_duration,
             max_messages: self.max_messages,
             use_sim_time,
@@ -105,6 +107,17 @@ pub(crate) fn param_bool(ros_args: &RosArgs, name: &str) -> anyhow::Result<Optio
             "true" => Ok(Some(true)),
             "false" => Ok(Some(false)),
             other => bail!("-p {name}:={other}: must be true or false"),
+        },
+    }
+}
+
+/// The last `-p name:=value` of an unsigned integer parameter.
+pub(crate) fn param_u64(ros_args: &RosArgs, name: &str) -> anyhow::Result<Option<u64>> {
+    match ros_args.param_overrides.iter().rev().find(|(k, _)| k == name) {
+        None => Ok(None),
+        Some((_, v)) => match v.trim().parse() {
+            Ok(n) => Ok(Some(n)),
+            Err(_) => bail!("-p {name}:={v}: must be a whole number ≥ 0"),
         },
     }
 }
@@ -202,6 +215,22 @@ mod tests {
         assert_eq!(c.writer.compression, Compression::None);
         assert!(c.use_sim_time);
         assert!(!c.all);
+        assert_eq!(c.flush_interval, Duration::from_millis(500), "the default SIGKILL loss bound");
+    }
+
+    #[test]
+    fn the_flush_interval_is_a_flag_and_a_ros_parameter() {
+        let (a, ros) = parse_record_args(&s(&["-a", "--flush-interval-ms", "200"])).unwrap().unwrap();
+        assert_eq!(a.to_config(ros).unwrap().flush_interval, Duration::from_millis(200));
+        let (a, ros) =
+            parse_record_args(&s(&["-a", "--flush-interval-ms", "200", "--ros-args", "-p", "flush_interval_ms:=50"]))
+                .unwrap()
+                .unwrap();
+        assert_eq!(a.to_config(ros).unwrap().flush_interval, Duration::from_millis(50));
+        let (a, ros) = parse_record_args(&s(&["-a", "--ros-args", "-p", "flush_interval_ms:=0"])).unwrap().unwrap();
+        assert!(a.to_config(ros).unwrap_err().to_string().contains("flush_interval_ms"));
+        let (a, ros) = parse_record_args(&s(&["-a", "--ros-args", "-p", "flush_interval_ms:=soon"])).unwrap().unwrap();
+        assert!(a.to_config(ros).unwrap_err().to_string().contains("soon"));
     }
 
     #[test]

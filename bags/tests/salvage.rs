@@ -164,10 +164,12 @@ fn readable(file: &Path) -> Expected {
 fn check_cuts(bytes: &[u8], expected: &Expected, cuts: &[u64], work: &Path, recover_every: usize) -> Vec<usize> {
     let chunks = layout(bytes);
     assert_eq!(chunks.iter().map(|c| c.message_ends.len()).sum::<usize>(), expected.len());
-    let file = work.join("cut.mcap");
     let mut counts = Vec::new();
     let mut last = 0;
     for (i, &cut) in cuts.iter().enumerate() {
+        // A new file each time: ext4 writes a file truncated to 0 and rewritten back at once
+        // (auto_da_alloc), which made this wait on the disk.
+        let file = work.join(format!("cut{cut}.mcap"));
         std::fs::write(&file, &bytes[..cut as usize]).unwrap();
         let got = readable(&file);
         let want: usize = chunks.iter().map(|c| c.readable(cut)).sum();
@@ -188,6 +190,7 @@ fn check_cuts(bytes: &[u8], expected: &Expected, cuts: &[u64], work: &Path, reco
             std::fs::remove_dir_all(&out).unwrap();
         }
         counts.push(got.len());
+        std::fs::remove_file(&file).unwrap();
     }
     counts
 }

@@ -38,6 +38,13 @@ fn paper_return(name: &str, group: Group) -> Option<f64> {
 struct SeedRun {
     rows: Vec<serde_json::Value>,
     eval: Option<serde_json::Value>,
+    /// When its `eval.json` was written: the run's end [s since the Unix epoch].
+    finished_at: Option<f64>,
+}
+
+/// A finished run's training + evaluation wall time (its last sitting's, if resumed) [s].
+fn run_wall(eval: &serde_json::Value) -> f64 {
+    f(eval, &["timing", "train_wall_s"]) + f(eval, &["timing", "eval_wall_s"])
 }
 
 /// A variant's runs.
@@ -92,7 +99,7 @@ impl VariantRuns {
             .iter()
             .filter_map(|r| r.eval.as_ref())
             .filter(|e| e["timing"]["resumed"] != true)
-            .map(|e| f(e, &["timing", "train_wall_s"]) + f(e, &["timing", "eval_wall_s"]))
+            .map(run_wall)
             .filter(|x| x.is_finite())
             .collect()
     }
@@ -157,7 +164,7 @@ fn pct(m: &MeanCi) -> String {
 }
 
 /// The verdict on "a > b" from Welch's interval of a − b.
-fn verdict_greater(d: (f64, f64)) -> &'static str {
+pub(crate) fn verdict_greater(d: (f64, f64)) -> &'static str {
     if !d.1.is_finite() {
         "undecided (too few seeds for an interval)"
     } else if d.0 - d.1 > 0.0 {
@@ -172,27 +179,18 @@ fn verdict_greater(d: (f64, f64)) -> &'static str {
 /// The report's figures as JSON, beside `report.md`.
 pub const SUMMARY_FILE: &str = "summary.json";
 
-/// Seconds from the first run's start to the last evaluation's end, from the run folders:
-/// each `eval.json`'s modification time is its run's end, less its timing its start.
-fn run_span(dir: &Path, exp: &ExperimentFile) -> Option<f64> {
-    let mut span: Option<(f64, f64)> = None;
-    for v in &exp.variants {
-        for seed in 0..exp.options.seeds {
-            let path = run_dir(dir, &v.name, seed).join(EVAL_FILE);
-            let Ok(meta) = std::fs::metadata(&path) else { continue };
-            let Some(end) = meta.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()) else {
-                continue;
-            };
-            let end = end.as_secs_f64();
-            let took = std::fs::read_to_string(&path)
-                .ok()
-                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-                .map_or(0.0, |e| f(&e, &["timing", "train_wall_s"]) + f(&e, &["timing", "eval_wall_s"]));
-            let start = end - if took.is_finite() { took } else { 0.0 };
-            span = Some(span.map_or((start, end), |(a, b)| (a.min(start), b.max(end))));
-        }
-    }
-    span.map(|(a, b)| b - a)
+/// Seconds from the first run's start to the last evaluation's end: each run ends when its
+/// `eval.json` was written and starts its wall time before.
+fn run_span(all: &[VariantRuns]) -> Option<f64> {
+    all.iter()
+        .flat_map(|r| r.runs.iter())
+        .filter_map(|r| {
+            let (end, eval) = (r.finished_at?, r.eval.as_ref()?);
+            let took = run_wall(eval);
+            Some((end - if took.is_finite() { took } else { 0.0 }, end))
+        })
+        .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)))
+        .map(|(start, end)| end - start)
 }
 
 /// Reads the experiment in `dir` and writes `report.md` and its figures into `out`.
@@ -214,6 +212,11 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             if rows.is_empty() {
                 continue;
             }
+            let finished_at = std::fs::metadata(d.join(EVAL_FILE))
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map(|t| t.as_secs_f64());
             let eval = match std::fs::read_to_string(d.join(EVAL_FILE)) {
                 Ok(t) => Some(
                     serde_json::from_str::<serde_json::Value>(&t)
@@ -221,7 +224,7 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
                 ),
                 Err(_) => None,
             };
-            runs.push(SeedRun { rows, eval });
+            runs.push(SeedRun { rows, eval, finished_at });
         }
         all.push(VariantRuns { variant: v.clone(), runs });
     }
@@ -335,11 +338,11 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         .iter()
         .flat_map(|r| r.runs.iter())
         .filter_map(|r| r.eval.as_ref())
-        .map(|e| f(e, &["timing", "train_wall_s"]) + f(e, &["timing", "eval_wall_s"]))
+        .map(run_wall)
         .filter(|x| x.is_finite())
         .sum();
     let done: usize = all.iter().map(VariantRuns::evaluated).sum();
-    let span = run_span(dir, &exp);
+    let span = run_span(&all);
     writeln!(
         md,
         "Runs done: {done} of {} ({:.2} h of training and evaluation wall time, run after run; {:.2} h from the \
@@ -359,10 +362,7 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     )?;
     // The cost: per variant the median run, and the whole experiment projected from them (a
     // variant with no finished run takes the median of its algorithm's).
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        if v.is_empty() { f64::NAN } else { (v[(v.len() - 1) / 2] + v[v.len() / 2]) / 2.0 }
-    };
+    let median = |v: Vec<f64>| socialdrive_sim::stats::median(&v).unwrap_or(f64::NAN);
     let algo_walls = |algo| all.iter().filter(|r| r.variant.algo == algo).flat_map(|r| r.run_walls()).collect();
     let cost: Vec<(String, usize, f64)> = all
         .iter()

@@ -204,10 +204,7 @@ fn write_first_through(
     }
     writeln!(
         md,
-        "
-### Who goes first, by the HV's style
-
-Every encounter (an HV crossing the AV's path through a shared \
+        "\n### Who goes first, by the HV's style\n\nEvery encounter (an HV crossing the AV's path through a shared \
          crossing zone, both through) of the φ = π/12 policy in the first {ENCOUNTER_EPISODES} evaluation episodes, \
          for each of its {} trained seeds; the share is the AV's going through first, mean ± 95 % interval over \
          seeds.
@@ -225,19 +222,10 @@ Every encounter (an HV crossing the AV's path through a shared \
     }
     let diffs: Vec<f64> = per_seed.iter().map(|c| share(c[2]) - share(c[0])).filter(|x| x.is_finite()).collect();
     let d = socialdrive_planner::stats::MeanCi::of(&diffs);
-    let verdict = if !d.ci95.is_finite() {
-        "undecided (too few seeds for an interval)"
-    } else if d.mean - d.ci95 > 0.0 {
-        "**reproduced**"
-    } else if d.mean + d.ci95 < 0.0 {
-        "**reversed**"
-    } else {
-        "**not reproduced** (the interval holds 0)"
-    };
+    let verdict = crate::report::verdict_greater((d.mean, d.ci95));
     writeln!(
         md,
-        "
-The paper's cases 2–3 (the AV goes ahead of a conservative HV and gives way to an aggressive one), as a \
+        "\nThe paper's cases 2–3 (the AV goes ahead of a conservative HV and gives way to an aggressive one), as a \
          rate over all encounters: AV-first share with conservative HVs − with aggressive HVs = {:.1} ± {:.1} \
          points: {verdict}.",
         100.0 * d.mean,

@@ -62,11 +62,15 @@ pub const CASES: [Case; 5] = [
 ];
 
 /// The rule every case is picked by, as the report states it.
-pub const RULE: &str = "Each case is the first evaluation episode, in seed order from 2^40 (the seeds `eval` uses; \
-never trained on), of the variant's training-seed-0 policy whose closest encounter (the HV with the smallest PET \
-among those that crossed the AV's path through a shared crossing zone) is with an HV of the case's style; for the \
-cases without a style, the first episode with any such encounter. If none of the first 200 episodes qualifies, \
-the first episode is shown.";
+pub fn rule() -> String {
+    format!(
+        "Each case is the first evaluation episode, in seed order from 2^40 (the seeds `eval` uses; never trained \
+         on), of the variant's training-seed-0 policy whose closest encounter (the HV with the smallest PET among \
+         those that crossed the AV's path through a shared crossing zone) is with an HV of the case's style; for the \
+         cases without a style, the first episode with any such encounter. If none of the first {SEARCH_EPISODES} \
+         episodes qualifies, the first episode is shown."
+    )
+}
 
 /// One traced evaluation episode.
 pub struct Trace {
@@ -140,7 +144,7 @@ pub fn trace_episode(
     Ok(Trace { metrics, states, styles })
 }
 
-/// The first of `SEARCH_EPISODES` evaluation episodes that fits `case` (see [`RULE`]).
+/// The first of `SEARCH_EPISODES` evaluation episodes that fits `case` (see [`rule`]).
 pub fn pick(
     case: &Case,
     config: &SimConfig,
@@ -254,7 +258,7 @@ pub fn write_cases(
     dpl_weights: &Path,
     seeds: u32,
 ) -> anyhow::Result<()> {
-    writeln!(md, "\n## Cases (Figs. 10–11)\n\n{RULE}\n")?;
+    writeln!(md, "\n## Cases (Figs. 10–11)\n\n{}\n", rule())?;
     writeln!(
         md,
         "| case | policy | seed | outcome | travel [s] | closest HV | its PET [s] | first through the zone | paper |"

@@ -240,8 +240,8 @@ fn every_door_refuses_bad_input_by_name() {
 }
 
 #[test]
-fn ros_names_and_domains_are_checked_before_any_traffic() {
-    if socialdrive_ros::testing::in_loopback_netns("ros_names_and_domains_are_checked_before_any_traffic") {
+fn ros_names_and_domains_are_refused_by_name() {
+    if socialdrive_ros::testing::in_loopback_netns("ros_names_and_domains_are_refused_by_name") {
         return;
     }
     let mut domain =

@@ -95,6 +95,31 @@ impl ContextConfig {
     }
 }
 
+/// Who a node is, as its `--ros-args` make it: name, namespace and `/ns/name`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeIdentity {
+    pub namespace: String,
+    pub name: String,
+    pub fqn: String,
+}
+
+/// Checks what `args` ask of node `default_name` without touching DDS: its name, its namespace
+/// and every topic remap that applies to it. Nodes run it before they create their participant,
+/// so a typo stops them before they announce themselves on the network.
+pub fn check_args(default_name: &str, args: &RosArgs) -> anyhow::Result<NodeIdentity> {
+    let name = args.node_name_for(default_name).unwrap_or(default_name).to_owned();
+    names::validate_node_name(&name)?;
+    let namespace = names::normalize_namespace(args.namespace_for(default_name).unwrap_or("/"))?;
+    // Rules may name the node by its original or its new name (or by none: all nodes).
+    let applies = |r: &&crate::args::RemapRule| r.node.as_deref().is_none_or(|n| n == default_name || n == name);
+    for rule in args.remaps.iter().filter(|r| !r.from.starts_with("__")).filter(applies) {
+        names::expand_topic_name(&rule.from, &namespace, &name)?;
+        names::expand_topic_name(&rule.to, &namespace, &name)?;
+    }
+    let fqn = names::node_fqn(&namespace, &name);
+    Ok(NodeIdentity { namespace, name, fqn })
+}
+
 /// A ROS 2 node: a ros2-client `Node` (its graph spinner in a thread of its own), its fully
 /// qualified name, the remap rules that apply to it and its parameter sources.
 pub struct RosNode {
@@ -110,10 +135,7 @@ pub struct RosNode {
 impl RosNode {
     /// Creates node `default_name` (renamed / moved by `-r __node:=` / `-r __ns:=` in `args`).
     pub fn new(context: &Context, default_name: &str, args: &RosArgs) -> anyhow::Result<Self> {
-        let name = args.node_name_for(default_name).unwrap_or(default_name).to_owned();
-        names::validate_node_name(&name)?;
-        let namespace = names::normalize_namespace(args.namespace_for(default_name).unwrap_or("/"))?;
-        let fqn = names::node_fqn(&namespace, &name);
+        let NodeIdentity { namespace, name, fqn } = check_args(default_name, args)?;
         // Parameter services use only the Fast DDS service mapping and rosout would duplicate
         // the `tracing` logs: both stay off.
         let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);

@@ -138,9 +138,15 @@ impl DplNode {
     }
 }
 
+/// The node's names, remaps and parameters, checked before its participant exists.
+fn preflight(ros: &RosArgs) -> anyhow::Result<()> {
+    crate::launch::preflight(NODE_NAME, ros, |(f, o, n)| socialdrive_params::load::<DplNodeParams>(f, o, n).map(drop))
+}
+
 /// Runs the DPL node on `ros` in this thread until `shutdown`, calling `started` once its topics
 /// exist (for launchers that must not step the simulator before it listens).
 pub fn dpl_in_thread(ros: &RosArgs, shutdown: &Shutdown, started: impl FnOnce()) -> anyhow::Result<DplRunReport> {
+    preflight(ros)?;
     let context = ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, NODE_NAME, ros)?;
     let dpl = DplNode::new(node)?;
@@ -155,6 +161,7 @@ pub fn run_dpl_node(args: &[String]) -> anyhow::Result<()> {
     let ros = crate::launch::node_args(args, "dpl node")?;
     crate::launch::init_logging(&ros);
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
+    preflight(&ros)?;
     let context = ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, NODE_NAME, &ros)?;
     let r = DplNode::new(node)?.run(&shutdown)?;

@@ -196,6 +196,12 @@ pub fn run_trainer_node(args: &[String]) -> anyhow::Result<()> {
 
 /// Runs the trainer node on `ros` in this thread until `shutdown`.
 pub fn trainer_in_thread(ros: &crate::args::RosArgs, shutdown: &Shutdown) -> anyhow::Result<TrainerRunReport> {
+    // Names, remaps and parameters are checked before the participant exists.
+    crate::launch::preflight(NODE_NAME, ros, |(f, o, n)| {
+        socialdrive_params::load::<NodeParams<TrainerNodeConfig>>(f, o, n)
+            .and_then(|_| socialdrive_params::load::<TopLevel<TrainerConfig>>(f, o, n))
+            .map(drop)
+    })?;
     let context = crate::context::ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, NODE_NAME, ros)?;
     TrainerNode::new(node)?.run(shutdown)

@@ -804,3 +804,66 @@ fn with_localhost_discovery_nothing_leaves_through_another_interface() {
     assert!(subnet > 0, "the default range discovers through sdtest0 (else the capture sees nothing)");
     assert_eq!(localhost, 0, "LOCALHOST: nothing through sdtest0 (the default sent {subnet} datagrams)");
 }
+
+/// A node refuses a bad remap or parameter before its participant exists: not one datagram goes
+/// out on loopback. A good start on the same capture does send (so the capture sees DDS).
+#[test]
+fn bad_remaps_and_parameters_stop_every_node_before_it_sends_anything() {
+    if in_loopback_netns("bad_remaps_and_parameters_stop_every_node_before_it_sends_anything") {
+        return;
+    }
+    init_logs();
+    let bad_remap = |node: &str| RosArgs {
+        remaps: socialdrive_ros::parse_ros_args(&[
+            "--ros-args".to_owned(),
+            "-r".to_owned(),
+            format!("{node}:/somewhere:=bad name"),
+        ])
+        .unwrap()
+        .0
+        .remaps,
+        ..Default::default()
+    };
+    type Start = Box<dyn Fn(&RosArgs) -> anyhow::Result<()>>;
+    let starts: Vec<(&str, Start, (&str, &str))> = vec![
+        (
+            "simulator",
+            Box::new(|a: &RosArgs| {
+                socialdrive_ros::launch::simulator(a, &Shutdown::new(), &SimRunOptions::default()).map(drop)
+            }),
+            ("node.sync_timeout", "-1"),
+        ),
+        (
+            "planner",
+            Box::new(|a: &RosArgs| socialdrive_ros::launch::planner(a, &Shutdown::new()).map(drop)),
+            ("node.state_timeout", "-1"),
+        ),
+        (
+            "dpl",
+            Box::new(|a: &RosArgs| socialdrive_ros::dpl_node::dpl_in_thread(a, &Shutdown::new(), || ()).map(drop)),
+            ("node.no_such_key", "1"),
+        ),
+        (
+            "trainer",
+            Box::new(|a: &RosArgs| socialdrive_ros::trainer_node::trainer_in_thread(a, &Shutdown::new()).map(drop)),
+            ("node.no_such_key", "1"),
+        ),
+    ];
+    for (node, start, (key, value)) in &starts {
+        for (what, a) in [("remap", bad_remap(node)), ("parameter", args(&[(key, value)]))] {
+            let mut error = None;
+            let sent = udp_datagrams_on("lo", || error = start(&a).err().map(|e| format!("{e:#}")));
+            let error = error.unwrap_or_else(|| panic!("{node} started with a bad {what}"));
+            let named = if what == "remap" { "bad name".to_owned() } else { key.to_string() };
+            assert!(error.contains(&named), "{node}'s error names the bad {what}: {error}");
+            assert_eq!(sent, 0, "{node} sent {sent} datagrams before refusing its {what}: {error}");
+        }
+    }
+    // The control: a participant that does start is seen on the same capture.
+    let sent = udp_datagrams_on("lo", || {
+        let ctx = ContextConfig::from_env().unwrap().create().unwrap();
+        let _node = RosNode::new(&ctx, "probe", &RosArgs::default()).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+    });
+    assert!(sent > 0, "a node that starts announces itself on loopback");
+}

@@ -458,6 +458,30 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     // The claims.
     writeln!(md, "\n## The paper's claims\n")?;
     let late = |n: &str, c: &str| by_name(n).map(|r| r.late_means(c, late_from)).unwrap_or_default();
+    let success = |n: &str| by_name(n).map(|r| r.eval_values(&["success", "rate"])).unwrap_or_default();
+    // The paper ranks by training return alone; a policy can out-earn another and still
+    // crash more, so each pair is compared on what the unseen seeds say too.
+    let success_line = |md: &mut String, a: &str, b: &str| -> std::fmt::Result {
+        let (sa, sb) = (success(a), success(b));
+        let s = welch(&sa, &sb);
+        writeln!(
+            md,
+            "  - on unseen seeds, success {} vs {}: {:+.1} ± {:.1} points, {a} {}",
+            pct(&MeanCi::of(&sa)),
+            pct(&MeanCi::of(&sb)),
+            100.0 * s.0,
+            100.0 * s.1,
+            if !s.1.is_finite() {
+                "undecided (too few seeds)"
+            } else if s.0 - s.1 > 0.0 {
+                "arrives more often"
+            } else if s.0 + s.1 < 0.0 {
+                "arrives less often"
+            } else {
+                "no different (the interval holds 0)"
+            }
+        )
+    };
     let diff_line = |md: &mut String, claim: &str, a: &str, b: &str| -> std::fmt::Result {
         let d = welch(&late(a, "charts/return_global"), &late(b, "charts/return_global"));
         let (pa, pb) = (paper_return(a, Group::Algorithms), paper_return(b, Group::Algorithms));
@@ -465,7 +489,8 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             (Some(x), Some(y)) => format!("paper {x:.2} vs {y:.2}"),
             _ => "paper: –".into(),
         };
-        writeln!(md, "- {claim}: {a} − {b} = {:.2} ± {:.2} ({paper}): {}", d.0, d.1, verdict_greater(d))
+        writeln!(md, "- {claim}: {a} − {b} = {:.2} ± {:.2} ({paper}): {}", d.0, d.1, verdict_greater(d))?;
+        success_line(md, a, b)
     };
     diff_line(&mut md, "Driving priors help", "pa-ppo", "pa-ppo-no-priors")?;
     diff_line(&mut md, "Latents beat hand-made features (not a paper claim; ours)", "pa-ppo", "pa-ppo-features")?;
@@ -486,6 +511,7 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             "**not reproduced**"
         }
     )?;
+    success_line(&mut md, "ppo", "a2c")?;
     let means: Vec<(String, f64, f64)> = phi_runs
         .iter()
         .map(|r| {

@@ -56,6 +56,7 @@ fn the_quick_experiment_runs_resumes_and_reports() {
         "## Coordination tendency φ (Figs. 8, 9)",
         "## The paper's claims",
         "Driving priors help: pa-ppo − pa-ppo-no-priors",
+        "  - on unseen seeds, success ",
         "| φ = 5π/12 | 2 |",
         "the **--quick** preset",
         "Runs done: 24 of 24",

@@ -50,6 +50,15 @@ pub struct Sidecar {
     /// Why training ended (absent while running).
     pub stopped: Option<String>,
     pub crate_version: String,
+    /// Threads candle computed with (`RAYON_NUM_THREADS`): the same run on another count
+    /// sums in another order, so it matches only to rounding (absent in older sidecars).
+    #[serde(default)]
+    pub threads: Option<usize>,
+    /// The command that makes these weights again from scratch, bit for bit: the same data,
+    /// seed, every config value and as many epochs, on `threads` threads (see
+    /// [`Sidecar::reproduce_command`]; absent in older sidecars).
+    #[serde(default)]
+    pub command: Option<String>,
 }
 
 pub fn sidecar_path(weights: &Path) -> PathBuf {
@@ -59,6 +68,40 @@ pub fn sidecar_path(weights: &Path) -> PathBuf {
 }
 
 impl Sidecar {
+    /// The shell command that trains these weights again into `out`: every effective model,
+    /// data and training value as a `-p` override (so no params file is needed), the epoch
+    /// ceiling set to this sidecar's epoch, no wall-time budget (a budget stops at a
+    /// machine-dependent epoch; the epoch count does not) and no early stop before it.
+    pub fn reproduce_command(&self, out: &Path) -> anyhow::Result<String> {
+        let mut train = self.train.clone();
+        train.max_epochs = self.epoch;
+        train.max_wall_time = 0.0;
+        // Early stopping cannot come first: it needs `patience` epochs after the best one.
+        train.patience = self.epoch.max(1);
+        let mut argv: Vec<String> = ["socialdrive", "dpl", "train"].map(String::from).to_vec();
+        if self.data_source == crate::cli::IN_MEMORY {
+            argv.extend(["--episodes".to_owned(), self.data.episodes.to_string()]);
+        } else {
+            argv.extend(["--data".to_owned(), self.data_source.clone()]);
+        }
+        argv.extend(["--out".to_owned(), out.display().to_string()]);
+        let sections: [(&str, Vec<(String, socialdrive_params::ParamValue)>); 3] = [
+            ("model", socialdrive_params::flatten(&self.model).map_err(anyhow::Error::msg)?),
+            ("data", socialdrive_params::flatten(&self.data).map_err(anyhow::Error::msg)?),
+            ("train", socialdrive_params::flatten(&train).map_err(anyhow::Error::msg)?),
+        ];
+        for (section, values) in sections {
+            for (key, value) in values {
+                argv.extend(["-p".to_owned(), format!("{section}.{key}:={}", value.to_yaml())]);
+            }
+        }
+        let quoted = shlex::try_join(argv.iter().map(String::as_str)).context("quoting the reproduction command")?;
+        Ok(match self.threads {
+            Some(n) => format!("RAYON_NUM_THREADS={n} {quoted}"),
+            None => quoted,
+        })
+    }
+
     pub fn save(&self, weights: &Path) -> anyhow::Result<()> {
         let path = sidecar_path(weights);
         std::fs::write(&path, serde_json::to_string_pretty(self)?)

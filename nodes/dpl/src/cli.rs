@@ -148,6 +148,9 @@ pub fn data_command(args: DataArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The data source of windows simulated by the trainer (no data set on disk).
+pub const IN_MEMORY: &str = "in-memory";
+
 /// Windows and the data config they were made with. A data set on disk comes with its own
 /// data config: a `data.*` value the user set (`user`, `overrides`) that differs from it is
 /// refused. Simulated in memory, the windows follow `base` with the user's `data.*` values on
@@ -172,7 +175,7 @@ pub fn load_samples(
         (None, episodes) => {
             let data = overlay("data", base, user, overrides)?;
             let data = DataConfig { episodes: episodes.unwrap_or(data.episodes), ..data };
-            Ok((generate_samples(&data)?, data, "in-memory".to_string()))
+            Ok((generate_samples(&data)?, data, IN_MEMORY.to_string()))
         }
     }
 }
@@ -227,7 +230,7 @@ pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
     refuse_replaced("model", &cfg.model, overrides, &side.model, "the weights' sidecar")?;
     let encoder = DplEncoder::from_safetensors(&args.weights, &side.model)?;
     // By default evaluate on the data the weights were trained on (its test split).
-    let source = if args.source.data.is_none() && args.source.episodes.is_none() && side.data_source != "in-memory" {
+    let source = if args.source.data.is_none() && args.source.episodes.is_none() && side.data_source != IN_MEMORY {
         SourceArgs { data: Some(PathBuf::from(&side.data_source)), episodes: None }
     } else {
         args.source.clone()

@@ -102,6 +102,26 @@ pub fn train(job: TrainJob<'_>) -> anyhow::Result<TrainReport> {
             "{}: its model config differs from the requested one; resume with the same config",
             last_path.display()
         );
+        // Only when to stop may change on resume: the sidecar's command must still make the
+        // same weights from scratch.
+        let but_when_to_stop =
+            |t: &TrainConfig| TrainConfig { max_epochs: 0, patience: 0, max_wall_time: 0.0, ..t.clone() };
+        anyhow::ensure!(
+            but_when_to_stop(&side.train) == but_when_to_stop(cfg),
+            "{}: its training config differs from the requested one in more than max_epochs, patience and \
+             max_wall_time; resume with the same config",
+            last_path.display()
+        );
+        let mut side = Sidecar { train: cfg.clone(), ..side };
+        let threads = candle_core::utils::get_num_threads();
+        if side.threads.is_some_and(|n| n != threads) {
+            tracing::warn!(
+                was = side.threads,
+                now = threads,
+                "resuming on another thread count: the result will match a fresh run only to rounding"
+            );
+            side.threads = None;
+        }
         let w = Weights::load(&last_path, &job.model, &device)?;
         let mut adam = Adam::new(&w, cfg.learning_rate)?;
         adam.load(&job.out.join(LAST_OPTIM_FILE))?;
@@ -125,6 +145,8 @@ pub fn train(job: TrainJob<'_>) -> anyhow::Result<TrainReport> {
             parameters: w.parameter_count(),
             stopped: None,
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            threads: Some(candle_core::utils::get_num_threads()),
+            command: None,
         };
         (w, side, adam)
     };
@@ -184,6 +206,7 @@ pub fn train(job: TrainJob<'_>) -> anyhow::Result<TrainReport> {
         sidecar.history.push(stats);
         sidecar.epoch = epoch;
         sidecar.optimizer_steps = adam.steps;
+        sidecar.command = Some(sidecar.reproduce_command(job.out)?);
         if vl < sidecar.best_validation_loss {
             sidecar.best_validation_loss = vl;
             sidecar.best_epoch = epoch;
@@ -278,6 +301,15 @@ mod tests {
         assert_eq!(side.history.len(), 6);
         assert_eq!(side.optimizer_steps, steps + 8);
         assert_eq!(side.history[..4].iter().map(|h| h.epoch).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
+        assert_eq!(side.train.max_epochs, 6, "the sidecar keeps the stop settings it ran to");
+        assert!(side.command.as_deref().unwrap().contains("train.max_epochs:=6"), "{:?}", side.command);
+
+        // A resume that would change what the epochs compute is refused: the sidecar's
+        // command could no longer make the weights.
+        let other =
+            TrainJob { train: TrainConfig { learning_rate: 5e-3, max_epochs: 8, ..train_cfg.clone() }, ..job(8, true) };
+        let e = train(other).unwrap_err().to_string();
+        assert!(e.contains("training config differs"), "{e}");
     }
 
     #[test]

@@ -37,6 +37,11 @@ pub struct Timing {
     pub max_ms: f64,
     /// Median CPU time of the process (all threads, user + system) per repeat [ms].
     pub cpu_p50_ms: f64,
+    /// Multiply-adds of one repeat's matrix products, counted twice (encoder only) [GFLOP].
+    pub gflop: Option<f64>,
+    /// `gflop` at the rate of [`BenchReport::matmul_gflops`]: no implementation on this
+    /// machine and thread count gets much under it (encoder only) [ms].
+    pub floor_ms: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -48,6 +53,9 @@ pub struct BenchReport {
     /// Whether malloc keeps freed memory ([`crate::alloc::keep_freed_memory`]).
     pub malloc_keeps_freed_memory: bool,
     pub timings: Vec<Timing>,
+    /// The fastest rate of a 1024 × 1024 × 1024 f32 matrix product in candle here: about the
+    /// most this machine computes on `threads` threads [GFLOP/s].
+    pub matmul_gflops: f64,
     /// Wall time of the shipped default training run, from its sidecar [s].
     pub default_training_wall_time_s: Option<f64>,
     pub default_training_epochs: Option<u32>,
@@ -87,6 +95,38 @@ pub fn load_average() -> Option<f64> {
     std::fs::read_to_string("/proc/loadavg").ok()?.split_whitespace().next()?.parse().ok()
 }
 
+/// FLOPs of one encoder pass over `windows` windows: every `enc.*` matrix times the rows it
+/// multiplies (the embedding and the GRU layers see every step of every window, the heads one
+/// row per window). Gate nonlinearities and biases are left out: they are a few percent.
+pub fn encoder_gflop(weights: &Weights, windows: usize) -> f64 {
+    let flop: usize = weights
+        .vars
+        .iter()
+        .filter(|(name, v)| name.starts_with("enc.") && v.as_tensor().rank() == 2)
+        .map(|(name, v)| {
+            let rows = if name.contains(".embed.") || name.contains(".gru") { WINDOW_LEN * windows } else { windows };
+            2 * rows * v.as_tensor().elem_count()
+        })
+        .sum();
+    flop as f64 * 1e-9
+}
+
+/// The best of a few 1024³ f32 products in candle [GFLOP/s].
+pub fn matmul_gflops(device: &Device) -> anyhow::Result<f64> {
+    const N: usize = 1024;
+    let a = candle_core::Tensor::randn(0f32, 1.0, (N, N), device)?;
+    let b = candle_core::Tensor::randn(0f32, 1.0, (N, N), device)?;
+    let _ = a.matmul(&b)?; // warm-up
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t = Instant::now();
+        let c = a.matmul(&b)?;
+        let _ = c.flatten_all()?.get(0)?.to_scalar::<f32>()?;
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    Ok(2.0 * (N * N * N) as f64 / best * 1e-9)
+}
+
 fn time(
     what: &str,
     preset: &str,
@@ -113,6 +153,8 @@ fn time(
         min_ms: q(0.0),
         max_ms: q(1.0),
         cpu_p50_ms: stats::median(&cpu).unwrap_or(f64::NAN),
+        gflop: None,
+        floor_ms: None,
     })
 }
 
@@ -127,6 +169,7 @@ pub fn run(
 ) -> anyhow::Result<BenchReport> {
     let device = Device::Cpu;
     let load_average_before = load_average();
+    let peak = matmul_gflops(&device)?;
     let mut timings = Vec::new();
     let presets = [("default", ModelConfig::default()), ("paper", ModelConfig::paper())];
     for ((preset, cfg), &gru) in presets.iter().flat_map(|p| grus.iter().map(move |g| (p, g))) {
@@ -135,12 +178,14 @@ pub fn run(
         let windows = synthetic_windows(ENCODER_BATCH);
         // As the node's encoder runs it: GRU layers prepared once for the fixed weights.
         let prepared = model.prepare_encoder()?;
-        timings.push(time("encoder, 15 HVs", preset, gru, encoder_repeats, || {
+        let encoder = time("encoder, 15 HVs", preset, gru, encoder_repeats, || {
             let batch = WindowBatch::new(&windows, &cfg, &device)?;
             let enc = model.encode_prepared(&batch, Some(&prepared))?;
             let _ = enc.mu.to_vec2::<f32>()?;
             Ok(())
-        })?);
+        })?;
+        let gflop = encoder_gflop(&model.weights, ENCODER_BATCH);
+        timings.push(Timing { gflop: Some(gflop), floor_ms: Some(gflop / peak * 1e3), ..encoder });
         if train_repeats > 0 {
             let windows = synthetic_windows(TRAIN_BATCH);
             let mut adam = Adam::new(&model.weights, 5e-4)?;
@@ -163,6 +208,7 @@ pub fn run(
         load_average_after: load_average(),
         malloc_keeps_freed_memory: crate::alloc::keep_freed_memory(),
         timings,
+        matmul_gflops: peak,
         default_training_wall_time_s: side.as_ref().and_then(|s| s.history.last().map(|h| h.wall_time)),
         default_training_epochs: side.as_ref().map(|s| s.epoch),
     })
@@ -180,15 +226,21 @@ impl std::fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
-            "{:<24} {:<8} {:<10} {:>8} {:>10} {:>10} {:>10} {:>10}",
-            "what", "preset", "gru", "repeats", "p50 ms", "min ms", "max ms", "cpu p50"
+            "1024³ f32 matmul: {:.1} GFLOP/s (the floors below are the encoder's work at this rate)",
+            self.matmul_gflops
+        )?;
+        writeln!(
+            f,
+            "{:<24} {:<8} {:<10} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "what", "preset", "gru", "repeats", "p50 ms", "min ms", "max ms", "cpu p50", "floor ms"
         )?;
         for t in &self.timings {
             let gru = serde_json::to_value(t.gru).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
+            let floor = t.floor_ms.map_or("–".to_owned(), |x| format!("{x:.3}"));
             writeln!(
                 f,
-                "{:<24} {:<8} {:<10} {:>8} {:>10.3} {:>10.3} {:>10.3} {:>10.3}",
-                t.what, t.preset, gru, t.repeats, t.p50_ms, t.min_ms, t.max_ms, t.cpu_p50_ms
+                "{:<24} {:<8} {:<10} {:>8} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>10}",
+                t.what, t.preset, gru, t.repeats, t.p50_ms, t.min_ms, t.max_ms, t.cpu_p50_ms, floor
             )?;
         }
         match (self.default_training_wall_time_s, self.default_training_epochs) {
@@ -220,6 +272,14 @@ mod tests {
             assert!(t.cpu_p50_ms > 0.0, "{t:?}");
         }
         assert!(r.to_string().contains("reference"));
+        assert!(r.matmul_gflops > 0.1, "{}", r.matmul_gflops);
+        // The paper preset's encoder: embedding 2→128, GRU 128→256 and 256→256, heads on 256.
+        let paper = r.timings.iter().find(|t| t.preset == "paper").unwrap();
+        let by_hand = 2.0
+            * 15.0
+            * (20.0 * (128.0 * 2.0 + 768.0 * 128.0 + 3.0 * 768.0 * 256.0) + 256.0 * 256.0 + 2.0 * 16.0 * 256.0);
+        assert!((paper.gflop.unwrap() * 1e9 / by_hand - 1.0).abs() < 1e-9, "{:?} vs {by_hand}", paper.gflop);
+        assert!((paper.floor_ms.unwrap() - paper.gflop.unwrap() / r.matmul_gflops * 1e3).abs() < 1e-12);
         assert!(run(0, 0, &[GruImpl::Fused], None).is_err(), "zero repeats are refused, not a panic");
     }
 }

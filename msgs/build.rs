@@ -1,10 +1,13 @@
 //! Generates the Rust message types from the `.msg` files, the single source of truth:
 //! `msg/*.msg` (package `socialdrive_msgs`) and `std_interfaces/<pkg>/msg/*.msg` (verbatim
 //! upstream Jazzy copies of the standard types it needs). Output: one file per ROS package in
-//! `OUT_DIR`, `include!`d by `src/lib.rs`, plus `registry.rs`.
+//! `OUT_DIR`, `include!`d by `src/lib.rs`, plus `registry.rs`
+//! and `idl.rs` (the OMG IDL of every type, for the C and C++ DDS peers of the interop tests).
 
 #[path = "codegen/emit.rs"]
 mod emit;
+#[path = "codegen/idl.rs"]
+mod idl;
 #[path = "codegen/parse.rs"]
 mod parse;
 #[path = "codegen/type_hash.rs"]
@@ -63,6 +66,8 @@ fn run() -> Result<(), String> {
     }
     let registry = emit::emit_registry(&specs)?;
     std::fs::write(out_dir.join("registry.rs"), registry).map_err(|e| e.to_string())?;
+    let idl = idl::emit_idl_table(&specs)?;
+    std::fs::write(out_dir.join("idl.rs"), idl).map_err(|e| e.to_string())?;
     Ok(())
 }
 

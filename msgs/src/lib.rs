@@ -59,3 +59,33 @@ pub mod visualization_msgs {
 mod registry {
     include!(concat!(env!("OUT_DIR"), "/registry.rs"));
 }
+
+/// The OMG IDL of every message type, in the DDS form ROS 2's RMWs use
+/// (`pkg::msg::dds_::Type_`), generated from the `.msg` files like the Rust types
+/// (`codegen/idl.rs`): what the interop tests feed to Cyclone DDS's `idlc` and Fast DDS's
+/// `fastddsgen` to build their C and C++ peers.
+pub mod idl {
+    include!(concat!(env!("OUT_DIR"), "/idl.rs"));
+
+    /// The IDL file `pkg/msg/Type.idl` of `pkg/msg/Type` and, depth first, of every type it
+    /// includes, each once (dependencies before the types that include them).
+    pub fn closure(type_names: &[&str]) -> Vec<(&'static str, &'static str)> {
+        fn visit(path: &str, out: &mut Vec<(&'static str, &'static str)>) {
+            let Some(&(p, text)) = IDL_FILES.iter().find(|(p, _)| *p == path) else { return };
+            if out.iter().any(|(q, _)| *q == p) {
+                return;
+            }
+            for line in text.lines() {
+                if let Some(dep) = line.strip_prefix("#include \"").and_then(|l| l.strip_suffix('"')) {
+                    visit(dep, out);
+                }
+            }
+            out.push((p, text));
+        }
+        let mut out = Vec::new();
+        for t in type_names {
+            visit(&format!("{}.idl", t), &mut out);
+        }
+        out
+    }
+}

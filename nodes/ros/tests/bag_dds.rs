@@ -6,6 +6,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+mod peers;
+
 use ros2_client::QosProfile as RosQos;
 use ros2_client::qos::{History, WhenFull};
 use rustdds::{QosPolicies, RepresentationIdentifier, TopicKind};
@@ -454,4 +456,131 @@ fn the_recorder_keeps_up_with_2000_messages_per_second_for_60_s() {
     let (sent, errors, recorded, _) = throughput(2000, 60);
     assert_eq!(errors, 0);
     assert_eq!(recorded, sent);
+}
+
+/// Issue 13 §5: our recorder records the topics of a C or C++ peer on another DDS
+/// implementation (`tests/peers`): every command and state array the peer wrote, decoded to
+/// the values it wrote (the `control` and `states` of this file), under our type names.
+fn our_recorder_records_a_native_peers_topics(peer: &peers::Peer) {
+    let dir = tempfile::tempdir().unwrap();
+    const N: u32 = 50;
+    let (_stop, recorder) = spawn_recorder(recorder_config(dir.path(), &[STATES, CONTROL], 2 * u64::from(N)));
+    let child = peer.spawn(&["publish", &N.to_string(), "30"]);
+    let v = peer.result(child);
+    // (Its wait for acknowledgements may end unmet: the recorder leaves once it has all.)
+    assert_eq!(v["sent"], N, "{}: {v}", peer.name);
+    let summary = recorder.join().unwrap().unwrap();
+    assert_eq!(summary.message_count, 2 * u64::from(N), "{}: {summary:?}", peer.name);
+
+    let reader = BagReader::open(dir.path().join("bag")).unwrap();
+    let topic = |name: &str| reader.topic(name).unwrap_or_else(|| panic!("{name} not in the bag")).clone();
+    assert_eq!(topic(STATES).type_name, VehicleStateArray::TYPE_NAME);
+    assert_eq!(topic(CONTROL).type_name, ControlCommand::TYPE_NAME);
+    assert_eq!(topic(STATES).schema_text, VehicleStateArray::schema_text());
+    let got_control: Vec<ControlCommand> = reader.messages::<ControlCommand>(CONTROL).map(|m| m.unwrap().1).collect();
+    let got_states: Vec<VehicleStateArray> =
+        reader.messages::<VehicleStateArray>(STATES).map(|m| m.unwrap().1).collect();
+    assert_eq!(got_control, (0..N).map(control).collect::<Vec<_>>(), "{}", peer.name);
+    assert_eq!(got_states, (0..N).map(|i| states(i, i % 5)).collect::<Vec<_>>(), "{}", peer.name);
+}
+
+#[test]
+fn our_recorder_records_a_fast_dds_cpp_peers_topics() {
+    let peer = peers::fastdds();
+    if in_loopback_netns("our_recorder_records_a_fast_dds_cpp_peers_topics") {
+        return;
+    }
+    init_logs();
+    our_recorder_records_a_native_peers_topics(&peer);
+}
+
+#[test]
+fn our_recorder_records_a_cyclone_dds_c_peers_topics() {
+    let peer = peers::cyclone();
+    if in_loopback_netns("our_recorder_records_a_cyclone_dds_c_peers_topics") {
+        return;
+    }
+    init_logs();
+    our_recorder_records_a_native_peers_topics(&peer);
+}
+
+/// Issue 13 §5: our player plays the golden bag (`bags/golden/seed0`) to a C or C++ peer on
+/// another DDS implementation: every state array and command arrives, in order, with the
+/// bag's stamps, vehicle counts and values (per state the sums of x, y and speed, bit for bit).
+fn our_player_plays_the_golden_bag_to_a_native_peer(peer: &peers::Peer) {
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../bags/golden/seed0");
+    let bag = BagReader::open(&golden).unwrap();
+    let want_states: Vec<VehicleStateArray> = bag.messages::<VehicleStateArray>(STATES).map(|m| m.unwrap().1).collect();
+    let want_control: Vec<ControlCommand> = bag.messages::<ControlCommand>(CONTROL).map(|m| m.unwrap().1).collect();
+    assert!(want_states.len() > 100 && want_control.len() > 100, "the golden bag holds both topics");
+    let child = peer.spawn(&["listen", &want_states.len().to_string(), "30"]);
+    // Four times as fast as recorded (3.2 s). As fast as possible (`rate: 0`, the 384 messages
+    // within ~2 ms), the Cyclone DDS 0.10 C reader sometimes misses a run of samples that our
+    // writer nevertheless counts as acknowledged (1 run in 3 here); Fast DDS gets them all.
+    let config = PlayConfig {
+        rate: 4.0,
+        topics: vec![STATES.into(), CONTROL.into()],
+        publish_clock: false,
+        wait_for_subscribers: Duration::from_secs(20),
+        // A Fast DDS reader matches our writer about a second after discovery.
+        match_settle: Duration::from_millis(1500),
+        ..play_config(&golden, 4.0)
+    };
+    let report = play(&config, &Shutdown::new()).unwrap();
+    let v = peer.result(child);
+    assert_eq!(report.published as usize, want_states.len() + want_control.len(), "{report:?}");
+    assert_eq!(report.failed, 0, "{report:?}");
+    let f = |x: &serde_json::Value| x.as_f64().unwrap();
+    let got_states: Vec<(u64, u64, f64, f64, f64)> = v["states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (s[0].as_u64().unwrap(), s[1].as_u64().unwrap(), f(&s[2]), f(&s[3]), f(&s[4])))
+        .collect();
+    let expect_states: Vec<(u64, u64, f64, f64, f64)> = want_states
+        .iter()
+        .map(|s| {
+            let sum = |g: fn(&VehicleState) -> f64| s.vehicles.iter().fold(0.0, |a, v| a + g(v));
+            (ns(&s.header.stamp), s.vehicles.len() as u64, sum(|v| v.x), sum(|v| v.y), sum(|v| v.speed))
+        })
+        .collect();
+    assert_same(&got_states, &expect_states, &format!("{}: states", peer.name));
+    let got_control: Vec<(u64, f64, f64)> =
+        v["controls"].as_array().unwrap().iter().map(|c| (c[0].as_u64().unwrap(), f(&c[1]), f(&c[2]))).collect();
+    let expect_control: Vec<(u64, f64, f64)> =
+        want_control.iter().map(|c| (ns(&c.header.stamp), c.acceleration, c.steering)).collect();
+    assert_same(&got_control, &expect_control, &format!("{}: commands", peer.name));
+}
+
+/// `got == want`, or a panic naming the count and the first difference (not both lists).
+fn assert_same<T: PartialEq + std::fmt::Debug>(got: &[T], want: &[T], what: &str) {
+    if let Some(k) = (0..got.len().max(want.len())).find(|&k| got.get(k) != want.get(k)) {
+        panic!(
+            "{what}: received {} of {}; the first difference at {k}: got {:?}, the bag has {:?}",
+            got.len(),
+            want.len(),
+            got.get(k),
+            want.get(k)
+        );
+    }
+}
+
+#[test]
+fn our_player_plays_the_golden_bag_to_a_fast_dds_cpp_peer() {
+    let peer = peers::fastdds();
+    if in_loopback_netns("our_player_plays_the_golden_bag_to_a_fast_dds_cpp_peer") {
+        return;
+    }
+    init_logs();
+    our_player_plays_the_golden_bag_to_a_native_peer(&peer);
+}
+
+#[test]
+fn our_player_plays_the_golden_bag_to_a_cyclone_dds_c_peer() {
+    let peer = peers::cyclone();
+    if in_loopback_netns("our_player_plays_the_golden_bag_to_a_cyclone_dds_c_peer") {
+        return;
+    }
+    init_logs();
+    our_player_plays_the_golden_bag_to_a_native_peer(&peer);
 }

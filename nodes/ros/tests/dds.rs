@@ -14,6 +14,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+mod peers;
+
 fn init_logs() {
     let _ =
         tracing_subscriber::fmt().with_env_filter("info,rustdds=error,ros2_client=error").with_test_writer().try_init();
@@ -293,6 +295,32 @@ fn python() -> String {
     std::env::var("SOCIALDRIVE_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
+/// What a braking peer (`brake` mode of the C/C++ peers, `cyclone_peer.py`) reported, `v`,
+/// against the same run in-process with seed `seed`: per state the AV's speed, the vehicle
+/// count and the stamp, bit for bit, while every command brakes at 6 m/s²; the header's
+/// frame_id decoded.
+fn assert_braked_from_the_start(v: &serde_json::Value, n: u64, seed: u64) {
+    let line = v.to_string();
+    let mut sim = Simulator::new(SimConfig { seed, ..SimConfig::default() }).unwrap();
+    let speeds: Vec<f64> = v["speeds"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let counts: Vec<u64> = v["counts"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    let stamps: Vec<u64> = v["stamps"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    assert_eq!(v["frame_ids"], serde_json::json!([convert::FRAME_ID]), "the header's string decoded: {line}");
+    let brake = socialdrive_sim::kinematics::Control { acceleration: -6.0, steering: 0.0 };
+    let spp = sim.config().substeps_per_step();
+    for k in 0..n as usize {
+        let av = sim.av().unwrap().state.speed;
+        assert_eq!(speeds[k], av, "AV speed at sub-step {k}");
+        assert_eq!(counts[k] as usize, sim.vehicles().len());
+        assert_eq!(stamps[k], convert::nanos_from_time(&convert::time_from_secs(sim.time())), "stamp of sub-step {k}");
+        sim.substep(Some(socialdrive_sim::AvCommand { control: brake, committed: None }));
+        if (k + 1) % spp == 0 {
+            sim.end_step();
+        }
+    }
+    assert!(speeds[0] > 3.0 && speeds[n as usize - 1] == 0.0, "braking stops the AV: {speeds:?}");
+}
+
 #[test]
 fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
     if in_loopback_netns("a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av") {
@@ -336,25 +364,9 @@ fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
     let v: serde_json::Value = serde_json::from_str(line).unwrap();
     assert_eq!(v["received"].as_u64().unwrap(), n, "{line}");
     assert_eq!(report.timeouts, 0, "the Cyclone peer answered every sub-step: {report:?}");
-    // Decoded correctly: what the simulator had at those stamps (the same run in-process).
-    let mut sim = Simulator::new(SimConfig { seed: 4, ..SimConfig::default() }).unwrap();
-    let speeds: Vec<f64> = v["speeds"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert_braked_from_the_start(&v, n, 4);
     let counts: Vec<u64> = v["counts"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
     let stamps: Vec<u64> = v["stamps"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
-    assert_eq!(v["frame_ids"], serde_json::json!([convert::FRAME_ID]), "the header's string decoded: {line}");
-    let brake = socialdrive_sim::kinematics::Control { acceleration: -6.0, steering: 0.0 };
-    let spp = sim.config().substeps_per_step();
-    for k in 0..n as usize {
-        let av = sim.av().unwrap().state.speed;
-        assert_eq!(speeds[k], av, "AV speed at sub-step {k}");
-        assert_eq!(counts[k] as usize, sim.vehicles().len());
-        assert_eq!(stamps[k], convert::nanos_from_time(&convert::time_from_secs(sim.time())), "stamp of sub-step {k}");
-        sim.substep(Some(socialdrive_sim::AvCommand { control: brake, committed: None }));
-        if (k + 1) % spp == 0 {
-            sim.end_step();
-        }
-    }
-    assert!(speeds[0] > 3.0 && speeds[n as usize - 1] == 0.0, "braking stops the AV: {speeds:?}");
     // The scene decoded by Cyclone too: per sub-step a DELETEALL, a box and a label per vehicle,
     // stamped like the states. The simulator waits only for the peer's state reader, so the
     // (volatile) markers reader may match a few sub-steps late: the arrays it got are the last
@@ -367,6 +379,50 @@ fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
     for (m, c) in marker_counts.iter().zip(&counts[missed..]) {
         assert_eq!(*m, 1 + 2 * c, "{line}");
     }
+}
+
+/// Issue 13 §5: a C or C++ peer on another DDS implementation (`tests/peers`, types built
+/// from the IDL our code generator emits) in the planner's place: it decodes every state and
+/// answers with full braking, and the simulator steps on its commands — the AV stops.
+fn a_native_peer_decodes_the_states_and_brakes_the_av(peer: &peers::Peer) {
+    let n = 45u64;
+    let child = peer.spawn(&["brake", &n.to_string(), "40", "6.0"]);
+    // Fast DDS matches our endpoints about a second after we match its own, so its first
+    // answers may be lost: the simulator's re-sends (every 0.1 s) repair that well within a
+    // 5 s wait.
+    let sim_args = args(&[
+        ("seed", "4"),
+        ("node.real_time_factor", "0"),
+        ("node.startup_timeout", "30"),
+        ("node.sync_timeout", "5"),
+    ]);
+    let options = SimRunOptions { max_substeps: Some(n), ..Default::default() };
+    let report = socialdrive_ros::launch::simulator(&sim_args, &Shutdown::new(), &options).unwrap();
+    let v = peer.result(child);
+    assert_eq!(v["received"].as_u64().unwrap(), n, "{}: {v}", peer.name);
+    assert_eq!(report.substeps, n, "{report:?}");
+    assert_eq!(report.timeouts, 0, "the {} peer answered every sub-step: {report:?}", peer.name);
+    assert_braked_from_the_start(&v, n, 4);
+}
+
+#[test]
+fn a_fast_dds_cpp_peer_decodes_the_states_and_brakes_the_av() {
+    let peer = peers::fastdds();
+    if in_loopback_netns("a_fast_dds_cpp_peer_decodes_the_states_and_brakes_the_av") {
+        return;
+    }
+    init_logs();
+    a_native_peer_decodes_the_states_and_brakes_the_av(&peer);
+}
+
+#[test]
+fn a_cyclone_dds_c_peer_decodes_the_states_and_brakes_the_av() {
+    let peer = peers::cyclone();
+    if in_loopback_netns("a_cyclone_dds_c_peer_decodes_the_states_and_brakes_the_av") {
+        return;
+    }
+    init_logs();
+    a_native_peer_decodes_the_states_and_brakes_the_av(&peer);
 }
 
 /// `cargo test --release -p socialdrive_ros --test dds -- --ignored --nocapture bench`
@@ -433,6 +489,46 @@ fn a_recorder_started_first_gets_every_message_of_a_fast_run() {
         reader.messages::<VehicleStateArray>("/simulator/vehicle_states").map(|m| m.unwrap().1).collect();
     assert_eq!(distinct_stamps(&states).len() as u64, report.substeps);
     assert_eq!(convert::nanos_from_time(&states[0].header.stamp), 0);
+}
+
+/// Issue 13 §4 with the stack that showed the problem: a Fast DDS C++ recorder of the
+/// simulator's topics (`peers/fastdds/peer.cpp`, mode `record`) started before a fast run.
+/// Fast DDS matches its readers about a second after discovery; with `node.min_subscribers: 1`
+/// the simulator waits for that, so the peer gets every message the simulator sent.
+#[test]
+fn a_fast_dds_recorder_started_first_gets_every_message_of_a_fast_run() {
+    let peer = peers::fastdds();
+    if in_loopback_netns("a_fast_dds_recorder_started_first_gets_every_message_of_a_fast_run") {
+        return;
+    }
+    init_logs();
+    let child = peer.spawn(&["record", "60", "1.5"]);
+    let sim_args = args(&[
+        ("seed", "3"),
+        ("node.episodes", "2"),
+        ("node.real_time_factor", "0"),
+        ("node.min_subscribers", "1"),
+        ("node.startup_timeout", "20"),
+    ]);
+    let started = Instant::now();
+    let (report, _) =
+        run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &SimRunOptions::default()).unwrap();
+    assert!(started.elapsed() < Duration::from_secs(40), "bounded wait");
+    let v = peer.result(child);
+    assert_eq!(report.episodes, 2);
+    assert_eq!(report.timeouts, 0, "{report:?}");
+    let starts = u64::from(report.episodes);
+    let count = |t: &str| v[t].as_u64().unwrap();
+    assert_eq!(count("clock"), report.substeps, "{v}");
+    assert_eq!(count("step"), report.policy_steps, "{v}");
+    assert_eq!(count("hv_trajectories"), report.policy_steps + starts, "{v}");
+    assert_eq!(count("ground_truth"), report.policy_steps + starts, "{v}");
+    // States may be re-sent while waiting for a command: every sub-step's stamp is there,
+    // the very first one included.
+    let mut stamps: Vec<u64> = v["stamps"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+    assert_eq!(stamps.first(), Some(&0), "the first state arrived");
+    stamps.dedup();
+    assert_eq!(stamps.len() as u64, report.substeps, "{report:?}");
 }
 
 /// Issue 13 §1: a parameter client on Cyclone DDS (`tests/python/param_client.py`) lists,

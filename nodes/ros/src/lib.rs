@@ -15,6 +15,7 @@ pub mod bench;
 pub mod clock;
 pub mod context;
 pub mod dpl_node;
+mod graph_info;
 pub mod launch;
 pub mod message;
 pub mod names;

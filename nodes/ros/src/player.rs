@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use bytes::Bytes;
 use rustdds::no_key::DataWriter;
-use rustdds::{DataWriterStatus, Publisher, QosPolicies, StatusEvented, TopicKind};
+use rustdds::{DataWriterStatus, Publisher, QosPolicies, RTPSEntity, StatusEvented, TopicKind};
 use socialdrive_bags::{BagError, BagReader, QosProfile, TopicInfo};
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::rosgraph_msgs::Clock;
@@ -33,6 +33,7 @@ pub use cli::{PlayArgs, play_command};
 use crate::args::RosArgs;
 use crate::bag_node_error::BagNodeError;
 use crate::context::{ContextConfig, RosNode, RosPublisher};
+use crate::graph_info::EndpointAnnouncer;
 use crate::recorder::raw::{CdrBe, CdrLe, Encapsulation, RawPayload, RawSerializer, Representation, split_header};
 use crate::recorder::{names, qos_map};
 use crate::shutdown::Shutdown;
@@ -166,6 +167,13 @@ impl RawWriter {
         }
     }
 
+    fn guid(&self) -> rustdds::GUID {
+        match self {
+            Self::Le(w) => w.guid(),
+            Self::Be(w) => w.guid(),
+        }
+    }
+
     fn wait_for_acknowledgments(&self, max_wait: Duration) -> bool {
         let r = match self {
             Self::Le(w) => w.wait_for_acknowledgments(max_wait),
@@ -187,13 +195,20 @@ struct PlayTopic {
 }
 
 impl PlayTopic {
-    fn writer(&mut self, publisher: &Publisher, representation: Representation) -> Result<&RawWriter, String> {
+    fn writer(
+        &mut self,
+        publisher: &Publisher,
+        announcer: &EndpointAnnouncer,
+        representation: Representation,
+    ) -> Result<&RawWriter, String> {
         match representation {
             Representation::CdrLe => Ok(&self.le),
             Representation::CdrBe => {
                 if self.be.is_none() {
                     warn!(topic = %self.name, "big-endian CDR in the bag: adding a big-endian publisher");
-                    self.be = Some(create_writer::<CdrBe>(publisher, &self.dds_topic, &self.qos, RawWriter::Be)?);
+                    let be = create_writer::<CdrBe>(publisher, &self.dds_topic, &self.qos, RawWriter::Be)?;
+                    announcer.add_writer(be.guid());
+                    self.be = Some(be);
                 }
                 Ok(self.be.as_ref().expect("just created"))
             }
@@ -241,6 +256,12 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagN
     } else {
         None
     };
+    // The raw writers, announced as this node's in ros_discovery_info (`ros2 node info`).
+    let announcer =
+        EndpointAnnouncer::start(&context, node.fqn()).map_err(|e| dds("announcing the player node", &e))?;
+    for t in &topics {
+        announcer.add_writer(t.le.guid());
+    }
     wait_for_subscribers(&node, &mut topics, clock.as_ref(), config, shutdown);
 
     let index: HashMap<String, usize> = topics.iter().enumerate().map(|(i, t)| (t.name.clone(), i)).collect();
@@ -252,8 +273,15 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagN
         report.passes += 1;
         let before = report.published;
         let offset = u64::from(report.passes - 1) * shift_per_pass;
-        let pass =
-            Pass { reader: &reader, index: &index, publisher: &publisher, config, shutdown, clock_offset_ns: offset };
+        let pass = Pass {
+            reader: &reader,
+            index: &index,
+            publisher: &publisher,
+            announcer: &announcer,
+            config,
+            shutdown,
+            clock_offset_ns: offset,
+        };
         match pass.run(&mut topics, clock.as_mut(), &mut report) {
             Err(e) => break Err(e),
             Ok(()) if report.interrupted || !config.loop_playback || shutdown.requested() => break Ok(()),
@@ -278,6 +306,7 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagN
         seconds = report.wall_ns as f64 * 1e-9,
         "playback finished"
     );
+    drop(announcer);
     drop(node);
     outcome.map(|()| report).map_err(BagNodeError::from)
 }
@@ -392,6 +421,7 @@ struct Pass<'a> {
     reader: &'a BagReader,
     index: &'a HashMap<String, usize>,
     publisher: &'a Publisher,
+    announcer: &'a EndpointAnnouncer,
     config: &'a PlayConfig,
     shutdown: &'a Shutdown,
     /// Added to every `/clock` value of this pass [ns].
@@ -431,8 +461,9 @@ impl Pass<'_> {
             }
             last_log_ns = m.log_time_ns;
             let topic = &mut topics[i];
-            let sent = split_header(&m.data)
-                .and_then(|(rep, payload)| topic.writer(self.publisher, rep)?.write(Bytes::copy_from_slice(payload)));
+            let sent = split_header(&m.data).and_then(|(rep, payload)| {
+                topic.writer(self.publisher, self.announcer, rep)?.write(Bytes::copy_from_slice(payload))
+            });
             match sent {
                 Ok(()) => {
                     report.published += 1;

@@ -200,6 +200,9 @@ pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, 
     let participant = context.domain_participant();
     let subscriber =
         participant.create_subscriber(&QosPolicies::qos_none()).map_err(|e| dds("creating the DDS subscriber", &e))?;
+    // The raw readers, announced as this node's in ros_discovery_info (`ros2 node info`).
+    let announcer = crate::graph_info::EndpointAnnouncer::start(&context, node.fqn())
+        .map_err(|e| dds("announcing the recorder node", &e))?;
 
     let mut writer = BagWriter::create(&config.output, config.writer_options())?;
     let (tx, rx) = mpsc::channel::<Received>();
@@ -228,7 +231,8 @@ pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, 
             for topic in found {
                 let index = subscribed.len();
                 match subscribe(&participant, &subscriber, &mut writer, topic, config, index, &tx, &stop_readers) {
-                    Ok(s) => {
+                    Ok((s, reader)) => {
+                        announcer.add_reader(reader);
                         subscribed.push(s);
                         if let Some(count) = &config.subscribed_topics {
                             count.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
@@ -388,7 +392,7 @@ fn discover(
     found
 }
 
-/// Registers `topic` in the bag and starts its reader thread.
+/// Registers `topic` in the bag and starts its reader thread; also gives the reader's GUID.
 #[allow(clippy::too_many_arguments)]
 fn subscribe(
     participant: &DomainParticipant,
@@ -399,7 +403,7 @@ fn subscribe(
     index: usize,
     tx: &mpsc::Sender<Received>,
     stop: &Shutdown,
-) -> Result<Subscribed, BagNodeError> {
+) -> Result<(Subscribed, rustdds::GUID), BagNodeError> {
     let schema = match socialdrive_msgs::type_info(&topic.type_name) {
         Some(info) => info.schema_text,
         None => {
@@ -423,6 +427,7 @@ fn subscribe(
     let reader = subscriber
         .create_simple_datareader_no_key::<RawSample, RawAdapter>(&dds_topic, Some(sub_qos))
         .map_err(|e| dds_err("creating the reader", &e))?;
+    let guid = reader.guid();
     let (tx, stop) = (tx.clone(), stop.clone());
     let name = topic.name.clone();
     let thread = std::thread::Builder::new()
@@ -430,7 +435,7 @@ fn subscribe(
         .spawn(move || read_topic(reader, index, &name, &tx, &stop))
         .map_err(|e| BagNodeError::Dds(format!("{}: starting the reader thread: {e}", topic.name)))?;
     info!(topic = %topic.name, r#type = %topic.type_name, publishers = topic.offered.len(), qos = ?stored_qos.reliability, "recording topic");
-    Ok(Subscribed { name: topic.name, thread: Some(thread) })
+    Ok((Subscribed { name: topic.name, thread: Some(thread) }, guid))
 }
 
 /// A reader thread: forwards every sample until `stop`, then what is left in the reader.

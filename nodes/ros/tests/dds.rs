@@ -652,11 +652,47 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    // The recorder (raw RustDDS readers) records every topic, and the player (raw writers)
+    // plays a bag of one topic in a loop, while the simulator and planner run.
+    let dir = tempfile::tempdir().unwrap();
+    let played = dir.path().join("played");
+    let mut w = socialdrive_bags::BagWriter::create(&played, Default::default()).unwrap();
+    w.add_topic::<StepOutcome>("/replayed/step", &socialdrive_bags::QosProfile::reliable(10)).unwrap();
+    for k in 0..20u64 {
+        w.write("/replayed/step", k * 50_000_000, &StepOutcome::default()).unwrap();
+    }
+    w.finish().unwrap();
+    let stop_bag_nodes = Shutdown::new();
+    let recorder = {
+        let config = socialdrive_ros::RecordConfig {
+            output: dir.path().join("recorded"),
+            all: true,
+            discovery_interval: Duration::from_millis(20),
+            max_duration: Some(Duration::from_secs(60)),
+            ..Default::default()
+        };
+        let stop = stop_bag_nodes.clone();
+        std::thread::spawn(move || socialdrive_ros::record(&config, &stop))
+    };
+    let player = {
+        let config = socialdrive_ros::PlayConfig {
+            bag: played,
+            loop_playback: true,
+            publish_clock: false,
+            ..Default::default()
+        };
+        let stop = stop_bag_nodes.clone();
+        std::thread::spawn(move || socialdrive_ros::play(&config, &stop))
+    };
     // 90 sub-steps in real time: the nodes live ~6 s while the reader listens.
     let sim_args = args(&[("seed", "2"), ("node.startup_timeout", "20")]);
     let options = SimRunOptions { max_substeps: Some(90), ..Default::default() };
     let (report, _) = run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &options).unwrap();
     assert_eq!(report.substeps, 90);
+    stop_bag_nodes.request();
+    let recorded = recorder.join().unwrap().unwrap();
+    let play_report = player.join().unwrap().unwrap();
+    assert!(play_report.published >= 20, "{play_report:?}");
     let out = peer.wait_with_output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
@@ -722,6 +758,19 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
         vec!["rt/simulator/vehicle_states", "rt/simulator/step"].into_iter().map(String::from).collect::<Vec<_>>();
     r.extend(services("/planner"));
     assert_eq!(topics("/planner", "readers"), sorted(r), "{graph}");
+    // The recorder: a reader of each topic it recorded (its raw RustDDS readers, announced by
+    // the recorder itself); the player: a writer of the topic it played.
+    let recorded_topics: Vec<String> = recorded.topic_message_counts.keys().map(|t| format!("rt{t}")).collect();
+    assert!(recorded_topics.contains(&"rt/simulator/vehicle_states".to_owned()), "{recorded:?}");
+    assert!(recorded_topics.contains(&"rt/replayed/step".to_owned()), "{recorded:?}");
+    assert_eq!(topics("/socialdrive_recorder", "readers"), sorted(recorded_topics), "{graph}");
+    assert_eq!(topics("/socialdrive_recorder", "writers"), vec!["rt/parameter_events".to_owned()], "{graph}");
+    assert_eq!(
+        topics("/socialdrive_player", "writers"),
+        sorted(vec!["rt/parameter_events".into(), "rt/replayed/step".into()]),
+        "{graph}"
+    );
+    assert_eq!(topics("/socialdrive_player", "readers"), Vec::<String>::new(), "{graph}");
 }
 
 #[test]

@@ -234,9 +234,17 @@ int main(int argc, char **argv) {
       sent++;
       dds_sleepfor(DDS_MSECS(2));
     }
-    dds_return_t a = dds_wait_for_acks(sw, DDS_SECS(10));
-    dds_return_t b = dds_wait_for_acks(cw, DDS_SECS(10));
-    put(&out, "{\"sent\":%ld,\"acked\":%s}", sent, a == DDS_RETCODE_OK && b == DDS_RETCODE_OK ? "true" : "false");
+    /* Until every matched reader acknowledged everything, or none is left (a recorder leaves
+     * once it has what it wanted), for at most 3 s. */
+    int acked = 0;
+    for (double acks_from = now_s(); !acked && now_s() - acks_from < 3.0;) {
+      acked = dds_wait_for_acks(sw, DDS_MSECS(100)) == DDS_RETCODE_OK && dds_wait_for_acks(cw, DDS_MSECS(100)) == DDS_RETCODE_OK;
+      dds_publication_matched_status_t a, b;
+      dds_get_publication_matched_status(sw, &a);
+      dds_get_publication_matched_status(cw, &b);
+      if (a.current_count == 0 && b.current_count == 0) break;
+    }
+    put(&out, "{\"sent\":%ld,\"acked\":%s}", sent, acked ? "true" : "false");
   } else {
     fprintf(stderr, "cyclone peer: unknown mode %s\n", mode);
     return 2;

@@ -234,9 +234,19 @@ int main(int argc, char **argv) {
             sent++;
             sleep_us(2000);
         }
-        eprosima::fastrtps::Duration_t ten(10, 0);
-        bool acked = sw->wait_for_acknowledgments(ten) == ReturnCode_t::RETCODE_OK &&
-                     cw->wait_for_acknowledgments(ten) == ReturnCode_t::RETCODE_OK;
+        // Until every matched reader acknowledged everything, or none is left (a recorder
+        // leaves once it has what it wanted, and Fast DDS may hear of that only when its lease
+        // ends), for at most 3 s.
+        const eprosima::fastrtps::Duration_t tick(0, 100000000);
+        bool acked = false;
+        for (const auto acks_from = Clock::now(); !acked && since(acks_from) < 3.0;) {
+            acked = sw->wait_for_acknowledgments(tick) == ReturnCode_t::RETCODE_OK &&
+                    cw->wait_for_acknowledgments(tick) == ReturnCode_t::RETCODE_OK;
+            PublicationMatchedStatus a, b;
+            sw->get_publication_matched_status(a);
+            cw->get_publication_matched_status(b);
+            if (a.current_count == 0 && b.current_count == 0) break;
+        }
         out << "{\"sent\":" << sent << ",\"acked\":" << (acked ? "true" : "false") << "}";
     } else if (record) {
         // One reader per topic, each of the simulator's types.

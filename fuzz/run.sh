@@ -7,20 +7,22 @@
 # target earlier, once it has executed N inputs. --dev builds without optimisation: a few
 # times quicker to build from clean, several times slower to run (what CI uses: it builds
 # from clean and runs briefly). --record also writes fuzz/last-run.json and the table in
-# fuzz/README.md (the documented long run).
+# fuzz/README.md (the documented long run); --render-readme only re-renders that table from
+# fuzz/last-run.json.
 # Needs the nightly toolchain and cargo-fuzz; honours CARGO_TARGET_DIR.
 set -euo pipefail
 fuzz="$(cd "$(dirname "$0")" && pwd)"
 seconds=7
-invocation="fuzz/run.sh $*"
 runs=-1
 record=false
+render_only=false
 profile=release
 usage() { echo "usage: fuzz/run.sh [SECONDS_PER_TARGET] [--runs N] [--dev] [--record]" >&2; exit 2; }
 while (($#)); do
     case "$1" in
         --record) record=true ;;
         --dev) profile=debug ;;
+        --render-readme) render_only=true ;;
         --runs) [[ "${2:-}" =~ ^[0-9]+$ ]] || usage; runs="$2"; shift ;;
         *[!0-9]* | '') usage ;;
         *) seconds="$1" ;;
@@ -28,6 +30,41 @@ while (($#)); do
     shift
 done
 targets=(cdr bag_mcap bag_metadata msg_parser params ros_args policy_weights dpl_weights)
+
+# fuzz/README.md's "Last long run" section, rendered from fuzz/last-run.json.
+render_readme() {
+    local json="$fuzz/last-run.json" out="$scratch/README.md" table="$scratch/table.md"
+    field() { sed -n "s/^  \"$1\": \"\{0,1\}\([^\",]*\)\"\{0,1\},\{0,1\}$/\1/p" "$json"; }
+    local date commit seconds runs machine profile invocation
+    date="$(field date)" commit="$(field commit)" seconds="$(field seconds_per_target)"
+    runs="$(field runs_per_target)" profile="$(field profile)"
+    machine="$(sed -n 's/^  "machine": "\(.*\)",$/\1/p' "$json")"
+    invocation="fuzz/run.sh $seconds"
+    [[ "$runs" != -1 ]] && invocation+=" --runs $runs"
+    [[ "$profile" == debug ]] && invocation+=" --dev"
+    {
+        echo "<!-- last-run:begin (written by fuzz/run.sh --record from last-run.json; do not edit) -->"
+        echo "Run of $date at commit \`$commit\`, \`$invocation --record\`, on $machine:"
+        echo
+        echo "| target | executions | crashes | wall time [s] |"
+        echo "| --- | ---: | ---: | ---: |"
+        sed -n 's/^ *{ "target": "\([^"]*\)", "executions": \([0-9]*\), "crashes": \([0-9]*\), "wall_s": \([0-9]*\) },\{0,1\}$/| `\1` | \2 | \3 | \4 |/p' "$json"
+        echo "<!-- last-run:end -->"
+    } > "$table"
+    awk -v table="$table" '
+        /<!-- last-run:begin/ { while ((getline line < table) > 0) print line; skip = 1; next }
+        /<!-- last-run:end/ { skip = 0; next }
+        !skip { print }
+    ' "$fuzz/README.md" > "$out"
+    cp "$out" "$fuzz/README.md"
+}
+
+if $render_only; then
+    scratch="$(mktemp -d)"
+    trap 'rm -rf "$scratch"' EXIT
+    render_readme
+    exit 0
+fi
 
 "$fuzz/seed-corpora.sh" > /dev/null
 cd "$fuzz"
@@ -80,7 +117,7 @@ if $record; then
     {
         printf '{\n  "date": "%s",\n  "commit": "%s",\n  "seconds_per_target": %d,\n  "runs_per_target": %d,\n' \
             "$date" "$commit" "$seconds" "$runs"
-        printf '  "machine": "%s",\n  "targets": [\n' "$machine"
+        printf '  "profile": "%s",\n  "machine": "%s",\n  "targets": [\n' "$profile" "$machine"
         for i in "${!rows[@]}"; do
             read -r t e c w <<< "${rows[$i]}"
             sep=","; ((i == ${#rows[@]} - 1)) && sep=""
@@ -88,24 +125,6 @@ if $record; then
         done
         printf '  ]\n}\n'
     } > last-run.json
-    table="$scratch/table.md"
-    {
-        echo "<!-- last-run:begin (written by fuzz/run.sh --record; do not edit) -->"
-        echo "Run of $date at commit \`$commit\`, \`fuzz/run.sh $*\`, on $machine:"
-        echo
-        echo "| target | executions | crashes | wall time [s] |"
-        echo "| --- | ---: | ---: | ---: |"
-        for row in "${rows[@]}"; do
-            read -r t e c w <<< "$row"
-            echo "| \`$t\` | $e | $c | $w |"
-        done
-        echo "<!-- last-run:end -->"
-    } > "$table"
-    awk -v table="$table" '
-        /<!-- last-run:begin/ { while ((getline line < table) > 0) print line; skip = 1; next }
-        /<!-- last-run:end/ { skip = 0; next }
-        !skip { print }
-    ' README.md > "$scratch/README.md"
-    cp "$scratch/README.md" README.md
+    render_readme
 fi
 exit "$failed"

@@ -83,21 +83,26 @@ scratch="$(mktemp -d)"
 io="$(mktemp -d -p "$( [[ -d /dev/shm ]] && echo /dev/shm || echo "${TMPDIR:-/tmp}")")"
 trap 'rm -rf "$scratch" "$io"' EXIT
 export SOCIALDRIVE_FUZZ_SCRATCH="$io"
+# What libFuzzer leaves for a failure (not its `slow-unit-*` notes).
+found() { find "$1" -type f \( -name 'crash-*' -o -name 'timeout-*' -o -name 'oom-*' -o -name 'leak-*' \) | wc -l; }
+# A hang: 10 s for an input, 60 s unoptimised (the golden bag takes ~10 s there).
+timeout=10
+[[ $profile == debug ]] && timeout=60
 rows=()
 failed=0
 printf '%-16s %14s %8s %8s\n' target executions crashes wall_s
 for t in "${targets[@]}"; do
     mkdir -p "artifacts/$t"
-    before=$(find "artifacts/$t" -type f | wc -l)
+    before=$(found "artifacts/$t")
     log="$scratch/$t.log"
     start=$SECONDS
-    # -timeout: an input that takes 10 s is a hang; -rss_limit_mb: 2 GiB is an OOM.
+    # -rss_limit_mb: 2 GiB is out of memory.
     rc=0
-    "$bin_dir/$t" "corpus/$t" -max_total_time="$seconds" -runs="$runs" -timeout=10 -rss_limit_mb=2048 \
+    "$bin_dir/$t" "corpus/$t" -max_total_time="$seconds" -runs="$runs" -timeout="$timeout" -rss_limit_mb=2048 \
         -print_final_stats=1 -artifact_prefix="artifacts/$t/" > "$log" 2>&1 || rc=$?
     wall=$((SECONDS - start))
     execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
-    crashes=$(( $(find "artifacts/$t" -type f | wc -l) - before ))
+    crashes=$(( $(found "artifacts/$t") - before ))
     if ((rc != 0 && crashes == 0)); then crashes=1; fi
     if ((crashes > 0)); then
         failed=1

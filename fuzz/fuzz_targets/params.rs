@@ -10,7 +10,12 @@ use serde::de::DeserializeOwned;
 use socialdrive_fuzz::{scratch, split};
 use socialdrive_params::{STRING_SOURCE, Validate, from_yaml_str, load, parse_assignment, to_params_yaml};
 
-fn check<T: DeserializeOwned + Serialize + Default + Validate>(file: &std::path::Path, overrides: &[(String, String)], fqn: &str) {
+/// Loads `T` from the file and overrides; a loaded config must print and load back the same.
+fn check<T: DeserializeOwned + Serialize + Default + Validate>(
+    file: &std::path::Path,
+    overrides: &[(String, String)],
+    fqn: &str,
+) {
     let Ok(config) = load::<T>(&[file], overrides, fqn) else { return };
     let printed = to_params_yaml(&config).expect("a loaded config prints");
     let again: T = from_yaml_str(&printed, STRING_SOURCE, fqn)

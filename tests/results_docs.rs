@@ -123,3 +123,36 @@ fn the_readme_quotes_the_training_benchmark_as_measured() {
     assert!(readme.contains(&w), "README.md should quote `{w}` (docs/results/bench_train.json)");
     assert_eq!(b["met"], b["wall_s"].as_f64().unwrap() <= b["goal_wall_s"].as_f64().unwrap());
 }
+
+/// The paper experiment's cost, as `socialdrive report` wrote it beside the committed report.
+#[test]
+fn the_readme_quotes_the_paper_experiments_cost_as_measured() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let s = json("paper/summary.json");
+    let hours = |k: &str| format!("{:.2} h", s[k].as_f64().unwrap() / 3600.0);
+    let (done, total) = (s["runs_done"].as_u64().unwrap(), s["runs_total"].as_u64().unwrap());
+    assert_eq!(done, total, "the committed report covers the whole experiment");
+    assert_eq!(s["options"]["seeds"], 5, "at the paper's five seeds");
+    for w in [format!("{done} runs"), hours("run_wall_s"), hours("projected_s")] {
+        assert!(readme.contains(&w), "README.md should quote `{w}` (docs/results/paper/summary.json)");
+    }
+    let dqn = s["median_run_s"]["dqn"]["median_s"].as_f64().unwrap();
+    let share = 5.0 * dqn / s["projected_s"].as_f64().unwrap();
+    for w in [format!("DQN's median run {:.1} min", dqn / 60.0), format!("{:.0} % of the projection", 100.0 * share)] {
+        assert!(readme.contains(&w), "README.md should quote `{w}` (docs/results/paper/summary.json)");
+    }
+    let report = std::fs::read_to_string(repo().join("docs/results/paper/report.md")).unwrap();
+    assert!(report.contains(&format!("Runs done: {done} of {total}")), "report.md and summary.json are one run");
+    // The README's summary of the verdicts, as the report gives them.
+    let verdict = |starts: &str| -> &str {
+        let line = report.lines().find(|l| l.contains(starts)).unwrap_or_else(|| panic!("report.md: no `{starts}`"));
+        line.rsplit(": ").next().unwrap()
+    };
+    assert!(verdict("The paper's cases 2–3").starts_with("**reproduced**"));
+    for claim in ["Driving priors help", "PA-PPO beats PPO", "PA-PPO beats A2C", "Best φ near π/12", "A dip at π/6"]
+    {
+        assert!(!verdict(claim).starts_with("**reproduced**"), "README.md says `{claim}` does not reproduce");
+    }
+    let safety = report.lines().skip_while(|l| !l.contains("PA-PPO beats A2C")).nth(1).unwrap();
+    assert!(safety.ends_with("pa-ppo arrives more often"), "README.md says A2C crashes more: {safety}");
+}

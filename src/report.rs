@@ -163,16 +163,28 @@ fn pct(m: &MeanCi) -> String {
     }
 }
 
+/// Where an interval `d.0 ± d.1` lies against 0: wholly above (`Greater`), wholly below
+/// (`Less`), around it (`Equal`), or `None` without an interval (too few seeds).
+fn interval_side(d: (f64, f64)) -> Option<std::cmp::Ordering> {
+    use std::cmp::Ordering::*;
+    d.1.is_finite().then(|| {
+        if d.0 - d.1 > 0.0 {
+            Greater
+        } else if d.0 + d.1 < 0.0 {
+            Less
+        } else {
+            Equal
+        }
+    })
+}
+
 /// The verdict on "a > b" from Welch's interval of a − b.
 pub(crate) fn verdict_greater(d: (f64, f64)) -> &'static str {
-    if !d.1.is_finite() {
-        "undecided (too few seeds for an interval)"
-    } else if d.0 - d.1 > 0.0 {
-        "**reproduced**"
-    } else if d.0 + d.1 < 0.0 {
-        "**reversed**"
-    } else {
-        "**not reproduced** (the interval holds 0)"
+    match interval_side(d) {
+        None => "undecided (too few seeds for an interval)",
+        Some(std::cmp::Ordering::Greater) => "**reproduced**",
+        Some(std::cmp::Ordering::Less) => "**reversed**",
+        Some(std::cmp::Ordering::Equal) => "**not reproduced** (the interval holds 0)",
     }
 }
 
@@ -471,14 +483,11 @@ pub fn write_report(dir: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             pct(&MeanCi::of(&sb)),
             100.0 * s.0,
             100.0 * s.1,
-            if !s.1.is_finite() {
-                "undecided (too few seeds)"
-            } else if s.0 - s.1 > 0.0 {
-                "arrives more often"
-            } else if s.0 + s.1 < 0.0 {
-                "arrives less often"
-            } else {
-                "no different (the interval holds 0)"
+            match interval_side(s) {
+                None => "undecided (too few seeds)",
+                Some(std::cmp::Ordering::Greater) => "arrives more often",
+                Some(std::cmp::Ordering::Less) => "arrives less often",
+                Some(std::cmp::Ordering::Equal) => "no different (the interval holds 0)",
             }
         )
     };

@@ -135,6 +135,17 @@ impl BagReader {
                 if names.is_empty() {
                     return Err(BagError::Metadata { path: meta_path, reason: "relative_file_paths is empty".into() });
                 }
+                // A bag's files lie inside it: a listed path that climbs out of the folder or
+                // starts at the root (a hostile or hand-edited metadata.yaml) is refused, so
+                // that opening a bag never reads a file elsewhere.
+                if let Some(n) = names.iter().find(|n| {
+                    Path::new(n.as_str()).components().any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
+                }) {
+                    return Err(BagError::Metadata {
+                        path: meta_path,
+                        reason: format!("listed file `{n}` is not a path inside the bag directory"),
+                    });
+                }
                 let files: Vec<PathBuf> = names.iter().map(|n| path.join(n)).collect();
                 for f in &files {
                     if !f.is_file() {

@@ -72,3 +72,30 @@ fn a_sidecars_command_makes_the_same_weights_again() {
         );
     }
 }
+
+/// The shipped model's first epoch, made again from what its sidecar records. Its sidecar
+/// predates `command` (and was trained with the op-by-op GRU, which the fused one matches to
+/// ~10⁻⁶), so the command comes from the same `reproduce_command` the trainer now writes, and
+/// the losses are compared to a relative 10⁻⁵.
+#[test]
+fn the_shipped_models_command_reproduces_its_first_epoch() {
+    let shipped = repo().join(socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS);
+    let side = socialdrive_dpl::checkpoint::Sidecar::load(&shipped).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let command = match &side.command {
+        Some(c) => c.clone(),
+        None => format!("RAYON_NUM_THREADS=1 {}", side.reproduce_command(dir.path()).unwrap()),
+    };
+    run_command(&command, dir.path(), &[("train.max_epochs", "1".into()), ("train.patience", "1".into())]);
+    let remade = sidecar(&dir.path().join("dpl.safetensors"));
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * b.abs();
+    let (was, now) = (&side.history[0], &remade["history"][0]);
+    for (name, a, b) in [
+        ("train_loss", now["train_loss"].as_f64().unwrap(), was.train_loss),
+        ("validation_loss", now["validation_loss"].as_f64().unwrap(), was.validation_loss),
+        ("validation_kl", now["validation_kl"].as_f64().unwrap(), was.validation_kl),
+    ] {
+        assert!(close(a, b), "epoch 1 {name}: {a} now, {b} in the shipped sidecar ({command})");
+    }
+    assert_eq!(remade["train_windows"].as_u64().unwrap() as usize, side.train_windows, "the same data");
+}

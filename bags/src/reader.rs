@@ -139,7 +139,9 @@ impl BagReader {
                 // starts at the root (a hostile or hand-edited metadata.yaml) is refused, so
                 // that opening a bag never reads a file elsewhere.
                 if let Some(n) = names.iter().find(|n| {
-                    Path::new(n.as_str()).components().any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
+                    Path::new(n.as_str())
+                        .components()
+                        .any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
                 }) {
                     return Err(BagError::Metadata {
                         path: meta_path,

@@ -100,9 +100,7 @@ impl DplNode {
                 (node.args().params_files.clone(), node.args().param_overrides.clone(), node.fqn().to_owned());
             let check: crate::param_services::CheckFn = Box::new(move |extra: &[(String, String)]| {
                 let overrides = [base.clone(), extra.to_vec()].concat();
-                socialdrive_params::load::<DplNodeParams>(&files, &overrides, &fqn)
-                    .map(|_| ())
-                    .map_err(|e| e.to_string())
+                check_params(&files, &overrides, &fqn).map_err(|e| e.to_string())
             });
             let table =
                 crate::param_services::node_table(flat, &ranges, &[crate::param_services::docs::DPL], &[], check);
@@ -138,15 +136,19 @@ impl DplNode {
     }
 }
 
-/// The node's names, remaps and parameters, checked before its participant exists.
-fn preflight(ros: &RosArgs) -> anyhow::Result<()> {
-    crate::launch::preflight(NODE_NAME, ros, |(f, o, n)| socialdrive_params::load::<DplNodeParams>(f, o, n).map(drop))
+/// The node's parameter check ([`crate::launch::CheckParams`]).
+pub(crate) fn check_params(
+    files: &[PathBuf],
+    overrides: &[(String, String)],
+    fqn: &str,
+) -> Result<(), socialdrive_params::ParamsErrors> {
+    socialdrive_params::load::<DplNodeParams>(files, overrides, fqn).map(drop)
 }
 
 /// Runs the DPL node on `ros` in this thread until `shutdown`, calling `started` once its topics
 /// exist (for launchers that must not step the simulator before it listens).
 pub fn dpl_in_thread(ros: &RosArgs, shutdown: &Shutdown, started: impl FnOnce()) -> anyhow::Result<DplRunReport> {
-    preflight(ros)?;
+    crate::launch::preflight(NODE_NAME, ros, check_params)?;
     let context = ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, NODE_NAME, ros)?;
     let dpl = DplNode::new(node)?;
@@ -161,7 +163,7 @@ pub fn run_dpl_node(args: &[String]) -> anyhow::Result<()> {
     let ros = crate::launch::node_args(args, "dpl node")?;
     crate::launch::init_logging(&ros);
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
-    preflight(&ros)?;
+    crate::launch::preflight(NODE_NAME, &ros, check_params)?;
     let context = ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, NODE_NAME, &ros)?;
     let r = DplNode::new(node)?.run(&shutdown)?;

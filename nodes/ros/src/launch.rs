@@ -3,7 +3,6 @@
 
 use crate::args::{RosArgs, parse_ros_args};
 use crate::context::{ContextConfig, RosNode, check_args};
-use crate::params::load_node_params;
 use crate::planner_node::{self, PlannerNode, PlannerRunReport};
 use crate::shutdown::Shutdown;
 use crate::sim_node::{self, SimNode, SimRunOptions, SimRunReport};
@@ -39,28 +38,23 @@ pub fn init_logging(ros: &RosArgs) {
         .try_init();
 }
 
-/// The params files and `-p` overrides of a node, and its fully qualified name.
-pub(crate) type ParamSources<'a> = (&'a [std::path::PathBuf], &'a [(String, String)], &'a str);
+/// A node's parameter check: loads its parameters from params files and `-p` overrides for
+/// the node's fully qualified name, as the node itself does (and as its `set_parameters`
+/// service does for a proposed change).
+pub(crate) type CheckParams =
+    fn(&[std::path::PathBuf], &[(String, String)], &str) -> Result<(), socialdrive_params::ParamsErrors>;
 
 /// Refuses bad names, remaps and parameters of node `default_name` before any DDS entity
-/// exists; `load` reads the node's parameters as the node will (which checks them again as it
-/// starts, on the same code).
-pub(crate) fn preflight<E>(
-    default_name: &str,
-    ros: &RosArgs,
-    load: impl FnOnce(ParamSources<'_>) -> Result<(), E>,
-) -> anyhow::Result<()>
-where
-    anyhow::Error: From<E>,
-{
+/// exists.
+pub(crate) fn preflight(default_name: &str, ros: &RosArgs, check_params: CheckParams) -> anyhow::Result<()> {
     let id = check_args(default_name, ros)?;
-    load((&ros.params_files, &ros.param_overrides, &id.fqn))?;
+    check_params(&ros.params_files, &ros.param_overrides, &id.fqn)?;
     Ok(())
 }
 
 /// Runs the simulator node on `ros` until its episodes are done or `shutdown`.
 pub fn simulator(ros: &RosArgs, shutdown: &Shutdown, options: &SimRunOptions) -> anyhow::Result<SimRunReport> {
-    preflight(sim_node::NODE_NAME, ros, |(f, o, n)| load_node_params::<sim_node::SimNodeConfig>(f, o, n).map(drop))?;
+    preflight(sim_node::NODE_NAME, ros, sim_node::check_params)?;
     let context = ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, sim_node::NODE_NAME, ros)?;
     SimNode::new(node)?.run(shutdown, options)
@@ -68,9 +62,7 @@ pub fn simulator(ros: &RosArgs, shutdown: &Shutdown, options: &SimRunOptions) ->
 
 /// Runs the planner node on `ros` until `shutdown`.
 pub fn planner(ros: &RosArgs, shutdown: &Shutdown) -> anyhow::Result<PlannerRunReport> {
-    preflight(planner_node::NODE_NAME, ros, |(f, o, n)| {
-        load_node_params::<planner_node::PlannerNodeConfig>(f, o, n).map(drop)
-    })?;
+    preflight(planner_node::NODE_NAME, ros, planner_node::check_params)?;
     let context = ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, planner_node::NODE_NAME, ros)?;
     PlannerNode::new(node)?.run(shutdown)

@@ -53,6 +53,15 @@ use tracing::{debug, info, warn};
 /// The node's default name.
 pub const NODE_NAME: &str = "planner";
 
+/// The node's parameter check ([`crate::launch::CheckParams`]).
+pub(crate) fn check_params(
+    files: &[std::path::PathBuf],
+    overrides: &[(String, String)],
+    fqn: &str,
+) -> Result<(), socialdrive_params::ParamsErrors> {
+    load_node_params::<PlannerNodeConfig>(files, overrides, fqn).map(drop)
+}
+
 /// Settings of the planner node (params under `node:`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -232,7 +241,7 @@ impl PlannerNode {
                     );
                 }
                 let overrides = [base.clone(), extra.to_vec()].concat();
-                load_node_params::<PlannerNodeConfig>(&files, &overrides, &fqn).map(|_| ()).map_err(|e| e.to_string())
+                check_params(&files, &overrides, &fqn).map_err(|e| e.to_string())
             });
             let settable: &[&str] = if learned { &SETTABLE_LEARNED } else { &SETTABLE_RULE };
             let docs = [param_services::docs::SIM, param_services::docs::PLANNER];

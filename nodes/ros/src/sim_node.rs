@@ -48,6 +48,15 @@ pub const LINGER: Duration = Duration::from_millis(300);
 /// The node's default name.
 pub const NODE_NAME: &str = "simulator";
 
+/// The node's parameter check ([`crate::launch::CheckParams`]).
+pub(crate) fn check_params(
+    files: &[std::path::PathBuf],
+    overrides: &[(String, String)],
+    fqn: &str,
+) -> Result<(), socialdrive_params::ParamsErrors> {
+    load_node_params::<SimNodeConfig>(files, overrides, fqn).map(drop)
+}
+
 /// Settings of the simulator node (params under `node:`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -195,7 +204,7 @@ impl SimNode {
                 (node.args().params_files.clone(), node.args().param_overrides.clone(), node.fqn().to_owned());
             let check: CheckFn = Box::new(move |extra: &[(String, String)]| {
                 let overrides = [base.clone(), extra.to_vec()].concat();
-                load_node_params::<SimNodeConfig>(&files, &overrides, &fqn).map(|_| ()).map_err(|e| e.to_string())
+                check_params(&files, &overrides, &fqn).map_err(|e| e.to_string())
             });
             let docs = [param_services::docs::SIM, param_services::docs::SIMULATOR];
             ParamServices::start(&mut node, param_services::node_table(flat, &ranges, &docs, SETTABLE, check))?

@@ -28,6 +28,17 @@ use tracing::info;
 /// The node's default name.
 pub const NODE_NAME: &str = "trainer";
 
+/// The node's parameter check ([`crate::launch::CheckParams`]).
+pub(crate) fn check_params(
+    files: &[std::path::PathBuf],
+    overrides: &[(String, String)],
+    fqn: &str,
+) -> Result<(), socialdrive_params::ParamsErrors> {
+    socialdrive_params::load::<NodeParams<TrainerNodeConfig>>(files, overrides, fqn)
+        .and_then(|_| socialdrive_params::load::<TopLevel<TrainerConfig>>(files, overrides, fqn))
+        .map(drop)
+}
+
 /// Settings of the trainer node (params under `node:`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -105,10 +116,7 @@ impl TrainerNode {
                 (node.args().params_files.clone(), node.args().param_overrides.clone(), node.fqn().to_owned());
             let check: crate::param_services::CheckFn = Box::new(move |extra: &[(String, String)]| {
                 let overrides = [base.clone(), extra.to_vec()].concat();
-                socialdrive_params::load::<NodeParams<TrainerNodeConfig>>(&files, &overrides, &fqn)
-                    .and_then(|_| socialdrive_params::load::<TopLevel<TrainerConfig>>(&files, &overrides, &fqn))
-                    .map(|_| ())
-                    .map_err(|e| e.to_string())
+                check_params(&files, &overrides, &fqn).map_err(|e| e.to_string())
             });
             let table =
                 crate::param_services::node_table(flat, &ranges, &[crate::param_services::docs::TRAINER], &[], check);
@@ -196,12 +204,7 @@ pub fn run_trainer_node(args: &[String]) -> anyhow::Result<()> {
 
 /// Runs the trainer node on `ros` in this thread until `shutdown`.
 pub fn trainer_in_thread(ros: &crate::args::RosArgs, shutdown: &Shutdown) -> anyhow::Result<TrainerRunReport> {
-    // Names, remaps and parameters are checked before the participant exists.
-    crate::launch::preflight(NODE_NAME, ros, |(f, o, n)| {
-        socialdrive_params::load::<NodeParams<TrainerNodeConfig>>(f, o, n)
-            .and_then(|_| socialdrive_params::load::<TopLevel<TrainerConfig>>(f, o, n))
-            .map(drop)
-    })?;
+    crate::launch::preflight(NODE_NAME, ros, check_params)?;
     let context = crate::context::ContextConfig::from_env()?.create()?;
     let node = RosNode::new(&context, NODE_NAME, ros)?;
     TrainerNode::new(node)?.run(shutdown)

@@ -8,23 +8,15 @@
 mod emit;
 #[path = "codegen/idl.rs"]
 mod idl;
+#[path = "codegen/packages.rs"]
+mod packages;
 #[path = "codegen/parse.rs"]
 mod parse;
 #[path = "codegen/type_hash.rs"]
 mod type_hash;
 
+use packages::PACKAGES;
 use std::path::{Path, PathBuf};
-
-/// The packages whose types are generated, and where their `.msg` files live.
-const PACKAGES: &[(&str, &str)] = &[
-    ("socialdrive_msgs", "msg"),
-    ("std_msgs", "std_interfaces/std_msgs/msg"),
-    ("builtin_interfaces", "std_interfaces/builtin_interfaces/msg"),
-    ("rosgraph_msgs", "std_interfaces/rosgraph_msgs/msg"),
-    ("geometry_msgs", "std_interfaces/geometry_msgs/msg"),
-    ("sensor_msgs", "std_interfaces/sensor_msgs/msg"),
-    ("visualization_msgs", "std_interfaces/visualization_msgs/msg"),
-];
 
 fn msg_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
     let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;

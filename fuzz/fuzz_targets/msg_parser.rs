@@ -7,6 +7,8 @@
 #[allow(dead_code)]
 #[path = "../../msgs/codegen/emit.rs"]
 mod emit;
+#[path = "../../msgs/codegen/packages.rs"]
+mod packages;
 #[allow(dead_code)]
 #[path = "../../msgs/codegen/parse.rs"]
 mod parse;
@@ -24,15 +26,7 @@ fn shipped() -> &'static emit::Specs {
     SPECS.get_or_init(|| {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../msgs");
         let mut specs = emit::Specs::new();
-        for (package, dir) in [
-            ("socialdrive_msgs", "msg"),
-            ("std_msgs", "std_interfaces/std_msgs/msg"),
-            ("builtin_interfaces", "std_interfaces/builtin_interfaces/msg"),
-            ("rosgraph_msgs", "std_interfaces/rosgraph_msgs/msg"),
-            ("geometry_msgs", "std_interfaces/geometry_msgs/msg"),
-            ("sensor_msgs", "std_interfaces/sensor_msgs/msg"),
-            ("visualization_msgs", "std_interfaces/visualization_msgs/msg"),
-        ] {
+        for &(package, dir) in packages::PACKAGES {
             for entry in std::fs::read_dir(root.join(dir)).expect("msgs/ is readable") {
                 let path = entry.expect("msgs/ is readable").path();
                 let name = path.file_stem().and_then(|s| s.to_str()).expect("file name").to_owned();

@@ -245,6 +245,45 @@ fn comment_text(c: &str) -> String {
     c.trim_start_matches('#').trim().to_string()
 }
 
+/// Parses one `.srv` file of `package` named `name`: its request and its response, each a
+/// message `Name_Request` / `Name_Response` (the names rosidl gives them), split at the line
+/// `---`.
+pub fn parse_srv(package: &str, name: &str, text: &str, file: &str) -> Result<(MsgSpec, MsgSpec), ParseError> {
+    let mut parts = text.split_inclusive('\n');
+    let mut request = String::new();
+    let mut separator_line = None;
+    for (i, line) in parts.by_ref().enumerate() {
+        if line.trim_end() == "---" {
+            separator_line = Some(i + 1);
+            break;
+        }
+        request.push_str(line);
+    }
+    let Some(separator_line) = separator_line else {
+        return Err(ParseError {
+            file: file.to_string(),
+            line: 1,
+            message: "no `---` line between request and response".into(),
+        });
+    };
+    let response: String = parts.collect();
+    if response.lines().any(|l| l.trim_end() == "---") {
+        return Err(ParseError {
+            file: file.to_string(),
+            line: separator_line,
+            message: "more than one `---` line".into(),
+        });
+    }
+    let shift = |mut e: ParseError| {
+        e.line += separator_line;
+        e
+    };
+    Ok((
+        parse_msg(package, &format!("{name}_Request"), &request, file)?,
+        parse_msg(package, &format!("{name}_Response"), &response, file).map_err(shift)?,
+    ))
+}
+
 /// Parses one `.msg` file of `package` named `name` (the file stem).
 pub fn parse_msg(package: &str, name: &str, text: &str, file: &str) -> Result<MsgSpec, ParseError> {
     let mut spec = MsgSpec {

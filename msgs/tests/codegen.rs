@@ -4,7 +4,7 @@
 #[path = "../codegen/parse.rs"]
 mod parse;
 
-use parse::{Arity, BaseType, parse_msg};
+use parse::{Arity, BaseType, parse_msg, parse_srv};
 
 fn parse(text: &str) -> Result<parse::MsgSpec, String> {
     parse_msg("pkg_a", "Thing", text, "Thing.msg").map_err(|e| e.to_string())
@@ -70,4 +70,24 @@ fn defaults_and_keyword_fields() {
     assert_eq!(spec.fields[3].name, "type");
     assert_eq!(parse::rust_field_name("type"), "r#type");
     assert_eq!(parse::rust_field_name("x"), "x");
+}
+
+#[test]
+fn a_srv_splits_into_request_and_response_at_its_separator() {
+    let text = "# doc\nuint64 DEPTH=0\nstring[] prefixes\n---\nint32 answer\n";
+    let (request, response) = parse_srv("p", "Ask", text, "Ask.srv").unwrap();
+    assert_eq!((request.name.as_str(), response.name.as_str()), ("Ask_Request", "Ask_Response"));
+    assert_eq!(request.fields.len(), 1);
+    assert_eq!(request.constants[0].name, "DEPTH");
+    assert_eq!(response.fields[0].name, "answer");
+    // An empty response (as in std_srvs/Empty) is a struct without fields.
+    let (_, empty) = parse_srv("p", "Go", "bool now\n---\n", "Go.srv").unwrap();
+    assert!(empty.fields.is_empty());
+    let e = parse_srv("p", "Bad", "int32 a\n", "Bad.srv").unwrap_err();
+    assert!(e.message.contains("`---`"), "{}", e.message);
+    let e = parse_srv("p", "Bad", "int32 a\n---\nint32 b\n---\nint32 c\n", "Bad.srv").unwrap_err();
+    assert!(e.message.contains("more than one"), "{}", e.message);
+    // An error in the response names its line in the file.
+    let e = parse_srv("p", "Bad", "int32 a\n---\nint32 b\nfloat99 c\n", "Bad.srv").unwrap_err();
+    assert_eq!(e.line, 4, "{}", e.message);
 }

@@ -34,7 +34,57 @@ fn every_type_has_an_idl_file_with_its_dds_name() {
         assert!(text.contains(&format!("struct {name}_ {{")), "{}", t.type_name);
         assert_eq!(t.dds_type_name, format!("{package}::msg::dds_::{name}_"));
     }
-    assert_eq!(IDL_FILES.len(), socialdrive_msgs::all_types().len());
+    // Beside them only rcl_interfaces' parameter messages and services, which get IDL alone.
+    let extra: Vec<&str> = IDL_FILES
+        .iter()
+        .map(|(p, _)| *p)
+        .filter(|p| !socialdrive_msgs::all_types().iter().any(|t| format!("{}.idl", t.type_name) == *p))
+        .collect();
+    assert_eq!(extra.len(), 8 + 6, "{extra:?}");
+    assert!(extra.iter().all(|p| p.starts_with("rcl_interfaces/")), "{extra:?}");
+}
+
+#[test]
+fn a_service_is_one_file_with_its_request_and_response_structs() {
+    let text = idl("rcl_interfaces/srv/ListParameters.idl");
+    assert!(text.contains("module rcl_interfaces { module srv { module dds_ {"), "{text}");
+    assert_eq!(members(text, "ListParameters_Request"), ["prefixes", "depth"]);
+    assert!(text.contains("sequence<string> prefixes;") && text.contains("unsigned long long depth;"), "{text}");
+    assert!(text.contains("module ListParameters_Request_Constants {") && text.contains("DEPTH_RECURSIVE = 0;"));
+    assert_eq!(members(text, "ListParameters_Response"), ["result"]);
+    assert!(text.contains("#include \"rcl_interfaces/msg/ListParametersResult.idl\""), "{text}");
+    let text = idl("rcl_interfaces/srv/SetParametersAtomically.idl");
+    assert_eq!(members(text, "SetParametersAtomically_Request"), ["parameters"]);
+    assert!(text.contains("rcl_interfaces::msg::dds_::SetParametersResult_ result;"), "{text}");
+    // Jazzy's wire order of the value union and the descriptor (the peers prove it on the wire).
+    let text = idl("rcl_interfaces/msg/ParameterValue.idl");
+    assert_eq!(
+        members(text, "ParameterValue"),
+        [
+            "type",
+            "bool_value",
+            "integer_value",
+            "double_value",
+            "string_value",
+            "byte_array_value",
+            "bool_array_value",
+            "integer_array_value",
+            "double_array_value",
+            "string_array_value"
+        ]
+    );
+    let text = idl("rcl_interfaces/msg/ParameterDescriptor.idl");
+    assert!(text.contains("sequence<rcl_interfaces::msg::dds_::FloatingPointRange_, 1> floating_point_range;"));
+    let files: Vec<&str> = closure(&["rcl_interfaces/srv/DescribeParameters"]).iter().map(|f| f.0).collect();
+    assert_eq!(
+        files,
+        [
+            "rcl_interfaces/msg/FloatingPointRange.idl",
+            "rcl_interfaces/msg/IntegerRange.idl",
+            "rcl_interfaces/msg/ParameterDescriptor.idl",
+            "rcl_interfaces/srv/DescribeParameters.idl"
+        ]
+    );
 }
 
 #[test]

@@ -285,6 +285,29 @@ pub fn node_table(
     ParamTable::new(specs, check)
 }
 
+/// The reason given for the bag recorder's and player's parameters, which are their
+/// command-line options.
+pub const COMMAND_LINE_ONLY: &str =
+    "a command-line option, read at start-up only; restart with the option to change it";
+
+/// A table of read-only parameters `(name, value, description)`: the recorder's and the
+/// player's, whose settings are their command-line options (shown as parameters so that
+/// `ros2 param list / get / describe` work on them as on rosbag2's nodes).
+pub fn read_only_table(params: Vec<(&str, ParamValue, &str)>) -> ParamTable {
+    let specs = params
+        .into_iter()
+        .map(|(name, value, description)| ParamSpec {
+            name: name.to_owned(),
+            value,
+            description: description.to_owned(),
+            constraint: None,
+            read_only: Some(COMMAND_LINE_ONLY.to_owned()),
+        })
+        .collect();
+    // Every set is refused as read-only before it reaches the check.
+    ParamTable::new(specs, Box::new(|_| Ok(())))
+}
+
 type Srv<Q, R> = ros2_client::dds::Server<Q, R>;
 
 struct Servers {

@@ -101,6 +101,24 @@ impl Default for PlayConfig {
 }
 
 impl PlayConfig {
+    /// The settings as the node's (read-only) ROS parameters, named after the options.
+    pub fn parameters(&self) -> crate::param_services::ParamTable {
+        use socialdrive_params::ParamValue::{Bool, Double, String as Str, StringArray};
+        crate::param_services::read_only_table(vec![
+            ("bag", Str(self.bag.display().to_string()), "The bag played: a rosbag2 directory or an .mcap file."),
+            ("rate", Double(self.rate), "Playback speed factor [-] (1: original timing, 0: as fast as possible)."),
+            ("topics", StringArray(self.topics.clone()), "The topics played (empty: all of the bag's)."),
+            ("loop", Bool(self.loop_playback), "Play again and again until stopped."),
+            ("publish_clock", Bool(self.publish_clock), "Publish /clock from the log times (unless the bag has it)."),
+            ("clock_rate_hz", Double(self.clock_rate_hz), "/clock publication rate while playing [Hz]."),
+            (
+                "wait_for_subscribers",
+                Double(self.wait_for_subscribers.as_secs_f64()),
+                "Longest wait for subscribers before starting [s].",
+            ),
+        ])
+    }
+
     fn check(&self) -> Result<(), BagError> {
         let invalid = |reason: String| Err(BagError::Invalid { path: self.bag.clone(), reason });
         if !(self.rate.is_finite() && self.rate >= 0.0) {
@@ -236,6 +254,8 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagN
     let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
     let (context, mut node) =
         crate::recorder::open_node(config.context, &config.node_name, &config.ros_args, "player")?;
+    let _params = crate::param_services::ParamServices::start(&mut node, config.parameters())
+        .map_err(|e| dds("starting the parameter services", &format!("{e:#}")))?;
     let participant = context.domain_participant();
     let publisher =
         participant.create_publisher(&QosPolicies::qos_none()).map_err(|e| dds("creating the DDS publisher", &e))?;

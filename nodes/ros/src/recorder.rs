@@ -121,6 +121,44 @@ impl Default for RecordConfig {
 }
 
 impl RecordConfig {
+    /// The settings as the node's (read-only) ROS parameters, named after the options.
+    pub fn parameters(&self) -> crate::param_services::ParamTable {
+        use socialdrive_params::ParamValue::{Bool, Double, Integer, String as Str, StringArray};
+        let secs = |d: Option<Duration>| d.map_or(0.0, |d| d.as_secs_f64());
+        crate::param_services::read_only_table(vec![
+            ("output", Str(self.output.display().to_string()), "The bag directory being written."),
+            ("topics", StringArray(self.topics.clone()), "The topics recorded (ignored with `all`)."),
+            ("all", Bool(self.all), "Record every discovered ROS topic."),
+            (
+                "include_hidden_topics",
+                Bool(self.include_hidden_topics),
+                "With `all`: also /rosout, /parameter_events and non-ROS DDS topics.",
+            ),
+            ("include_services", Bool(self.include_services), "With `all`: also service request / reply topics."),
+            (
+                "compression",
+                Str(match self.writer.compression {
+                    socialdrive_bags::Compression::Zstd => "zstd".into(),
+                    socialdrive_bags::Compression::None => "none".into(),
+                }),
+                "Chunk compression: zstd or none.",
+            ),
+            ("history_depth", Integer(i64::from(self.history_depth)), "Subscription history depth [samples]."),
+            (
+                "flush_interval_ms",
+                Integer(self.flush_interval.as_millis() as i64),
+                "Longest time between flushes to disk [ms]: what a SIGKILL of the recorder can lose at most.",
+            ),
+            ("max_duration", Double(secs(self.max_duration)), "Stop after this long [s] (0: no limit)."),
+            (
+                "max_messages",
+                Integer(self.max_messages.map_or(0, |m| m as i64)),
+                "Stop after this many messages (0: no limit).",
+            ),
+            ("use_sim_time", Bool(self.use_sim_time), "Log times from /clock instead of the wall clock."),
+        ])
+    }
+
     fn check(&self) -> Result<Vec<String>, BagError> {
         let invalid = |reason: String| BagError::Invalid { path: self.output.clone(), reason };
         if !self.all && self.topics.is_empty() {
@@ -195,6 +233,8 @@ pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, 
     let wanted = config.check()?;
     let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
     let (context, mut node) = open_node(config.context, &config.node_name, &config.ros_args, "recorder")?;
+    let _params = crate::param_services::ParamServices::start(&mut node, config.parameters())
+        .map_err(|e| dds("starting the parameter services", &format!("{e:#}")))?;
     let mut clock =
         RosClock::new(&mut node, config.use_sim_time).map_err(|e| dds("subscribing to /clock", &format!("{e:#}")))?;
     let participant = context.domain_participant();

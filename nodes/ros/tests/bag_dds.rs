@@ -584,3 +584,83 @@ fn our_player_plays_the_golden_bag_to_a_cyclone_dds_c_peer() {
     init_logs();
     our_player_plays_the_golden_bag_to_a_native_peer(&peer);
 }
+
+/// Issue 13 §1: the recorder and the player serve the parameter services too, their options
+/// as read-only parameters, surveyed by the Fast DDS C++ `ros2 param` client
+/// (`tests/peers/fastdds/param_client.cpp survey`): every name with its value, read-only, and
+/// a set refused with the reason.
+#[test]
+fn a_fast_dds_client_lists_the_recorders_and_the_players_parameters() {
+    let client = peers::fastdds_param_client();
+    if in_loopback_netns("a_fast_dds_client_lists_the_recorders_and_the_players_parameters") {
+        return;
+    }
+    init_logs();
+    let survey = |node: &str| {
+        let child = client.spawn(&["survey", node, "20"]);
+        client.result(child)
+    };
+    let read_only = format!("parameter `{{}}` is read-only: {}", socialdrive_ros::param_services::COMMAND_LINE_ONLY);
+
+    // The recorder, until the survey is done.
+    let dir = tempfile::tempdir().unwrap();
+    let config = RecordConfig {
+        max_messages: None,
+        flush_interval: Duration::from_millis(250),
+        ..recorder_config(dir.path(), &[STATES, CONTROL], 0)
+    };
+    let (stop, recorder) = spawn_recorder(config);
+    let v = survey("/socialdrive_recorder");
+    stop.request();
+    recorder.join().unwrap().unwrap();
+    let names = [
+        "all",
+        "compression",
+        "flush_interval_ms",
+        "history_depth",
+        "include_hidden_topics",
+        "include_services",
+        "max_duration",
+        "max_messages",
+        "output",
+        "topics",
+        "use_sim_time",
+    ];
+    assert_eq!(v["names"], serde_json::json!(names), "{v}");
+    let output = dir.path().join("bag").display().to_string();
+    assert_eq!(
+        v["values"],
+        serde_json::json!([false, "zstd", 250, 1000, false, false, 30.0, 0, output, [STATES, CONTROL], false]),
+        "{v}"
+    );
+    assert_eq!(v["read_only"], serde_json::json!(vec![true; 11]), "{v}");
+    assert!(v["descriptions"][2].as_str().unwrap().contains("[ms]"), "{v}");
+    assert_eq!(v["set_first"], serde_json::json!([[false, read_only.replace("{}", "all")]]), "{v}");
+
+    // The player, looping the golden bag until the survey is done.
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../bags/golden/seed0");
+    let config = PlayConfig {
+        loop_playback: true,
+        wait_for_subscribers: Duration::ZERO,
+        topics: vec![STATES.into()],
+        ..play_config(&golden, 2.0)
+    };
+    let stop = Shutdown::new();
+    let player = {
+        let stop = stop.clone();
+        std::thread::spawn(move || play(&config, &stop))
+    };
+    let v = survey("/socialdrive_player");
+    stop.request();
+    let report = player.join().unwrap().unwrap();
+    assert!(report.published > 0, "{report:?}");
+    let names = ["bag", "clock_rate_hz", "loop", "publish_clock", "rate", "topics", "wait_for_subscribers"];
+    assert_eq!(v["names"], serde_json::json!(names), "{v}");
+    assert_eq!(
+        v["values"],
+        serde_json::json!([golden.display().to_string(), 40.0, true, true, 2.0, [STATES], 0.0]),
+        "{v}"
+    );
+    assert_eq!(v["read_only"], serde_json::json!(vec![true; 7]), "{v}");
+    assert_eq!(v["set_first"], serde_json::json!([[false, read_only.replace("{}", "bag")]]), "{v}");
+}

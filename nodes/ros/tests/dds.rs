@@ -549,13 +549,28 @@ fn a_cyclone_dds_client_uses_the_simulators_parameter_services() {
          /tmp/sd-venv/bin/pip install -r {} && SOCIALDRIVE_PYTHON=/tmp/sd-venv/bin/python cargo test -p socialdrive_ros",
         scripts.join("requirements.txt").display()
     );
-    let peer = std::process::Command::new(&py)
-        .arg(scripts.join("param_client.py"))
-        .args(["/simulator", "40"])
-        .current_dir(&scripts)
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut client = std::process::Command::new(&py);
+    client.arg(scripts.join("param_client.py")).current_dir(&scripts);
+    a_parameter_client_uses_the_simulators_parameter_services(client);
+}
+
+/// Issue 13 §1: the same calls from a Fast DDS C++ client (`tests/peers/fastdds/param_client.cpp`,
+/// on rcl_interfaces types generated from the Jazzy `.srv` files), with the request ids of
+/// rmw_fastrtps: Jazzy's default RMW's `ros2 param`.
+#[test]
+fn a_fast_dds_client_uses_the_simulators_parameter_services() {
+    let client = peers::fastdds_param_client();
+    if in_loopback_netns("a_fast_dds_client_uses_the_simulators_parameter_services") {
+        return;
+    }
+    init_logs();
+    a_parameter_client_uses_the_simulators_parameter_services(std::process::Command::new(&client.exe));
+}
+
+/// Runs the simulator while `client NODE TIMEOUT_S` calls its parameter services, then checks
+/// every answer the client printed (one JSON document, the same from both clients).
+fn a_parameter_client_uses_the_simulators_parameter_services(mut client: std::process::Command) {
+    let peer = client.args(["/simulator", "40"]).stdout(std::process::Stdio::piped()).spawn().unwrap();
     // Without an AV nothing waits for a planner. 150 sub-steps (10 s simulated) at a
     // real-time factor of 0.05 take 200 s; the client sets it to 0 once it is done.
     let overrides = [("seed", "4"), ("av.enabled", "false"), ("node.real_time_factor", "0.05")];
@@ -763,14 +778,17 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
     let recorded_topics: Vec<String> = recorded.topic_message_counts.keys().map(|t| format!("rt{t}")).collect();
     assert!(recorded_topics.contains(&"rt/simulator/vehicle_states".to_owned()), "{recorded:?}");
     assert!(recorded_topics.contains(&"rt/replayed/step".to_owned()), "{recorded:?}");
-    assert_eq!(topics("/socialdrive_recorder", "readers"), sorted(recorded_topics), "{graph}");
-    assert_eq!(topics("/socialdrive_recorder", "writers"), vec!["rt/parameter_events".to_owned()], "{graph}");
-    assert_eq!(
-        topics("/socialdrive_player", "writers"),
-        sorted(vec!["rt/parameter_events".into(), "rt/replayed/step".into()]),
-        "{graph}"
-    );
-    assert_eq!(topics("/socialdrive_player", "readers"), Vec::<String>::new(), "{graph}");
+    // Both also serve the parameter services.
+    let mut r = recorded_topics;
+    r.extend(services("/socialdrive_recorder"));
+    assert_eq!(topics("/socialdrive_recorder", "readers"), sorted(r), "{graph}");
+    let mut w = vec!["rt/parameter_events".to_owned()];
+    w.extend(replies("/socialdrive_recorder"));
+    assert_eq!(topics("/socialdrive_recorder", "writers"), sorted(w), "{graph}");
+    let mut w = vec!["rt/parameter_events".to_owned(), "rt/replayed/step".to_owned()];
+    w.extend(replies("/socialdrive_player"));
+    assert_eq!(topics("/socialdrive_player", "writers"), sorted(w), "{graph}");
+    assert_eq!(topics("/socialdrive_player", "readers"), sorted(services("/socialdrive_player")), "{graph}");
 }
 
 #[test]

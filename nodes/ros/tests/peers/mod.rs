@@ -137,28 +137,50 @@ pub fn cyclone() -> Peer {
 
 /// The Fast DDS 2.9 C++ peer (`fastdds/peer.cpp`).
 pub fn fastdds() -> Peer {
+    Peer { exe: fastdds_program("fastdds", "peer.cpp", FASTDDS_TYPES), name: "Fast DDS 2.9 C++" }
+}
+
+/// The Fast DDS 2.9 C++ parameter client (`fastdds/param_client.cpp`), a `ros2 param` of its
+/// own: `param_client NODE TIMEOUT_S`.
+pub fn fastdds_param_client() -> Peer {
+    Peer { exe: fastdds_program("fastdds-params", "param_client.cpp", PARAM_CLIENT_TYPES), name: "Fast DDS 2.9 C++" }
+}
+
+/// The parameter client's types: rcl_interfaces' six parameter services and its events.
+const PARAM_CLIENT_TYPES: &[&str] = &[
+    "rcl_interfaces/srv/ListParameters",
+    "rcl_interfaces/srv/GetParameters",
+    "rcl_interfaces/srv/GetParameterTypes",
+    "rcl_interfaces/srv/DescribeParameters",
+    "rcl_interfaces/srv/SetParameters",
+    "rcl_interfaces/srv/SetParametersAtomically",
+    "rcl_interfaces/msg/ParameterEvent",
+];
+
+/// Builds (once) `fastdds/<source>` against the Fast DDS types of `types`' IDL closure.
+fn fastdds_program(kind: &str, source: &str, types: &[&str]) -> PathBuf {
     let have_headers = Path::new("/usr/include/fastdds/dds/domain/DomainParticipant.hpp").exists();
     assert!(
         have("fastddsgen") && have("java") && have("g++") && have_headers,
-        "the Fast DDS C++ peer needs Debian's Fast DDS 2.9, Fast DDS-Gen 2.3 (Java) and a C++ compiler: \
+        "the Fast DDS C++ peers need Debian's Fast DDS 2.9, Fast DDS-Gen 2.3 (Java) and a C++ compiler: \
          apt-get install -y libfastrtps-dev fastddsgen g++ (`.ci/run` installs them in CI)"
     );
-    let source = here().join("fastdds/peer.cpp");
+    let source = here().join("fastdds").join(source);
     let text = std::fs::read_to_string(&source).unwrap();
-    let exe = cached("fastdds", FASTDDS_TYPES, &text, |dir, idl_root| {
+    cached(kind, types, &text, |dir, idl_root| {
         let gen_root = dir.join("gen");
-        let idl = socialdrive_msgs::idl::closure(FASTDDS_TYPES);
-        // One fastddsgen (one JVM) per package, into the package's directory.
-        let mut packages: Vec<&str> = idl.iter().map(|(p, _)| p.split('/').next().unwrap()).collect();
-        packages.dedup();
-        packages.sort();
-        packages.dedup();
+        let idl = socialdrive_msgs::idl::closure(types);
+        // One fastddsgen (one JVM) per IDL directory (`pkg/msg`, `pkg/srv`), into the same
+        // directory under gen/, where the generated includes look for each other.
+        let mut dirs: Vec<&str> = idl.iter().map(|(p, _)| p.rsplit_once('/').unwrap().0).collect();
+        dirs.sort();
+        dirs.dedup();
         let mut units: Vec<PathBuf> = vec![source.clone()];
-        for package in packages {
-            let out = gen_root.join(package).join("msg");
+        for idl_dir in dirs {
+            let out = gen_root.join(idl_dir);
             std::fs::create_dir_all(&out).unwrap();
             let files: Vec<&str> =
-                idl.iter().map(|(p, _)| *p).filter(|p| p.starts_with(&format!("{package}/"))).collect();
+                idl.iter().map(|(p, _)| *p).filter(|p| p.rsplit_once('/').unwrap().0 == idl_dir).collect();
             let mut cmd = Command::new("fastddsgen");
             cmd.args(["-replace", "-I"]).arg(idl_root).arg("-d").arg(&out);
             for f in &files {
@@ -184,7 +206,7 @@ pub fn fastdds() -> Peer {
                                 .arg("-I")
                                 .arg(gen_root)
                                 .arg(unit),
-                            "compiling the Fast DDS C++ peer",
+                            "compiling a Fast DDS C++ peer",
                         )
                     });
                 }
@@ -192,11 +214,10 @@ pub fn fastdds() -> Peer {
         }
         run(
             Command::new("g++").arg("-o").arg(dir.join("peer.tmp")).args(&objects).args(["-lfastrtps", "-lfastcdr"]),
-            "linking the Fast DDS C++ peer",
+            "linking a Fast DDS C++ peer",
         );
         std::fs::rename(dir.join("peer.tmp"), dir.join("peer")).unwrap();
-    });
-    Peer { exe, name: "Fast DDS 2.9 C++" }
+    })
 }
 
 /// Both peers, the Fast DDS one first.

@@ -606,13 +606,9 @@ fn real_main() -> Result<std::process::ExitCode> {
             | Command::Trainer { .. }
             | Command::Dpl { what: DplCommand::Node { .. } }
     ) {
-        tracing_subscriber::fmt()
-            .with_env_filter(
-                tracing_subscriber::EnvFilter::try_from_default_env()
-                    .unwrap_or_else(|_| socialdrive_ros::launch::DEFAULT_LOG_FILTER.into()),
-            )
-            .with_writer(std::io::stderr)
-            .init();
+        // Reloadable: the recorder's and the player's `log_level` parameter changes it.
+        let filter = std::env::var("RUST_LOG").unwrap_or_else(|_| socialdrive_ros::launch::DEFAULT_LOG_FILTER.into());
+        socialdrive_ros::logging::init(&filter);
     }
     match cli.command {
         Command::Simulator { args } => socialdrive_ros::run_simulator_node(&args)?,

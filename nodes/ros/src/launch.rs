@@ -28,14 +28,12 @@ pub fn node_args(args: &[String], what: &str) -> anyhow::Result<RosArgs> {
 /// `RUST_LOG=debug` shows everything.
 pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=warn,rustdds::discovery::discovery_db=off,rustdds::network::udp_sender=error,ros2_client=warn,ros2_client::node=off,ros2_client::distributions=error";
 
-/// Sets up `tracing` to stderr from `RUST_LOG` or the `--log-level` arguments (once per process).
+/// Sets up `tracing` to stderr from `RUST_LOG` or the `--log-level` arguments (once per
+/// process), with a filter the node's `log_level` parameter can change.
 pub fn init_logging(ros: &RosArgs) {
     let filter =
         ros.log_filter().or_else(|| std::env::var("RUST_LOG").ok()).unwrap_or_else(|| DEFAULT_LOG_FILTER.to_owned());
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::new(filter))
-        .with_writer(std::io::stderr)
-        .try_init();
+    crate::logging::init(&filter);
 }
 
 /// A node's parameter check: loads its parameters from params files and `-p` overrides for

@@ -17,6 +17,7 @@ pub mod context;
 pub mod dpl_node;
 mod graph_info;
 pub mod launch;
+pub mod logging;
 pub mod message;
 pub mod names;
 pub mod netns;

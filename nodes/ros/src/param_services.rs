@@ -38,6 +38,51 @@ pub struct ParamSpec {
     pub constraint: Option<Constraint>,
     /// `None`: can be set while the node runs; `Some(reason)`: read-only, and why.
     pub read_only: Option<String>,
+    /// Handled by the parameter services themselves, not by the node's config.
+    pub local: Option<LocalParam>,
+}
+
+/// A parameter every node has, outside its config, that the services check and apply
+/// themselves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LocalParam {
+    /// `log_level`: the process's log filter ([`crate::logging`]).
+    LogLevel,
+}
+
+/// The name of the log filter parameter.
+pub const LOG_LEVEL: &str = "log_level";
+
+impl LocalParam {
+    fn check(self, value: &ParamValue) -> Result<(), String> {
+        match (self, value) {
+            (LocalParam::LogLevel, ParamValue::String(d)) => crate::logging::check(d),
+            (LocalParam::LogLevel, _) => Err("log_level is a string".into()),
+        }
+    }
+
+    fn apply(self, value: &ParamValue) -> Result<(), String> {
+        match (self, value) {
+            (LocalParam::LogLevel, ParamValue::String(d)) => crate::logging::set(d),
+            (LocalParam::LogLevel, _) => Err("log_level is a string".into()),
+        }
+    }
+}
+
+/// The `log_level` parameter: the process's log filter, settable when this crate set up the
+/// logging ([`crate::logging::init`], as every node's command does).
+pub fn log_level_spec() -> ParamSpec {
+    let current = crate::logging::current();
+    ParamSpec {
+        name: LOG_LEVEL.to_owned(),
+        value: ParamValue::String(current.clone().unwrap_or_default()),
+        description: "The log filter, as RUST_LOG and --log-level give it (e.g. `debug`, \
+                      `info,socialdrive_ros=debug`); a new value takes effect at once."
+            .to_owned(),
+        constraint: None,
+        read_only: current.is_none().then(|| crate::logging::NOT_RELOADABLE.to_owned()),
+        local: Some(LocalParam::LogLevel),
+    }
 }
 
 /// The reason given for parameters that only take effect when the node starts.
@@ -58,6 +103,11 @@ pub struct ParamTable {
 impl ParamTable {
     pub fn new(specs: Vec<ParamSpec>, check: CheckFn) -> Self {
         Self { specs: specs.into_iter().map(|s| (s.name.clone(), s)).collect(), check, accepted: Vec::new() }
+    }
+
+    /// Declares one more parameter (replacing one of the same name).
+    pub fn declare(&mut self, spec: ParamSpec) {
+        self.specs.insert(spec.name.clone(), spec);
     }
 
     /// Every declared name, sorted.
@@ -112,14 +162,21 @@ impl ParamTable {
         None
     }
 
+    fn local(&self, name: &str) -> Option<LocalParam> {
+        self.specs.get(name).and_then(|s| s.local)
+    }
+
     fn check_values(&self, params: &[(String, ParamValue)]) -> Result<Vec<(String, String)>, String> {
         for (name, value) in params {
             if let Some(why) = self.refusal(name, value) {
                 return Err(why);
             }
+            if let Some(local) = self.local(name) {
+                local.check(value).map_err(|e| format!("parameter `{name}`: {e}"))?;
+            }
         }
         let mut overrides = self.accepted.clone();
-        overrides.extend(params.iter().map(|(n, v)| (n.clone(), v.to_yaml())));
+        overrides.extend(params.iter().filter(|(n, _)| self.local(n).is_none()).map(|(n, v)| (n.clone(), v.to_yaml())));
         (self.check)(&overrides)?;
         Ok(overrides)
     }
@@ -127,6 +184,11 @@ impl ParamTable {
     /// `SetParametersAtomically`: all of `params` or none; `Ok` carries the accepted values.
     pub fn set_all(&mut self, params: &[(String, ParamValue)]) -> Result<(), String> {
         let overrides = self.check_values(params)?;
+        for (name, value) in params {
+            if let Some(local) = self.local(name) {
+                local.apply(value).map_err(|e| format!("parameter `{name}`: {e}"))?;
+            }
+        }
         self.accepted = overrides;
         for (name, value) in params {
             if let Some(spec) = self.specs.get_mut(name) {
@@ -279,7 +341,7 @@ pub fn node_table(
                 description.push_str(&format!(" Range: {}.", c.text));
             }
             let read_only = (!settable.contains(&name.as_str())).then(|| AT_START_ONLY.to_owned());
-            ParamSpec { name, value, description, constraint, read_only }
+            ParamSpec { name, value, description, constraint, read_only, local: None }
         })
         .collect();
     ParamTable::new(specs, check)
@@ -302,6 +364,7 @@ pub fn read_only_table(params: Vec<(&str, ParamValue, &str)>) -> ParamTable {
             description: description.to_owned(),
             constraint: None,
             read_only: Some(COMMAND_LINE_ONLY.to_owned()),
+            local: None,
         })
         .collect();
     // Every set is refused as read-only before it reaches the check.
@@ -331,8 +394,10 @@ pub struct ParamServices {
 const POLL: Duration = Duration::from_millis(5);
 
 impl ParamServices {
-    /// Creates the services of `node` over `table` and starts serving them.
-    pub fn start(node: &mut RosNode, table: ParamTable) -> anyhow::Result<Self> {
+    /// Creates the services of `node` over `table`, with `log_level` added, and starts
+    /// serving them.
+    pub fn start(node: &mut RosNode, mut table: ParamTable) -> anyhow::Result<Self> {
+        table.declare(log_level_spec());
         let fqn = node.fqn().to_owned();
         let qos = crate::qos::services();
         let inner = node.inner_mut();
@@ -435,7 +500,10 @@ fn serve(s: Servers, mut table: ParamTable, fqn: &str, tx: &mpsc::Sender<(String
         }
         for c in changed {
             info!(node = fqn, parameter = %c.0, value = %c.1.to_yaml(), "parameter set");
-            let _ = tx.send(c.clone());
+            // The services applied the log level themselves; the node gets its own changes.
+            if c.0 != LOG_LEVEL {
+                let _ = tx.send(c.clone());
+            }
         }
     };
     let reply_err = |what: &str, e: &dyn std::fmt::Debug| warn!(node = fqn, "{what}: {e:?}");
@@ -554,6 +622,7 @@ mod tests {
             description: format!("{name} [s]"),
             constraint: Some(Constraint { key: name.into(), from: 0.0, to: f64::MAX, text: ">= 0 [-]".into() }),
             read_only: read_only.then(|| AT_START_ONLY.to_owned()),
+            local: None,
         }
     }
 

@@ -620,6 +620,7 @@ fn a_fast_dds_client_lists_the_recorders_and_the_players_parameters() {
         "history_depth",
         "include_hidden_topics",
         "include_services",
+        "log_level",
         "max_duration",
         "max_messages",
         "output",
@@ -630,10 +631,12 @@ fn a_fast_dds_client_lists_the_recorders_and_the_players_parameters() {
     let output = dir.path().join("bag").display().to_string();
     assert_eq!(
         v["values"],
-        serde_json::json!([false, "zstd", 250, 1000, false, false, 30.0, 0, output, [STATES, CONTROL], false]),
+        serde_json::json!([false, "zstd", 250, 1000, false, false, "", 30.0, 0, output, [STATES, CONTROL], false]),
         "{v}"
     );
-    assert_eq!(v["read_only"], serde_json::json!(vec![true; 11]), "{v}");
+    // Every one read-only; `log_level` too, as this test's logging is not the nodes' own (the
+    // DDS test `a_fast_dds_client_changes_a_nodes_log_level_while_it_runs` sets it).
+    assert_eq!(v["read_only"], serde_json::json!(vec![true; 12]), "{v}");
     assert!(v["descriptions"][2].as_str().unwrap().contains("[ms]"), "{v}");
     assert_eq!(v["set_first"], serde_json::json!([[false, read_only.replace("{}", "all")]]), "{v}");
 
@@ -654,13 +657,14 @@ fn a_fast_dds_client_lists_the_recorders_and_the_players_parameters() {
     stop.request();
     let report = player.join().unwrap().unwrap();
     assert!(report.published > 0, "{report:?}");
-    let names = ["bag", "clock_rate_hz", "loop", "publish_clock", "rate", "topics", "wait_for_subscribers"];
+    let names =
+        ["bag", "clock_rate_hz", "log_level", "loop", "publish_clock", "rate", "topics", "wait_for_subscribers"];
     assert_eq!(v["names"], serde_json::json!(names), "{v}");
     assert_eq!(
         v["values"],
-        serde_json::json!([golden.display().to_string(), 40.0, true, true, 2.0, [STATES], 0.0]),
+        serde_json::json!([golden.display().to_string(), 40.0, "", true, true, 2.0, [STATES], 0.0]),
         "{v}"
     );
-    assert_eq!(v["read_only"], serde_json::json!(vec![true; 7]), "{v}");
+    assert_eq!(v["read_only"], serde_json::json!(vec![true; 8]), "{v}");
     assert_eq!(v["set_first"], serde_json::json!([[false, read_only.replace("{}", "bag")]]), "{v}");
 }

@@ -567,6 +567,45 @@ fn a_fast_dds_client_uses_the_simulators_parameter_services() {
     a_parameter_client_uses_the_simulators_parameter_services(std::process::Command::new(&client.exe));
 }
 
+/// Issue 13 §1: `log_level` changes a node's log filter while it runs, as `ros2 param set`
+/// gives it (a Fast DDS C++ client, the recorder as the node, its logging set up as the nodes'
+/// commands set it up); a value that is no filter is refused with the reason.
+#[test]
+fn a_fast_dds_client_changes_a_nodes_log_level_while_it_runs() {
+    let client = peers::fastdds_param_client();
+    if in_loopback_netns("a_fast_dds_client_changes_a_nodes_log_level_while_it_runs") {
+        return;
+    }
+    socialdrive_ros::logging::init("info");
+    assert!(!tracing::enabled!(tracing::Level::DEBUG) && tracing::enabled!(tracing::Level::INFO));
+    let dir = tempfile::tempdir().unwrap();
+    let config = socialdrive_ros::RecordConfig {
+        output: dir.path().join("bag"),
+        topics: vec!["/simulator/vehicle_states".into()],
+        max_duration: Some(Duration::from_secs(40)),
+        ..Default::default()
+    };
+    let stop = Shutdown::new();
+    let recorder = {
+        let stop = stop.clone();
+        std::thread::spawn(move || socialdrive_ros::record(&config, &stop))
+    };
+    let set = |value: &str| client.result(client.spawn(&["set", "/socialdrive_recorder", "log_level", value, "20"]));
+    let bad = set("info,socialdrive=[");
+    let good = set("debug");
+    let debug_after = tracing::enabled!(tracing::Level::DEBUG);
+    stop.request();
+    recorder.join().unwrap().unwrap();
+    assert_eq!(bad["before"], serde_json::json!(["info"]), "{bad}");
+    assert_eq!(bad["result"][0][0], false, "{bad}");
+    let reason = bad["result"][0][1].as_str().unwrap();
+    assert!(reason.contains("log_level") && reason.contains("is not a log filter"), "{bad}");
+    assert_eq!(bad["after"], serde_json::json!(["info"]), "{bad}");
+    assert_eq!(good["result"], serde_json::json!([[true, ""]]), "{good}");
+    assert_eq!(good["after"], serde_json::json!(["debug"]), "{good}");
+    assert!(debug_after, "debug events are enabled once the client set log_level");
+}
+
 /// Runs the simulator while `client NODE TIMEOUT_S` calls its parameter services, then checks
 /// every answer the client printed (one JSON document, the same from both clients).
 fn a_parameter_client_uses_the_simulators_parameter_services(mut client: std::process::Command) {
@@ -595,6 +634,8 @@ fn a_parameter_client_uses_the_simulators_parameter_services(mut client: std::pr
     .unwrap();
     let mut expected: Vec<String> = socialdrive_params::flatten(&node).unwrap().into_iter().map(|(n, _)| n).collect();
     expected.extend(socialdrive_params::flatten(&sim).unwrap().into_iter().map(|(n, _)| n));
+    // And the one every node has: the log filter.
+    expected.push(socialdrive_ros::param_services::LOG_LEVEL.to_owned());
     expected.sort();
     let names: Vec<String> = serde_json::from_value(v["names"].clone()).unwrap();
     assert_eq!(names, expected, "{v}");

@@ -12,6 +12,9 @@
 //   param_client survey NODE TIMEOUT_S   any node's: every name, its value and whether it is
 //                                        read-only, and a set of the first one to its own
 //                                        value (refused when read-only)
+//   param_client set NODE NAME VALUE TIMEOUT_S
+//                                        sets a string parameter: its value before, the
+//                                        result, its value after
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -201,12 +204,14 @@ template <class Req, class ReqType, class Resp, class RespType> class Service {
 
 int main(int argc, char **argv) {
     const bool survey = argc == 4 && std::string(argv[1]) == "survey";
-    if (argc != 3 && !survey) {
-        std::fprintf(stderr, "usage: %s NODE TIMEOUT_S | %s survey NODE TIMEOUT_S\n", argv[0], argv[0]);
+    const bool set_one = argc == 6 && std::string(argv[1]) == "set";
+    if (argc != 3 && !survey && !set_one) {
+        std::fprintf(stderr, "usage: %s NODE TIMEOUT_S | %s survey NODE TIMEOUT_S | %s set NODE NAME VALUE TIMEOUT_S\n",
+                     argv[0], argv[0], argv[0]);
         return 2;
     }
-    const std::string node = argv[survey ? 2 : 1];
-    const double deadline = now_s() + std::atof(argv[survey ? 3 : 2]);
+    const std::string node = argv[survey || set_one ? 2 : 1];
+    const double deadline = now_s() + std::atof(argv[survey ? 3 : set_one ? 5 : 2]);
     DomainParticipant *dp =
         must(DomainParticipantFactory::get_instance()->create_participant(0, PARTICIPANT_QOS_DEFAULT), "participant");
     Publisher *pub = must(dp->create_publisher(PUBLISHER_QOS_DEFAULT), "publisher");
@@ -224,6 +229,36 @@ int main(int argc, char **argv) {
     SERVICE(SetParametersAtomically) atomic(dp, pub, sub, node, "set_parameters_atomically");
 
     std::ostringstream out;
+    if (set_one) {
+        const std::string name = argv[3];
+        srv::GetParameters_Request_ gq;
+        srv::GetParameters_Response_ gr;
+        gq.names({name});
+        const bool before = get.call(gq, gr, deadline, 1.0);
+        out << "{\"before\":" << (before ? list(gr.values(), plain) : "null");
+        srv::SetParameters_Request_ sq;
+        srv::SetParameters_Response_ sr;
+        msg::Parameter_ p;
+        p.name(name);
+        p.value().type(STRING);
+        p.value().string_value(argv[4]);
+        sq.parameters({p});
+        const bool done = before && set.call(sq, sr, deadline, 1.0);
+        out << ",\"result\":"
+            << (done ? list(sr.results(),
+                            [](const msg::SetParametersResult_ &x) {
+                                return std::string("[") + (x.successful() ? "true" : "false") + "," +
+                                       json_string(x.reason()) + "]";
+                            })
+                     : "null");
+        const bool after = done && get.call(gq, gr, deadline, 1.0);
+        out << ",\"after\":" << (after ? list(gr.values(), plain) : "null") << "}";
+        std::printf("%s\n", out.str().c_str());
+        std::fflush(stdout);
+        dp->delete_contained_entities();
+        DomainParticipantFactory::get_instance()->delete_participant(dp);
+        return 0;
+    }
     if (survey) {
         srv::ListParameters_Request_ lq;
         srv::ListParameters_Response_ lr;

@@ -687,6 +687,37 @@ fn a_parameter_client_uses_the_simulators_parameter_services(mut client: std::pr
     assert_eq!(v["events"], serde_json::json!([{"node": "/simulator", "changed": [["node.real_time_factor", 0.0]]}]));
 }
 
+/// The README's topic table as (topic, the node its "from" column names), for the nodes as
+/// they run in the node-graph test: the learned planner's topics are left out (the planner
+/// there is the rule-based one).
+fn readme_topic_writers() -> Vec<(String, String)> {
+    let readme =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
+    let start = readme.find("| topic | type | from | QoS |").expect("the README's topic table");
+    let mut rows = Vec::new();
+    for line in readme[start..].lines().skip(2).take_while(|l| l.starts_with('|')) {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        let topic = cells[1].trim_matches('`').to_owned();
+        let from = cells[3];
+        let node = if from.starts_with("simulator") {
+            "/simulator"
+        } else if from.starts_with("planner") {
+            "/planner"
+        } else if from.starts_with("learned planner") {
+            continue;
+        } else if from.starts_with("DPL node") {
+            "/dpl"
+        } else if from.starts_with("trainer node") {
+            "/trainer"
+        } else {
+            panic!("the README's topic table names an unknown node: {line}")
+        };
+        rows.push((topic, node.to_owned()));
+    }
+    assert!(rows.len() >= 11, "{rows:?}");
+    rows
+}
+
 /// Issue 13 §2: what `ros2 node list` / `ros2 node info` read, checked by a Cyclone DDS reader
 /// of `ros_discovery_info` (`tests/python/node_graph.py`): each node with the topics of its
 /// readers and writers, against the README's topic table.
@@ -740,6 +771,30 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
         let stop = stop_bag_nodes.clone();
         std::thread::spawn(move || socialdrive_ros::play(&config, &stop))
     };
+    // The DPL node (the shipped weights) and the trainer node (the shipped policy to start
+    // from, an empty bag directory) live as long as the bag nodes.
+    let models = here.join("../../models");
+    let dpl = {
+        let mut args = RosArgs::default();
+        args.param_overrides.push(("node.weights".into(), models.join("dpl/dpl.safetensors").display().to_string()));
+        let stop = stop_bag_nodes.clone();
+        std::thread::spawn(move || socialdrive_ros::dpl_node::dpl_in_thread(&args, &stop, || {}))
+    };
+    let trainer = {
+        let mut args = RosArgs::default();
+        let live = dir.path().join("live");
+        for (k, v) in [
+            ("node.bag_dir", dir.path().join("bags")),
+            ("node.weights", live.join("policy.safetensors")),
+            ("node.initial_weights", models.join("policy/pa-ppo/policy.safetensors")),
+            ("node.state", live.join("state.bin")),
+        ] {
+            args.param_overrides.push((k.into(), v.display().to_string()));
+        }
+        std::fs::create_dir_all(dir.path().join("bags")).unwrap();
+        let stop = stop_bag_nodes.clone();
+        std::thread::spawn(move || socialdrive_ros::trainer_node::trainer_in_thread(&args, &stop))
+    };
     // 90 sub-steps in real time: the nodes live ~6 s while the reader listens.
     let sim_args = args(&[("seed", "2"), ("node.startup_timeout", "20")]);
     let options = SimRunOptions { max_substeps: Some(90), ..Default::default() };
@@ -748,6 +803,9 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
     stop_bag_nodes.request();
     let recorded = recorder.join().unwrap().unwrap();
     let play_report = player.join().unwrap().unwrap();
+    let dpl_report = dpl.join().unwrap().unwrap();
+    assert!(dpl_report.messages > 0, "{dpl_report:?}");
+    trainer.join().unwrap().unwrap();
     assert!(play_report.published >= 20, "{play_report:?}");
     let out = peer.wait_with_output().unwrap();
     assert!(out.status.success());
@@ -783,33 +841,23 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
         v.sort();
         v
     };
-    // The README's table: the simulator writes /clock, its four topics and the two scene
-    // topics, reads the control.
-    let mut w = vec![
-        "rt/clock",
-        "rt/simulator/vehicle_states",
-        "rt/simulator/step",
-        "rt/simulator/hv_trajectories",
-        "rt/simulator/ground_truth",
-        "rt/simulator/markers",
-        "rt/simulator/map_markers",
-        "rt/parameter_events",
-    ]
-    .into_iter()
-    .map(String::from)
-    .collect::<Vec<_>>();
-    w.extend(replies("/simulator"));
-    assert_eq!(topics("/simulator", "writers"), sorted(w), "{graph}");
+    // The README's topic table names the node that writes each topic: those are its writers,
+    // with `/parameter_events` and its service replies.
+    let table = readme_topic_writers();
+    let writers = |node: &str| -> Vec<String> {
+        let mut w: Vec<String> =
+            table.iter().filter(|(_, n)| n == node).map(|(t, _)| format!("rt{t}")).collect::<Vec<_>>();
+        assert!(!w.is_empty(), "the README names no topic of {node}");
+        w.push("rt/parameter_events".to_owned());
+        w.extend(replies(node));
+        sorted(w)
+    };
+    assert_eq!(topics("/simulator", "writers"), writers("/simulator"), "{graph}");
     let mut r = vec!["rt/planner/control".to_owned()];
     r.extend(services("/simulator"));
     assert_eq!(topics("/simulator", "readers"), sorted(r), "{graph}");
-    // The planner (rule-based, wall clock) reads the states and steps, writes control and action.
-    let mut w = vec!["rt/planner/control", "rt/planner/action", "rt/parameter_events"]
-        .into_iter()
-        .map(String::from)
-        .collect::<Vec<_>>();
-    w.extend(replies("/planner"));
-    assert_eq!(topics("/planner", "writers"), sorted(w), "{graph}");
+    // The planner (rule-based, wall clock: no attention markers) reads the states and steps.
+    assert_eq!(topics("/planner", "writers"), writers("/planner"), "{graph}");
     let mut r =
         vec!["rt/simulator/vehicle_states", "rt/simulator/step"].into_iter().map(String::from).collect::<Vec<_>>();
     r.extend(services("/planner"));
@@ -830,6 +878,14 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
     w.extend(replies("/socialdrive_player"));
     assert_eq!(topics("/socialdrive_player", "writers"), sorted(w), "{graph}");
     assert_eq!(topics("/socialdrive_player", "readers"), sorted(services("/socialdrive_player")), "{graph}");
+    // The DPL node reads the HVs' windows and writes the latents; the trainer node (bags from
+    // disk) writes its status.
+    assert_eq!(topics("/dpl", "writers"), writers("/dpl"), "{graph}");
+    let mut r = vec!["rt/simulator/hv_trajectories".to_owned()];
+    r.extend(services("/dpl"));
+    assert_eq!(topics("/dpl", "readers"), sorted(r), "{graph}");
+    assert_eq!(topics("/trainer", "writers"), writers("/trainer"), "{graph}");
+    assert_eq!(topics("/trainer", "readers"), sorted(services("/trainer")), "{graph}");
 }
 
 #[test]

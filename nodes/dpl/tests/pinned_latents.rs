@@ -7,7 +7,8 @@
 //! f32 bits) and the μ and σ bits the shipped weights gave for them, in batches of the sizes
 //! the planner and the policy trainer use (one observation holds up to 15 HVs).
 //!
-//! The fixture was generated from main at commit 48dea05 with
+//! The fixture was generated (first at commit 48dea05, again when the converged model was
+//! shipped, on ddc6963's code) with
 //!
 //! ```text
 //! SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test pinned_latents
@@ -109,7 +110,7 @@ fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
         assert_eq!(windows.len(), BATCHES[BATCHES.len() - 1], "too few distinct windows in the episodes");
         let fixture = Fixture {
             generated_by: "SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test \
-                           pinned_latents (main at 48dea05)"
+                           pinned_latents (the converged model, on ddc6963's code)"
                 .into(),
             windows: windows
                 .iter()

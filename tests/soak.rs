@@ -36,6 +36,13 @@ fn a_long_launch_loses_nothing_and_leaves_a_valid_bag() {
 /// The memory goal (< 5 % growth after warm-up) is not met yet: on this 2-core machine the
 /// resident size still rises ~1.5 MiB a minute in the second half of a 3-minute run (+6.8 and
 /// +7.3 % in two runs), flattening but not flat. Run it with `--ignored`.
+///
+/// What heaptrack sees (`heaptrack target/release/socialdrive launch --no-netns --episodes N
+/// --seed 1000 --real-time-factor 4 --record DIR` inside `unshare --net`, 2026-12-15): peak heap
+/// 45.7 MB for N = 30, 48.8 MB for N = 60, and 109 KB still allocated at exit in both, so
+/// nothing is lost track of; the peak's growth between the two runs is mostly the writers'
+/// serialised-sample histories (keep-last buffers sized by the largest messages seen so far)
+/// and RustDDS's receive buffers. Resident size also keeps pages malloc has freed.
 #[test]
 #[ignore = "resident memory still grows after warm-up; see the doc comment"]
 fn a_long_launch_keeps_its_memory() {

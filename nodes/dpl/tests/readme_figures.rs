@@ -197,12 +197,15 @@ fn strip_last_number(before: &str) -> String {
     }
 }
 
-/// Table cells (but the first) with a number but no marker, in lines picked by `row`.
+/// Table cells (but the first) with a number but no marker, in lines picked by `row`; a
+/// table's header (the line above its `| ---` line) is not a row.
 fn unmarked_cells(path: &str, row: impl Fn(&str) -> bool) -> Vec<String> {
     let text = std::fs::read_to_string(repo(path)).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
     let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let is_row = line.starts_with('|') && !line.starts_with("| ---") && row(line);
+    for (n, &line) in lines.iter().enumerate() {
+        let header = lines.get(n + 1).is_some_and(|next| next.starts_with("| ---"));
+        let is_row = line.starts_with('|') && !line.starts_with("| ---") && !header && row(line);
         if !is_row {
             continue;
         }
@@ -231,9 +234,8 @@ fn readme_figures_match_the_shipped_json() {
 
 #[test]
 fn dpl_tables_quote_no_figure_without_its_source() {
-    // Every table of the model's README, but its header rows.
-    let header = |l: &str| l.contains("| what |") || l.contains("| file |") || l.contains("| probe inputs |");
-    let mut missing = unmarked_cells("models/dpl/README.md", |l| !header(l));
+    // Every table of the model's README.
+    let mut missing = unmarked_cells("models/dpl/README.md", |_| true);
     // The root README's Measured rows about the DPL.
     missing.extend(unmarked_cells("README.md", |l| l.starts_with("| DPL")));
     assert!(missing.is_empty(), "{}", missing.join("\n"));

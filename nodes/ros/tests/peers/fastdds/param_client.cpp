@@ -116,8 +116,9 @@ static msg::Parameter_ param(const std::string &name, uint8_t type, double x, lo
     return p;
 }
 
-static DataReaderQos reader_qos() {
-    DataReaderQos q = DATAREADER_QOS_DEFAULT;
+// The QoS of our nodes' parameter services (`qos::services`): reliable, volatile, keep last 10;
+// from a reader's or a writer's default QoS.
+template <class Qos> static Qos services_qos(Qos q) {
     q.reliability().kind = RELIABLE_RELIABILITY_QOS;
     q.durability().kind = VOLATILE_DURABILITY_QOS;
     q.history().kind = KEEP_LAST_HISTORY_QOS;
@@ -125,14 +126,9 @@ static DataReaderQos reader_qos() {
     return q;
 }
 
-static DataWriterQos writer_qos() {
-    DataWriterQos q = DATAWRITER_QOS_DEFAULT;
-    q.reliability().kind = RELIABLE_RELIABILITY_QOS;
-    q.durability().kind = VOLATILE_DURABILITY_QOS;
-    q.history().kind = KEEP_LAST_HISTORY_QOS;
-    q.history().depth = 10;
-    return q;
-}
+static DataReaderQos reader_qos() { return services_qos(DATAREADER_QOS_DEFAULT); }
+
+static DataWriterQos writer_qos() { return services_qos(DATAWRITER_QOS_DEFAULT); }
 
 // One service's request writer and reply reader.
 template <class Req, class ReqType, class Resp, class RespType> class Service {

@@ -107,6 +107,20 @@ static std::string plain(const msg::ParameterValue_ &v) {
     }
 }
 
+// A set's result as JSON: [successful, reason].
+static std::string result(const msg::SetParametersResult_ &x) {
+    return std::string("[") + (x.successful() ? "true" : "false") + "," + json_string(x.reason()) + "]";
+}
+
+// Prints the JSON document, leaves the domain and ends the program.
+static int finish(DomainParticipant *dp, const std::ostringstream &out) {
+    std::printf("%s\n", out.str().c_str());
+    std::fflush(stdout);
+    dp->delete_contained_entities();
+    DomainParticipantFactory::get_instance()->delete_participant(dp);
+    return 0;
+}
+
 static msg::Parameter_ param(const std::string &name, uint8_t type, double x, long long i = 0) {
     msg::Parameter_ p;
     p.name(name);
@@ -240,20 +254,10 @@ int main(int argc, char **argv) {
         p.value().string_value(argv[4]);
         sq.parameters({p});
         const bool done = before && set.call(sq, sr, deadline, 1.0);
-        out << ",\"result\":"
-            << (done ? list(sr.results(),
-                            [](const msg::SetParametersResult_ &x) {
-                                return std::string("[") + (x.successful() ? "true" : "false") + "," +
-                                       json_string(x.reason()) + "]";
-                            })
-                     : "null");
+        out << ",\"result\":" << (done ? list(sr.results(), result) : "null");
         const bool after = done && get.call(gq, gr, deadline, 1.0);
         out << ",\"after\":" << (after ? list(gr.values(), plain) : "null") << "}";
-        std::printf("%s\n", out.str().c_str());
-        std::fflush(stdout);
-        dp->delete_contained_entities();
-        DomainParticipantFactory::get_instance()->delete_participant(dp);
-        return 0;
+        return finish(dp, out);
     }
     if (survey) {
         srv::ListParameters_Request_ lq;
@@ -288,16 +292,10 @@ int main(int argc, char **argv) {
             p.value(gr.values()[0]);
             sq.parameters({p});
             if (set.call(sq, sr, deadline, 1.0))
-                refused = list(sr.results(), [](const msg::SetParametersResult_ &x) {
-                    return std::string("[") + (x.successful() ? "true" : "false") + "," + json_string(x.reason()) + "]";
-                });
+                refused = list(sr.results(), result);
         }
         out << ",\"set_first\":" << refused << "}";
-        std::printf("%s\n", out.str().c_str());
-        std::fflush(stdout);
-        dp->delete_contained_entities();
-        DomainParticipantFactory::get_instance()->delete_participant(dp);
-        return 0;
+        return finish(dp, out);
     }
     // Until discovery has matched both ways, requests are lost: resend the idempotent ones.
     {
@@ -352,9 +350,6 @@ int main(int argc, char **argv) {
         };
         out << ",\"descriptors\":" << (ok ? list(r.descriptors(), descriptor) : "null");
     }
-    auto result = [](const msg::SetParametersResult_ &x) {
-        return std::string("[") + (x.successful() ? "true" : "false") + "," + json_string(x.reason()) + "]";
-    };
     {
         // Refused: read-only, out of range, wrong type, undeclared.
         srv::SetParameters_Request_ q;
@@ -389,9 +384,5 @@ int main(int argc, char **argv) {
         sleep_ms(10);
     }
     out << ",\"events\":[" << changes << "]}";
-    std::printf("%s\n", out.str().c_str());
-    std::fflush(stdout);
-    dp->delete_contained_entities();
-    DomainParticipantFactory::get_instance()->delete_participant(dp);
-    return 0;
+    return finish(dp, out);
 }

@@ -24,6 +24,9 @@
       # Implementation of the GRU layers: fused (one op per layer, hand-written backward
       # pass) or reference (op by op under candle's autograd); same weights and equations.
       gru: fused
+      # What the decoder reads besides the latent: latent (z only, the paper) or
+      # latent_and_first_velocity (z and the window's first normalised displacement).
+      decoder_input: latent
     data:
       # Simulated HV-only episodes (the paper: 10⁴) [-].
       episodes: 10000
@@ -51,6 +54,9 @@
       # Weight β of the KL term against the reconstruction loss (mean squared error per
       # coordinate, in position_scale units) [-].
       kl_weight: 0.001
+      # KL warm-up: training's β rises linearly to kl_weight over this many epochs;
+      # validation uses kl_weight throughout (0: no warm-up) [epochs].
+      kl_warmup_epochs: 0
       # Training windows per epoch, drawn anew each epoch (0: all) [-].
       max_train_windows: 50000
       # Validation windows used (0: all) [-].

@@ -27,6 +27,29 @@ pub enum Normalisation {
     IntersectionCentre,
 }
 
+/// What the decoder reads besides the latent z at every step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DecoderInput {
+    /// z only (the paper).
+    #[default]
+    Latent,
+    /// z and the window's first displacement (its second normalised position less its first,
+    /// zero with fewer than two valid positions): the decoder knows the initial velocity, so
+    /// the latent need not spend itself on it.
+    LatentAndFirstVelocity,
+}
+
+impl DecoderInput {
+    /// Entries the decoder reads besides z.
+    pub fn extra_inputs(self) -> usize {
+        match self {
+            DecoderInput::Latent => 0,
+            DecoderInput::LatentAndFirstVelocity => 2,
+        }
+    }
+}
+
 /// Sizes and input handling of the DPL variational autoencoder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -46,6 +69,8 @@ pub struct ModelConfig {
     /// Implementation of the GRU layers: `fused` (one op per layer) or `reference` (op by
     /// op); the same weights and equations, equal to float rounding.
     pub gru: GruImpl,
+    /// What the decoder reads besides z: `latent` (z only) or `latent_and_first_velocity`.
+    pub decoder_input: DecoderInput,
 }
 
 impl ModelConfig {
@@ -75,6 +100,7 @@ impl Default for ModelConfig {
             normalisation: Normalisation::FirstPose,
             position_scale: 10.0,
             gru: GruImpl::Fused,
+            decoder_input: DecoderInput::Latent,
         }
     }
 }
@@ -150,6 +176,10 @@ pub struct TrainConfig {
     /// Weight β of the KL term against the reconstruction loss (mean squared error per
     /// coordinate in `position_scale` units); small β keeps the latent informative [-].
     pub kl_weight: f64,
+    /// KL warm-up: training's β rises linearly, epoch e using β·e/N, until epoch N, and stays β
+    /// after it; validation always uses β, and early stopping waits for the warm-up's end
+    /// (0: β from the start) [epochs].
+    pub kl_warmup_epochs: u32,
     /// Use at most this many training windows per epoch, drawn anew each epoch (0: all) [-].
     pub max_train_windows: usize,
     /// Use at most this many validation windows (0: all) [-].
@@ -168,6 +198,7 @@ impl Default for TrainConfig {
             max_epochs: 500,
             patience: 10,
             kl_weight: 1e-3,
+            kl_warmup_epochs: 0,
             max_train_windows: 50_000,
             max_validation_windows: 20_000,
             max_wall_time: 1320.0,

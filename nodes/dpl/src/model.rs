@@ -8,9 +8,11 @@
 //!   than all δ outputs, so windows with fewer than 20 valid positions need no padding
 //!   convention.
 //! - The decoder reads z at every step (the paper reshapes z into an m × δ matrix, which
-//!   would make the latent δ times larger than the prior fed to the policy).
+//!   would make the latent δ times larger than the prior fed to the policy); with
+//!   `model.decoder_input: latent_and_first_velocity` it also reads the window's first
+//!   displacement (a try: the latent need not encode the initial speed).
 
-use crate::config::{ModelConfig, WINDOW_LEN};
+use crate::config::{DecoderInput, ModelConfig, WINDOW_LEN};
 use crate::fused_gru::{gru_sequence_prepared, prepare};
 use crate::gru::{GruImpl, GruInput, GruLayer};
 use crate::gru_kernel::Prepared;
@@ -112,11 +114,29 @@ impl DplModel {
         Ok(Encoded { mu: self.linear("enc.fc_mu", &features)?, logvar: self.linear("enc.fc_logvar", &features)? })
     }
 
-    /// Reconstructed normalised positions (B, δ, 2) from latents z (B, m).
-    pub fn decode(&self, z: &Tensor) -> Result<Tensor> {
-        let b = z.dim(0)?;
+    /// What the decoder reads at every step: z (B, m), with `model.decoder_input` also the
+    /// batch's first displacements (B, 2) beside it.
+    pub fn decoder_input(&self, z: &Tensor, batch: &WindowBatch) -> Result<Tensor> {
+        match self.config.decoder_input {
+            DecoderInput::Latent => Ok(z.clone()),
+            DecoderInput::LatentAndFirstVelocity => {
+                // Zero unless the second position is valid (mask 1).
+                let first = batch.inputs.narrow(1, 0, 1)?.squeeze(1)?;
+                let second = batch.inputs.narrow(1, 1, 1)?.squeeze(1)?;
+                let valid = batch.mask.narrow(1, 1, 1)?;
+                let velocity = (second - first)?.broadcast_mul(&valid)?;
+                Tensor::cat(&[z, &velocity], 1)
+            }
+        }
+    }
+
+    /// Reconstructed normalised positions (B, δ, 2) from the decoder's input (B, m + extra):
+    /// [`Self::decoder_input`].
+    pub fn decode(&self, input: &Tensor) -> Result<Tensor> {
+        let b = input.dim(0)?;
         let how = self.config.gru;
-        let mut rows = self.gru("dec", 0).run_with(how, GruInput::Constant { input: z, steps: WINDOW_LEN }, None)?;
+        let mut rows =
+            self.gru("dec", 0).run_with(how, GruInput::Constant { input, steps: WINDOW_LEN }, None)?;
         for l in 1..self.config.gru_layers {
             rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps: WINDOW_LEN }, None)?;
         }
@@ -129,7 +149,7 @@ impl DplModel {
     pub fn loss(&self, batch: &WindowBatch, eps: &Tensor, kl_weight: f64) -> Result<Loss> {
         let enc = self.encode(batch)?;
         let z = (&enc.mu + (eps * enc.sigma()?)?)?;
-        let recon = self.decode(&z)?;
+        let recon = self.decode(&self.decoder_input(&z, batch)?)?;
         let sq = (recon - &batch.inputs)?.sqr()?.sum(D::Minus1)?; // (B, T)
         let valid = batch.mask.sum_all()?.maximum(1.0)?;
         let reconstruction = ((sq * &batch.mask)?.sum_all()? / (valid * 2.0)?)?;
@@ -178,7 +198,38 @@ mod tests {
         let batch = WindowBatch::new(&windows(3), &cfg, &Device::Cpu).unwrap();
         let enc = model.encode(&batch).unwrap();
         assert_eq!(enc.mu.dims(), &[3, cfg.latent_size]);
-        assert_eq!(model.decode(&enc.mu).unwrap().dims(), &[3, WINDOW_LEN, 2]);
+        assert_eq!(model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().dims(), &[3, WINDOW_LEN, 2]);
+    }
+
+    #[test]
+    fn the_decoder_can_read_the_first_velocity_beside_z() {
+        let cfg = ModelConfig { decoder_input: DecoderInput::LatentAndFirstVelocity, ..tiny() };
+        let shapes: std::collections::HashMap<_, _> = parameter_shapes(&cfg).into_iter().collect();
+        assert_eq!(shapes["dec.gru0.w_ih"], vec![3 * 12, 3 + 2]);
+        assert_eq!(shapes["enc.gru0.w_ih"], vec![3 * 12, 8], "the encoder is unchanged");
+        let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 5, &Device::Cpu).unwrap());
+        let mut ws = windows(3);
+        ws[2].valid = 1; // no second position: no velocity
+        let batch = WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap();
+        let z = Tensor::ones((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let input: Vec<Vec<f32>> = model.decoder_input(&z, &batch).unwrap().to_vec2().unwrap();
+        for (w, row) in ws.iter().zip(&input) {
+            assert_eq!(&row[..3], &[1.0; 3], "z first");
+            let n = w.normalised(&cfg);
+            let expected = if w.valid >= 2 { [n[1][0] - n[0][0], n[1][1] - n[0][1]] } else { [0.0, 0.0] };
+            assert_eq!(&row[3..], &expected, "the first displacement of {w:?}");
+        }
+        assert!(input[0][3] > 0.0, "first_pose: the first displacement points along +x");
+        // It trains: the loss has a gradient for the decoder's input weights.
+        let eps = Tensor::zeros((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let loss = model.loss(&batch, &eps, 1e-3).unwrap();
+        let grads = loss.total.backward().unwrap();
+        let g = grads.get(model.weights.get("dec.gru0.w_ih")).unwrap();
+        assert_eq!(g.dims(), &[36, 5]);
+        assert!(g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() > 0.0);
+        // A latent-only model's weights do not fit this config.
+        let plain = ModelConfig { decoder_input: DecoderInput::Latent, ..cfg };
+        assert_ne!(parameter_shapes(&plain), parameter_shapes(&model.config));
     }
 
     #[test]

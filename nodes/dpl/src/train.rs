@@ -42,6 +42,16 @@ pub struct TrainReport {
     pub stopped: String,
 }
 
+/// Training's β at `epoch` (1-based): `kl_weight`, scaled by epoch/N during a warm-up of N
+/// epochs.
+pub fn kl_weight_at(cfg: &TrainConfig, epoch: u32) -> f64 {
+    if cfg.kl_warmup_epochs == 0 || epoch >= cfg.kl_warmup_epochs {
+        cfg.kl_weight
+    } else {
+        cfg.kl_weight * f64::from(epoch) / f64::from(cfg.kl_warmup_epochs)
+    }
+}
+
 /// Standard-normal noise ε (rows × cols) from a seeded stream.
 pub fn noise(rows: usize, cols: usize, seed: u64, device: &Device) -> candle_core::Result<Tensor> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -170,11 +180,12 @@ pub fn train(job: TrainJob<'_>) -> anyhow::Result<TrainReport> {
         let batches = order.len().div_ceil(cfg.batch_size);
         let bar = progress(batches as u64, &format!("epoch {epoch}"));
         let mut loss_sum = 0.0;
+        let kl_weight = kl_weight_at(cfg, epoch);
         for (b, chunk) in order.chunks(cfg.batch_size).enumerate() {
             let batch = WindowBatch::new(chunk.iter().map(|s| &s.window), &model.config, &device)?;
             let seed = cfg.seed ^ ((epoch as u64) << 32) ^ (b as u64 + 1).wrapping_mul(0x9e37_79b9);
             let eps = noise(chunk.len(), model.config.latent_size, seed, &device)?;
-            let loss = model.loss(&batch, &eps, cfg.kl_weight)?;
+            let loss = model.loss(&batch, &eps, kl_weight)?;
             let value = loss.total.to_scalar::<f32>()? as f64;
             anyhow::ensure!(value.is_finite(), "training loss became {value} at epoch {epoch}, batch {b}");
             let grads = loss.total.backward()?;
@@ -219,7 +230,8 @@ pub fn train(job: TrainJob<'_>) -> anyhow::Result<TrainReport> {
         if let Err(e) = plot::loss_curve(&sidecar.history, &job.out.join(LOSS_PLOT_FILE)) {
             tracing::warn!("loss plot not written: {e}");
         }
-        if epoch >= sidecar.best_epoch + cfg.patience {
+        // Not during the warm-up: the training objective is still changing.
+        if epoch >= sidecar.best_epoch + cfg.patience && epoch >= cfg.kl_warmup_epochs {
             stopped = format!("early stop: no better validation loss for {} epochs", cfg.patience);
             break;
         }
@@ -260,6 +272,15 @@ mod tests {
         let data = DataConfig { episodes: 12, episode_time: 8.0, validation_fraction: 0.25, ..DataConfig::default() };
         let samples = generate_samples(&data).unwrap();
         (data, samples)
+    }
+
+    #[test]
+    fn the_kl_warm_up_scales_beta_linearly_until_its_last_epoch() {
+        let cfg = TrainConfig { kl_weight: 0.01, kl_warmup_epochs: 4, ..TrainConfig::default() };
+        let betas: Vec<f64> = (1..=6).map(|e| kl_weight_at(&cfg, e)).collect();
+        assert_eq!(betas, vec![0.0025, 0.005, 0.0075, 0.01, 0.01, 0.01]);
+        let off = TrainConfig { kl_weight: 0.01, ..TrainConfig::default() };
+        assert!((1..=3).all(|e| kl_weight_at(&off, e) == 0.01), "0: β from the start");
     }
 
     #[test]

@@ -49,7 +49,7 @@ pub fn parameter_shapes(cfg: &ModelConfig) -> Vec<(String, Vec<usize>)> {
     linear("enc.fc_logvar", m, h);
     linear("dec.fc1", h, h);
     linear("dec.fc2", 2, h);
-    for (part, first_in) in [("enc", e), ("dec", m)] {
+    for (part, first_in) in [("enc", e), ("dec", m + cfg.decoder_input.extra_inputs())] {
         for l in 0..cfg.gru_layers {
             let input = if l == 0 { first_in } else { h };
             out.push((format!("{part}.gru{l}.w_ih"), vec![3 * h, input]));

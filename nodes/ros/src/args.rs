@@ -8,7 +8,9 @@
 //! - `-r from:=to` / `--remap from:=to`: a topic remap; `__ns:=/ns` and `__node:=name` set the
 //!   node's namespace and name; a rule may be limited to one node as `node:from:=to`;
 //! - `--log-level LEVEL` or `--log-level name:=LEVEL` (`debug`, `info`, `warn`, `error`,
-//!   `fatal`, any case).
+//!   `fatal`, any case);
+//! - `-e /path` / `--enclave /path`: the DDS Security enclave (see [`crate::security`]; the
+//!   last one wins).
 //!
 //! Everything outside the sections is returned to the caller untouched, in order.
 
@@ -25,7 +27,7 @@ pub enum ArgsError {
     EmptyName { flag: String, value: String },
     #[error("--ros-args: unknown log level `{0}` (expected debug, info, warn, error or fatal)")]
     BadLogLevel(String),
-    #[error("--ros-args: unknown argument `{0}` (expected -p, --params-file, -r, --log-level or --)")]
+    #[error("--ros-args: unknown argument `{0}` (expected -p, --params-file, -r, --log-level, --enclave or --)")]
     Unknown(String),
 }
 
@@ -81,6 +83,8 @@ pub struct RosArgs {
     pub remaps: Vec<RemapRule>,
     /// `--log-level LEVEL` (`None` as logger name) and `--log-level name:=LEVEL`.
     pub log_levels: Vec<(Option<String>, LogLevel)>,
+    /// `--enclave /path` (validated when the participant is created).
+    pub enclave: Option<String>,
 }
 
 impl RosArgs {
@@ -184,6 +188,7 @@ pub fn parse_ros_args(args: &[String]) -> Result<(RosArgs, Vec<String>), ArgsErr
                         }
                     }
                 }
+                "-e" | "--enclave" => ros.enclave = Some(value()?.clone()),
                 other => return Err(ArgsError::Unknown(other.to_owned())),
             }
         }
@@ -219,6 +224,8 @@ mod tests {
             "DEBUG",
             "--log-level",
             "socialdrive_ros:=warn",
+            "--enclave",
+            "/socialdrive/sim",
             "--",
             "tail",
         ]))
@@ -232,6 +239,7 @@ mod tests {
         assert_eq!(topics.len(), 1);
         assert_eq!((topics[0].from.as_str(), topics[0].to.as_str()), ("/planner/control", "/ctrl"));
         assert_eq!(ros.log_filter().unwrap(), "debug,socialdrive_ros=warn");
+        assert_eq!(ros.enclave.as_deref(), Some("/socialdrive/sim"));
     }
 
     #[test]
@@ -252,5 +260,6 @@ mod tests {
         assert!(err(&["--ros-args", "-r", ":=/x"]).contains("empty name"));
         assert!(err(&["--ros-args", "--log-level", "loud"]).contains("unknown log level `loud`"));
         assert!(err(&["--ros-args", "--frobnicate"]).contains("unknown argument `--frobnicate`"));
+        assert!(err(&["--ros-args", "--enclave"]).contains("`--enclave` needs a value"));
     }
 }

@@ -11,10 +11,14 @@
 //!   other hosts do not learn of it. It is **not** a firewall: RustDDS still binds its unicast
 //!   sockets to the wildcard address, so a remote host that knows the ports can send to them.
 //!   For a hard guarantee run in a network namespace with only `lo`, as the tests do.
+//! - `ROS_SECURITY_*` and the node's `--enclave`: DDS Security (see [`crate::security`]); a
+//!   secured participant authenticates peers, checks its own and their permissions and
+//!   encrypts discovery and data.
 
 use crate::args::RosArgs;
 use crate::message::{Wire, type_name};
 use crate::names::{self, NameError};
+use crate::security::{Enclave, SecuritySettings};
 use anyhow::{Context as _, bail};
 use ros2_client::{Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
 use rustdds::RTPSEntity as _;
@@ -38,25 +42,42 @@ pub enum DiscoveryRange {
 }
 
 /// How to build the participant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ContextConfig {
     /// DDS domain (`ROS_DOMAIN_ID`) [-].
     pub domain_id: u16,
     pub discovery: DiscoveryRange,
+    /// The enclave to secure the participant with (`None`: unsecured).
+    pub security: Option<Enclave>,
 }
 
 impl ContextConfig {
-    /// From `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_LOCALHOST_ONLY`.
+    /// From `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_LOCALHOST_ONLY` and the
+    /// `ROS_SECURITY_*` variables, for a participant without `--enclave` (enclave
+    /// `ROS_SECURITY_ENCLAVE_OVERRIDE` or `/`).
     pub fn from_env() -> anyhow::Result<Self> {
+        Self::from_env_with_enclave(None)
+    }
+
+    /// [`Self::from_env`] for a node started with `ros` (its `--enclave`).
+    pub fn for_node(ros: &RosArgs) -> anyhow::Result<Self> {
+        Self::from_env_with_enclave(ros.enclave.as_deref())
+    }
+
+    /// [`Self::from_env`] with enclave `enclave` unless `ROS_SECURITY_ENCLAVE_OVERRIDE` says
+    /// otherwise.
+    pub fn from_env_with_enclave(enclave: Option<&str>) -> anyhow::Result<Self> {
         let get = |k: &str| std::env::var(k).ok().filter(|v| !v.trim().is_empty());
-        Self::from_vars(
+        let mut c = Self::from_vars(
             get("ROS_DOMAIN_ID").as_deref(),
             get("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref(),
             get("ROS_LOCALHOST_ONLY").as_deref(),
-        )
+        )?;
+        c.security = SecuritySettings::from_env()?.resolve(enclave)?;
+        Ok(c)
     }
 
-    /// From the values of those variables (`None`: unset).
+    /// From the values of the domain and discovery variables (`None`: unset), unsecured.
     pub fn from_vars(domain: Option<&str>, range: Option<&str>, localhost_only: Option<&str>) -> anyhow::Result<Self> {
         let domain_id = match domain {
             None => 0,
@@ -81,7 +102,7 @@ impl ContextConfig {
                 _ => bail!("ROS_AUTOMATIC_DISCOVERY_RANGE=`{r}`: expected SUBNET, LOCALHOST, OFF or SYSTEM_DEFAULT"),
             },
         };
-        Ok(Self { domain_id, discovery })
+        Ok(Self { domain_id, discovery, security: None })
     }
 
     /// Creates the participant.
@@ -90,7 +111,22 @@ impl ContextConfig {
         if self.discovery == DiscoveryRange::Localhost {
             b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
         }
-        let dp = b.build().with_context(|| format!("creating the DDS participant on domain {}", self.domain_id))?;
+        let dp = match &self.security {
+            None => b.build().with_context(|| format!("creating the DDS participant on domain {}", self.domain_id))?,
+            Some(enclave) => {
+                // sros2 keys carry no password.
+                let files =
+                    rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(&enclave.dir, String::new());
+                b.builtin_security(files).build().with_context(|| {
+                    format!(
+                        "creating the secured DDS participant on domain {} with enclave `{}` ({})",
+                        self.domain_id,
+                        enclave.name,
+                        enclave.dir.display()
+                    )
+                })?
+            }
+        };
         Context::from_domain_participant(dp).context("creating the ROS 2 context")
     }
 }

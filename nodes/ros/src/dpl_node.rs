@@ -149,7 +149,7 @@ pub(crate) fn check_params(
 /// exist (for launchers that must not step the simulator before it listens).
 pub fn dpl_in_thread(ros: &RosArgs, shutdown: &Shutdown, started: impl FnOnce()) -> anyhow::Result<DplRunReport> {
     crate::launch::preflight(NODE_NAME, ros, check_params)?;
-    let context = ContextConfig::from_env()?.create()?;
+    let context = ContextConfig::for_node(ros)?.create()?;
     let node = RosNode::new(&context, NODE_NAME, ros)?;
     let dpl = DplNode::new(node)?;
     started();
@@ -164,7 +164,7 @@ pub fn run_dpl_node(args: &[String]) -> anyhow::Result<()> {
     crate::launch::init_logging(&ros);
     let shutdown = Shutdown::on_signals().context("installing signal handlers")?;
     crate::launch::preflight(NODE_NAME, &ros, check_params)?;
-    let context = ContextConfig::from_env()?.create()?;
+    let context = ContextConfig::for_node(&ros)?.create()?;
     let node = RosNode::new(&context, NODE_NAME, &ros)?;
     let r = DplNode::new(node)?.run(&shutdown)?;
     info!(messages = r.messages, priors = r.priors, failures = r.failures, "DPL node done");

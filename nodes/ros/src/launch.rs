@@ -52,16 +52,31 @@ pub(crate) fn preflight(default_name: &str, ros: &RosArgs, check_params: CheckPa
 
 /// Runs the simulator node on `ros` until its episodes are done or `shutdown`.
 pub fn simulator(ros: &RosArgs, shutdown: &Shutdown, options: &SimRunOptions) -> anyhow::Result<SimRunReport> {
+    simulator_on(&ContextConfig::for_node(ros)?, ros, shutdown, options)
+}
+
+/// [`simulator`] on a participant made from `context` rather than from the environment.
+pub fn simulator_on(
+    context: &ContextConfig,
+    ros: &RosArgs,
+    shutdown: &Shutdown,
+    options: &SimRunOptions,
+) -> anyhow::Result<SimRunReport> {
     preflight(sim_node::NODE_NAME, ros, sim_node::check_params)?;
-    let context = ContextConfig::from_env()?.create()?;
+    let context = context.create()?;
     let node = RosNode::new(&context, sim_node::NODE_NAME, ros)?;
     SimNode::new(node)?.run(shutdown, options)
 }
 
 /// Runs the planner node on `ros` until `shutdown`.
 pub fn planner(ros: &RosArgs, shutdown: &Shutdown) -> anyhow::Result<PlannerRunReport> {
+    planner_on(&ContextConfig::for_node(ros)?, ros, shutdown)
+}
+
+/// [`planner`] on a participant made from `context`.
+pub fn planner_on(context: &ContextConfig, ros: &RosArgs, shutdown: &Shutdown) -> anyhow::Result<PlannerRunReport> {
     preflight(planner_node::NODE_NAME, ros, planner_node::check_params)?;
-    let context = ContextConfig::from_env()?.create()?;
+    let context = context.create()?;
     let node = RosNode::new(&context, planner_node::NODE_NAME, ros)?;
     PlannerNode::new(node)?.run(shutdown)
 }
@@ -96,6 +111,20 @@ pub fn run_in_threads(
     shutdown: &Shutdown,
     options: &SimRunOptions,
 ) -> anyhow::Result<(SimRunReport, PlannerRunReport)> {
+    let contexts = (ContextConfig::for_node(sim)?, ContextConfig::for_node(planner)?);
+    run_in_threads_on(contexts, sim, planner, shutdown, options)
+}
+
+/// [`run_in_threads`] with the participants made from `contexts` (simulator's, planner's)
+/// rather than from the environment: e.g. each with its own security enclave.
+pub fn run_in_threads_on(
+    contexts: (ContextConfig, ContextConfig),
+    sim: &RosArgs,
+    planner: &RosArgs,
+    shutdown: &Shutdown,
+    options: &SimRunOptions,
+) -> anyhow::Result<(SimRunReport, PlannerRunReport)> {
+    let (sim_context, planner_context) = contexts;
     let planner_stop = Shutdown::new();
     let planner_thread = {
         let (args, stop, outer) = (planner.clone(), planner_stop.clone(), shutdown.clone());
@@ -111,7 +140,7 @@ pub fn run_in_threads(
                     std::thread::sleep(std::time::Duration::from_millis(20));
                 }
             });
-            let r = self::planner(&args, &stop);
+            let r = planner_on(&planner_context, &args, &stop);
             if r.is_err() {
                 // Without its planner the simulator would only time out: stop it too.
                 outer.request();
@@ -121,7 +150,7 @@ pub fn run_in_threads(
             r
         })?
     };
-    let sim_result = simulator(sim, shutdown, options);
+    let sim_result = simulator_on(&sim_context, sim, shutdown, options);
     planner_stop.request();
     let planner_result = planner_thread.join().map_err(|_| anyhow::anyhow!("the planner thread panicked"))?;
     Ok((sim_result?, planner_result?))

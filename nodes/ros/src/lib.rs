@@ -2,7 +2,7 @@
 //! bag recorder and bag player.
 //!
 //! The runtime ([`args`], [`names`], [`context`], [`qos`], [`clock`], [`shutdown`],
-//! [`params`], [`netns`]) wraps ros2-client / RustDDS with rcl's conventions; the nodes
+//! [`params`], [`netns`], [`security`]) wraps ros2-client / RustDDS with rcl's conventions; the nodes
 //! ([`sim_node`], [`planner_node`], [`dpl_node`], [`recorder`], [`player`]) are thin adapters
 //! over the pure libraries (`socialdrive_sim`, `socialdrive_planner`, `socialdrive_dpl`,
 //! `socialdrive_bags`) that run the very same calls as the in-process loop. This is the only
@@ -27,6 +27,7 @@ pub mod planner_node;
 pub mod player;
 pub mod qos;
 pub mod recorder;
+pub mod security;
 pub mod shutdown;
 pub mod sim_node;
 pub mod testing;
@@ -37,7 +38,7 @@ pub use bag_node_error::BagNodeError;
 pub use bench::{DdsBenchConfig, DdsBenchReport, bench_dds};
 pub use context::{ContextConfig, RosNode, RosPublisher, RosSubscription};
 pub use dpl_node::{DplNode, DplNodeConfig, run_dpl_node};
-pub use launch::{run_in_threads, run_launch, run_planner_node, run_simulator_node};
+pub use launch::{run_in_threads, run_in_threads_on, run_launch, run_planner_node, run_simulator_node};
 pub use planner_node::{PlannerNode, PlannerNodeConfig};
 pub use player::{PlayArgs, PlayConfig, PlayReport, play, play_command};
 pub use recorder::{RecordArgs, RecordConfig, record, record_command};

@@ -253,7 +253,7 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagN
     let selected = select_topics(&reader, &config.topics)?;
     let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
     let (context, mut node) =
-        crate::recorder::open_node(config.context, &config.node_name, &config.ros_args, "player")?;
+        crate::recorder::open_node(config.context.clone(), &config.node_name, &config.ros_args, "player")?;
     let _params = crate::param_services::ParamServices::start(&mut node, config.parameters())
         .map_err(|e| dds("starting the parameter services", &format!("{e:#}")))?;
     let participant = context.domain_participant();

@@ -220,7 +220,7 @@ pub(crate) fn open_node(
     let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
     let context_config = match context {
         Some(c) => c,
-        None => ContextConfig::from_env().map_err(|e| dds("DDS configuration", &e))?,
+        None => ContextConfig::for_node(ros_args).map_err(|e| dds("DDS configuration", &e))?,
     };
     let context = context_config.create().map_err(|e| dds("creating the DDS participant", &format!("{e:#}")))?;
     let node = RosNode::new(&context, name, ros_args)
@@ -232,7 +232,7 @@ pub(crate) fn open_node(
 pub fn record(config: &RecordConfig, shutdown: &Shutdown) -> Result<BagSummary, BagNodeError> {
     let wanted = config.check()?;
     let dds = |what: &str, e: &dyn std::fmt::Display| BagNodeError::Dds(format!("{what}: {e}"));
-    let (context, mut node) = open_node(config.context, &config.node_name, &config.ros_args, "recorder")?;
+    let (context, mut node) = open_node(config.context.clone(), &config.node_name, &config.ros_args, "recorder")?;
     let _params = crate::param_services::ParamServices::start(&mut node, config.parameters())
         .map_err(|e| dds("starting the parameter services", &format!("{e:#}")))?;
     let mut clock =

@@ -205,7 +205,7 @@ pub fn run_trainer_node(args: &[String]) -> anyhow::Result<()> {
 /// Runs the trainer node on `ros` in this thread until `shutdown`.
 pub fn trainer_in_thread(ros: &crate::args::RosArgs, shutdown: &Shutdown) -> anyhow::Result<TrainerRunReport> {
     crate::launch::preflight(NODE_NAME, ros, check_params)?;
-    let context = crate::context::ContextConfig::from_env()?.create()?;
+    let context = crate::context::ContextConfig::for_node(ros)?.create()?;
     let node = RosNode::new(&context, NODE_NAME, ros)?;
     TrainerNode::new(node)?.run(shutdown)
 }

@@ -137,6 +137,9 @@ pub struct SimRunReport {
     /// Per sub-step: wall time from publishing the states to receiving their command [s]
     /// (synchronous mode; recorded when [`SimRunOptions::record_round_trips`]).
     pub round_trips: Vec<f64>,
+    /// Per sub-step: when its command arrived (with [`Self::round_trips`]), for the loop's
+    /// throughput.
+    pub commands_received_at: Vec<Instant>,
 }
 
 /// Options of a run that are not ROS parameters.
@@ -483,6 +486,7 @@ impl SimNode {
                 Some(c) if c.header.stamp == *stamp => {
                     if options.record_round_trips {
                         self.report.round_trips.push(sent.elapsed().as_secs_f64());
+                        self.report.commands_received_at.push(Instant::now());
                     }
                     self.consecutive_timeouts = 0;
                     let control = self.checked(&c);

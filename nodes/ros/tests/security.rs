@@ -477,3 +477,20 @@ fn the_security_strategy_decides_what_a_node_without_an_enclave_does() {
     set("ROS_SECURITY_ENABLE", "false");
     assert_eq!(ContextConfig::for_node(&ros).unwrap().security, None, "security off: no enclave needed");
 }
+
+/// The cost of security: `bench dds` plain, then secured, in one namespace.
+/// `cargo test -p socialdrive_ros --test security -- --ignored --nocapture bench`
+#[test]
+#[ignore = "a benchmark: run on purpose"]
+fn bench_dds_secured_vs_plain() {
+    if in_loopback_netns("bench_dds_secured_vs_plain") {
+        return;
+    }
+    for secured in [false, true] {
+        let config = socialdrive_ros::DdsBenchConfig { secured, ..Default::default() };
+        let r = socialdrive_ros::bench_dds(&config).unwrap();
+        println!("dds round trip: {}", serde_json::to_string(&r).unwrap());
+        assert_eq!(r.timeouts, 0);
+        assert_eq!(r.secured, secured);
+    }
+}

@@ -325,6 +325,12 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+    /// DDS Security keystores and enclaves, laid out as sros2 lays them out (run the nodes
+    /// with ROS_SECURITY_ENABLE=true, ROS_SECURITY_KEYSTORE=DIR and `--ros-args --enclave`).
+    Security {
+        #[command(subcommand)]
+        what: SecurityCommand,
+    },
     /// The paper's experiments over training seeds (resumable).
     Experiment {
         #[command(subcommand)]
@@ -463,6 +469,31 @@ enum BagCommand {
 }
 
 #[derive(Debug, Subcommand)]
+enum SecurityCommand {
+    /// A new keystore: one CA (identity and permissions, EC P-256) and the signed governance
+    /// (authenticated participants only; discovery and every topic encrypted).
+    CreateKeystore {
+        /// The keystore directory (created; refused if it holds a keystore already).
+        dir: std::path::PathBuf,
+    },
+    /// An enclave of a keystore: key, certificate `CN=<name>` and signed permissions (publish
+    /// and subscribe on every topic unless denied below).
+    CreateEnclave {
+        /// The keystore directory.
+        dir: std::path::PathBuf,
+        /// The enclave, an absolute path: `/socialdrive/planner`.
+        name: String,
+        /// A DDS topic (ROS name with `rt/` in front, e.g. `rt/planner/control`, or a glob)
+        /// the enclave may not publish on; repeatable.
+        #[arg(long, value_name = "DDS_TOPIC")]
+        deny_publish: Vec<String>,
+        /// A DDS topic the enclave may not subscribe to; repeatable.
+        #[arg(long, value_name = "DDS_TOPIC")]
+        deny_subscribe: Vec<String>,
+    },
+}
+
+#[derive(Debug, Subcommand)]
 enum BenchCommand {
     /// Simulator throughput in policy steps per second, one thread, random AV actions.
     Sim {
@@ -515,6 +546,9 @@ enum BenchCommand {
         /// Run here instead of in a fresh loopback-only network namespace.
         #[arg(long)]
         no_netns: bool,
+        /// Both nodes secured with DDS Security (a keystore made for the run).
+        #[arg(long)]
+        secured: bool,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -1202,22 +1236,35 @@ fn real_main() -> Result<std::process::ExitCode> {
                 println!("  damage: {d}");
             }
         }
-        Command::Bench { what: BenchCommand::Dds { steps, no_netns, json } } => {
+        Command::Security { what: SecurityCommand::CreateKeystore { dir } } => {
+            let written = socialdrive_ros::security::create_keystore(&dir)?;
+            println!("created keystore {} ({} files)", dir.display(), written.len());
+        }
+        Command::Security { what: SecurityCommand::CreateEnclave { dir, name, deny_publish, deny_subscribe } } => {
+            let policy =
+                socialdrive_ros::security::EnclavePolicy { deny_publish, deny_subscribe, ..Default::default() };
+            let enclave = socialdrive_ros::security::create_enclave(&dir, &name, &policy)?;
+            println!("created enclave {name} in {}", enclave.display());
+        }
+        Command::Bench { what: BenchCommand::Dds { steps, no_netns, secured, json } } => {
             anyhow::ensure!(steps > 0, "--steps must be > 0");
             if let Some(code) = isolate(no_netns)? {
                 return Ok(code);
             }
-            let report = socialdrive_ros::bench_dds(&socialdrive_ros::DdsBenchConfig { steps, ..Default::default() })?;
+            let config = socialdrive_ros::DdsBenchConfig { steps, secured, ..Default::default() };
+            let report = socialdrive_ros::bench_dds(&config)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 println!(
-                    "sync sim ⇄ planner round trip over {} sub-steps: median {:.3} ms, p99 {:.3} ms, max {:.3} ms (goal: median ≤ {} ms), {} timeouts",
+                    "{} sync sim ⇄ planner round trip over {} sub-steps: median {:.3} ms, p99 {:.3} ms, max {:.3} ms (goal: median ≤ {} ms), {:.0} sub-steps/s, {} timeouts",
+                    if report.secured { "secured" } else { "plain" },
                     report.steps,
                     report.median_ms,
                     report.p99_ms,
                     report.max_ms,
                     report.goal_median_ms,
+                    report.substeps_per_s,
                     report.timeouts
                 );
             }

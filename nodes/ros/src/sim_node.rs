@@ -130,6 +130,10 @@ pub struct SimRunReport {
     pub timeouts: u64,
     /// Commands ignored because their stamp was not the awaited one.
     pub stale_commands: u64,
+    /// States published again while a synchronous wait went on (every `resend_period`). The
+    /// planner answers each copy it gets, so without a third writer on the control topic
+    /// `stale_commands <= resends`.
+    pub resends: u64,
     /// Non-finite commands replaced by braking.
     pub invalid_commands: u64,
     /// Samples on the control topic that did not decode.
@@ -500,6 +504,7 @@ impl SimNode {
                 None => {
                     if Instant::now() >= next_resend && Instant::now() < deadline {
                         self.io.states.publish(states.clone())?;
+                        self.report.resends += 1;
                         next_resend += resend;
                     }
                 }

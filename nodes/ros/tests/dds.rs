@@ -14,6 +14,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+mod capture;
 mod peers;
 
 fn init_logs() {
@@ -970,61 +971,10 @@ fn the_planner_brakes_while_states_stop_and_plans_again_when_they_return() {
     assert_eq!(report.stale_input_brakes as usize, brakes.len(), "{report:?}");
 }
 
-/// UDP datagrams seen on interface `name` while `run` runs (an AF_PACKET capture: what leaves
-/// through it and what arrives).
+/// UDP datagrams seen on interface `name` while `run` runs (what leaves through it and what
+/// arrives).
 fn udp_datagrams_on(name: &str, run: impl FnOnce()) -> usize {
-    let ifname = std::ffi::CString::new(name).unwrap();
-    let eth_p_all = (libc::ETH_P_ALL as u16).to_be();
-    // SAFETY: plain socket calls on a socket this function owns and closes; the buffers are
-    // local and sized as passed.
-    unsafe {
-        let fd = libc::socket(libc::AF_PACKET, libc::SOCK_RAW, i32::from(eth_p_all));
-        assert!(fd >= 0, "AF_PACKET socket: {}", std::io::Error::last_os_error());
-        let mut sll: libc::sockaddr_ll = std::mem::zeroed();
-        sll.sll_family = libc::AF_PACKET as u16;
-        sll.sll_protocol = eth_p_all;
-        sll.sll_ifindex = libc::if_nametoindex(ifname.as_ptr()) as i32;
-        assert!(sll.sll_ifindex > 0, "no interface {name}");
-        let bound = libc::bind(
-            fd,
-            (&raw const sll).cast::<libc::sockaddr>(),
-            std::mem::size_of::<libc::sockaddr_ll>() as libc::socklen_t,
-        );
-        assert_eq!(bound, 0, "bind: {}", std::io::Error::last_os_error());
-        let timeout = libc::timeval { tv_sec: 0, tv_usec: 50_000 };
-        libc::setsockopt(
-            fd,
-            libc::SOL_SOCKET,
-            libc::SO_RCVTIMEO,
-            (&raw const timeout).cast(),
-            std::mem::size_of::<libc::timeval>() as libc::socklen_t,
-        );
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let counter = {
-            let stop = stop.clone();
-            std::thread::spawn(move || {
-                let (mut udp, mut buf) = (0usize, vec![0u8; 65536]);
-                while !stop.load(std::sync::atomic::Ordering::SeqCst) {
-                    let n = libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), 0);
-                    if n < 34 {
-                        continue;
-                    }
-                    let ethertype = u16::from_be_bytes([buf[12], buf[13]]);
-                    let is_udp = match ethertype {
-                        0x0800 => buf[14 + 9] == 17,
-                        0x86DD => buf[14 + 6] == 17,
-                        _ => false,
-                    };
-                    udp += usize::from(is_udp);
-                }
-                libc::close(fd);
-                udp
-            })
-        };
-        run();
-        stop.store(true, std::sync::atomic::Ordering::SeqCst);
-        counter.join().unwrap()
-    }
+    capture::frames_on(name, 0usize, |n, frame| *n += usize::from(capture::is_udp(frame)), run)
 }
 
 /// With `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` a node sends nothing through an interface

@@ -2,6 +2,8 @@
 //! temporary directory with `socialdrive_ros::security` (the `openssl` tool); every DDS test
 //! runs in a loopback-only network namespace of its own.
 
+mod capture;
+
 use ros2_client::QosProfile;
 use ros2_client::qos::{History, WhenFull};
 use socialdrive_msgs::msg::{ControlCommand, VehicleStateArray};
@@ -14,8 +16,6 @@ use socialdrive_ros::{RosArgs, RosNode, Shutdown, SimRunOptions, run_in_threads_
 use socialdrive_sim::{SimConfig, Simulator, convert};
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 fn init_logs() {
@@ -71,59 +71,21 @@ fn in_process_policy_steps(seed: u64) -> u64 {
     }
 }
 
-/// How many UDP datagrams seen on `lo` while `run` runs contain each of `needles` (an
-/// AF_PACKET capture; loopback shows each datagram once per direction).
+/// How many frames seen on `lo` while `run` runs contain each of `needles` (loopback shows
+/// each datagram once per direction).
 fn datagrams_containing(needles: &[&[u8]], run: impl FnOnce()) -> Vec<usize> {
-    let ifname = std::ffi::CString::new("lo").unwrap();
-    let eth_p_all = (libc::ETH_P_ALL as u16).to_be();
     let needles: Vec<Vec<u8>> = needles.iter().map(|n| n.to_vec()).collect();
-    // SAFETY: plain socket calls on a socket this function owns and closes; the buffers are
-    // local and sized as passed.
-    unsafe {
-        let fd = libc::socket(libc::AF_PACKET, libc::SOCK_RAW, i32::from(eth_p_all));
-        assert!(fd >= 0, "AF_PACKET socket: {}", std::io::Error::last_os_error());
-        let mut sll: libc::sockaddr_ll = std::mem::zeroed();
-        sll.sll_family = libc::AF_PACKET as u16;
-        sll.sll_protocol = eth_p_all;
-        sll.sll_ifindex = libc::if_nametoindex(ifname.as_ptr()) as i32;
-        assert!(sll.sll_ifindex > 0, "no interface lo");
-        let bound = libc::bind(
-            fd,
-            (&raw const sll).cast::<libc::sockaddr>(),
-            std::mem::size_of::<libc::sockaddr_ll>() as libc::socklen_t,
-        );
-        assert_eq!(bound, 0, "bind: {}", std::io::Error::last_os_error());
-        let timeout = libc::timeval { tv_sec: 0, tv_usec: 50_000 };
-        libc::setsockopt(
-            fd,
-            libc::SOL_SOCKET,
-            libc::SO_RCVTIMEO,
-            (&raw const timeout).cast(),
-            std::mem::size_of::<libc::timeval>() as libc::socklen_t,
-        );
-        let stop = Arc::new(AtomicBool::new(false));
-        let counter = {
-            let stop = stop.clone();
-            std::thread::spawn(move || {
-                let (mut hits, mut buf) = (vec![0usize; needles.len()], vec![0u8; 65536]);
-                while !stop.load(Ordering::SeqCst) {
-                    let n = libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), 0);
-                    if n <= 0 {
-                        continue;
-                    }
-                    let packet = &buf[..n as usize];
-                    for (h, needle) in hits.iter_mut().zip(&needles) {
-                        *h += usize::from(packet.windows(needle.len()).any(|w| w == needle.as_slice()));
-                    }
-                }
-                libc::close(fd);
-                hits
-            })
-        };
-        run();
-        stop.store(true, Ordering::SeqCst);
-        counter.join().unwrap()
-    }
+    let hits = vec![0usize; needles.len()];
+    capture::frames_on(
+        "lo",
+        hits,
+        move |hits, frame| {
+            for (h, needle) in hits.iter_mut().zip(&needles) {
+                *h += usize::from(frame.windows(needle.len()).any(|w| w == needle.as_slice()));
+            }
+        },
+        run,
+    )
 }
 
 #[test]
@@ -216,10 +178,12 @@ fn a_secured_simulator_and_planner_run_an_episode_with_nothing_in_the_clear() {
     let (report, planner) = result.unwrap();
     assert_eq!(report.episodes, 1, "{report:?}");
     assert_eq!(report.policy_steps, in_process_policy_steps(3), "the in-process episode: {report:?}");
-    // A state re-sent while the endpoints still exchange their keys may be answered twice (a
-    // stale command or so); no timeout, nothing malformed.
+    // A state re-sent while the endpoints still exchange their keys may be answered once per
+    // copy: each answer after the first is stale, so there are at most as many as re-sends
+    // (how many depends on how long the exchange takes, longer on a loaded machine). No
+    // timeout, nothing malformed.
     assert_eq!((report.timeouts, report.malformed_commands), (0, 0), "{report:?}");
-    assert!(report.stale_commands <= 3, "{report:?}");
+    assert!(report.stale_commands <= report.resends, "a stale command per re-sent state at most: {report:?}");
     assert!(planner.planned >= report.policy_steps, "{planner:?}");
     assert_eq!(secured_hits, vec![0, 0, 0], "secured: no {needles:?} in any datagram");
     // The control: the same capture sees a plain participant's topic, type and payload.
@@ -383,15 +347,16 @@ fn participants_without_credentials_neither_discover_nor_inject() {
     // The secured system ran undisturbed.
     assert_eq!(report.substeps, 150, "{report:?}");
     // The intruders wrote hundreds of commands with stamps the simulator never awaits: had
-    // they arrived, each would count as stale (a re-sent state answered twice during the key
-    // exchange makes one or two).
+    // they arrived, each would count as stale, beyond the one answer per re-sent state that
+    // the planner may give during the key exchange.
     assert_eq!((report.timeouts, report.malformed_commands), (0, 0), "{report:?}");
-    assert!(report.stale_commands <= 3, "{report:?}");
+    assert!(report.stale_commands <= report.resends, "a stale command per re-sent state at most: {report:?}");
     assert!(n_states >= 140 && n_commands >= 140, "the secured monitor gets the system's traffic");
     let expected: BTreeSet<String> = [convert::FRAME_ID.to_owned()].into();
     assert_eq!(monitor_ids, expected, "only the planner's commands reach a secured reader");
     // Plain RustDDS: nothing of the secured system, but the Cyclone intruder's reader and data.
     assert!(plain.written > 100, "{plain:?}");
+    assert!(plain.written as u64 > 10 * report.resends, "more injected than re-sent: {plain:?} {report:?}");
     assert_eq!(plain.states, 0, "{plain:?}");
     assert_eq!(plain.state_writers, 0, "no secured state writer discovered: {plain:?}");
     assert_eq!(plain.control_readers, 1, "only the Cyclone intruder's command reader: {plain:?}");

@@ -130,6 +130,10 @@ pub struct SimRunReport {
     pub timeouts: u64,
     /// Commands ignored because their stamp was not the awaited one.
     pub stale_commands: u64,
+    /// States published again while a synchronous wait went on (every `resend_period`). The
+    /// planner answers each copy it gets, so without a third writer on the control topic
+    /// `stale_commands <= resends`.
+    pub resends: u64,
     /// Non-finite commands replaced by braking.
     pub invalid_commands: u64,
     /// Samples on the control topic that did not decode.
@@ -137,6 +141,9 @@ pub struct SimRunReport {
     /// Per sub-step: wall time from publishing the states to receiving their command [s]
     /// (synchronous mode; recorded when [`SimRunOptions::record_round_trips`]).
     pub round_trips: Vec<f64>,
+    /// Per sub-step: when its command arrived (with [`Self::round_trips`]), for the loop's
+    /// throughput.
+    pub commands_received_at: Vec<Instant>,
 }
 
 /// Options of a run that are not ROS parameters.
@@ -483,6 +490,7 @@ impl SimNode {
                 Some(c) if c.header.stamp == *stamp => {
                     if options.record_round_trips {
                         self.report.round_trips.push(sent.elapsed().as_secs_f64());
+                        self.report.commands_received_at.push(Instant::now());
                     }
                     self.consecutive_timeouts = 0;
                     let control = self.checked(&c);
@@ -496,6 +504,7 @@ impl SimNode {
                 None => {
                     if Instant::now() >= next_resend && Instant::now() < deadline {
                         self.io.states.publish(states.clone())?;
+                        self.report.resends += 1;
                         next_resend += resend;
                     }
                 }

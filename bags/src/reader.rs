@@ -466,33 +466,10 @@ fn format_size(bytes: u64) -> String {
 
 /// `Mon dd yyyy hh:mm:ss.nnnnnnnnn (s.nnnnnnnnn)` in UTC, as `ros2 bag info` prints times.
 fn format_time(ns: u64) -> String {
-    const MONTHS: [&str; 12] = ["Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec"];
-    let secs = ns / 1_000_000_000;
-    let frac = ns % 1_000_000_000;
-    let days = (secs / 86_400) as i64;
-    let tod = secs % 86_400;
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{} {:>2} {} {:02}:{:02}:{:02}.{:09} ({}.{:09})",
-        MONTHS[(month - 1) as usize],
-        day,
-        year,
-        tod / 3600,
-        tod % 3600 / 60,
-        tod % 60,
-        frac,
-        secs,
-        frac
-    )
+    let (secs, frac) = (ns / 1_000_000_000, ns % 1_000_000_000);
+    // Every u64 of nanoseconds is a date chrono can hold (before the year 2555).
+    let date = chrono::DateTime::from_timestamp(secs as i64, frac as u32).unwrap_or_default();
+    format!("{} ({secs}.{frac:09})", date.format("%b %e %Y %H:%M:%S%.9f"))
 }
 
 impl fmt::Display for BagInfo {

@@ -97,3 +97,18 @@ pub fn in_loopback_netns_with_timeout(test_name: &str, timeout: Duration) -> boo
         Some(_) => true,
     }
 }
+
+/// Logs of a test: info and up, DDS libraries' errors only, through the test harness's
+/// capture (a second call keeps the first subscriber).
+pub fn init_test_logs() {
+    let _ =
+        tracing_subscriber::fmt().with_env_filter("info,rustdds=error,ros2_client=error").with_test_writer().try_init();
+}
+
+/// `--ros-args` with only these `-p NAME:=VALUE` overrides.
+pub fn ros_args_with(overrides: &[(&str, &str)]) -> crate::RosArgs {
+    crate::RosArgs {
+        param_overrides: overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+        ..Default::default()
+    }
+}

@@ -17,7 +17,7 @@ use socialdrive_msgs::msg::{ControlCommand, VehicleState, VehicleStateArray};
 use socialdrive_msgs::rosgraph_msgs::Clock;
 use socialdrive_msgs::std_msgs::Header;
 use socialdrive_msgs::{RosMessage, to_cdr};
-use socialdrive_ros::testing::{in_loopback_netns, in_loopback_netns_with_timeout};
+use socialdrive_ros::testing::{in_loopback_netns, in_loopback_netns_with_timeout, init_test_logs};
 use socialdrive_ros::{
     BagNodeError, ContextConfig, PlayConfig, PlayReport, RecordConfig, RosArgs, RosNode, Shutdown, play, record,
 };
@@ -25,10 +25,6 @@ use socialdrive_ros::{
 const STATES: &str = "/simulator/vehicle_states";
 const CONTROL: &str = "/planner/control";
 
-fn init_logs() {
-    let _ =
-        tracing_subscriber::fmt().with_env_filter("info,rustdds=error,ros2_client=error").with_test_writer().try_init();
-}
 
 fn context() -> ros2_client::Context {
     ContextConfig::from_env().unwrap().create().unwrap()
@@ -117,7 +113,7 @@ fn records_two_topics_byte_for_byte_with_types_schemas_and_qos() {
     if in_loopback_netns("records_two_topics_byte_for_byte_with_types_schemas_and_qos") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let dir = tempfile::tempdir().unwrap();
     const N: u32 = 60;
     let ctx = context();
@@ -245,7 +241,7 @@ fn plays_a_bag_in_order_with_its_timing_and_a_clock() {
     if in_loopback_netns("plays_a_bag_in_order_with_its_timing_and_a_clock") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("bag");
     // 2 s of bag time: control every 25 ms, states every 50 ms (offset 10 ms).
@@ -311,7 +307,7 @@ fn malformed_and_big_endian_samples_are_recorded_as_they_came() {
     if in_loopback_netns("malformed_and_big_endian_samples_are_recorded_as_they_came") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let dir = tempfile::tempdir().unwrap();
     let ctx = context();
     let dp = ctx.domain_participant();
@@ -363,7 +359,7 @@ fn a_truncated_bag_plays_its_intact_messages_then_reports_the_damage() {
     if in_loopback_netns("a_truncated_bag_plays_its_intact_messages_then_reports_the_damage") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("bag");
     let options = WriterOptions { compression: Compression::None, chunk_size: 4096, ..Default::default() };
@@ -435,7 +431,7 @@ fn the_recorder_keeps_up_with_2000_messages_per_second() {
     if in_loopback_netns("the_recorder_keeps_up_with_2000_messages_per_second") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let (sent, errors, recorded, _) = throughput(2000, 3);
     assert_eq!(errors, 0, "publishing was refused {errors} times");
     assert_eq!(recorded, sent, "{} of {sent} messages lost", sent - recorded);
@@ -452,7 +448,7 @@ fn the_recorder_keeps_up_with_2000_messages_per_second_for_60_s() {
     ) {
         return;
     }
-    init_logs();
+    init_test_logs();
     let (sent, errors, recorded, _) = throughput(2000, 60);
     assert_eq!(errors, 0);
     assert_eq!(recorded, sent);
@@ -490,7 +486,7 @@ fn our_recorder_records_a_fast_dds_cpp_peers_topics() {
     if in_loopback_netns("our_recorder_records_a_fast_dds_cpp_peers_topics") {
         return;
     }
-    init_logs();
+    init_test_logs();
     our_recorder_records_a_native_peers_topics(&peer);
 }
 
@@ -500,7 +496,7 @@ fn our_recorder_records_a_cyclone_dds_c_peers_topics() {
     if in_loopback_netns("our_recorder_records_a_cyclone_dds_c_peers_topics") {
         return;
     }
-    init_logs();
+    init_test_logs();
     our_recorder_records_a_native_peers_topics(&peer);
 }
 
@@ -571,7 +567,7 @@ fn our_player_plays_the_golden_bag_to_a_fast_dds_cpp_peer() {
     if in_loopback_netns("our_player_plays_the_golden_bag_to_a_fast_dds_cpp_peer") {
         return;
     }
-    init_logs();
+    init_test_logs();
     our_player_plays_the_golden_bag_to_a_native_peer(&peer);
 }
 
@@ -581,7 +577,7 @@ fn our_player_plays_the_golden_bag_to_a_cyclone_dds_c_peer() {
     if in_loopback_netns("our_player_plays_the_golden_bag_to_a_cyclone_dds_c_peer") {
         return;
     }
-    init_logs();
+    init_test_logs();
     our_player_plays_the_golden_bag_to_a_native_peer(&peer);
 }
 
@@ -595,7 +591,7 @@ fn a_fast_dds_client_lists_the_recorders_and_the_players_parameters() {
     if in_loopback_netns("a_fast_dds_client_lists_the_recorders_and_the_players_parameters") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let survey = |node: &str| {
         let child = client.spawn(&["survey", node, "20"]);
         client.result(child)

@@ -6,7 +6,7 @@ use ros2_client::qos::{History, WhenFull};
 use socialdrive_msgs::msg::{StepOutcome, VehicleState, VehicleStateArray};
 use socialdrive_msgs::std_msgs::Header;
 use socialdrive_planner::PlannerDriver;
-use socialdrive_ros::testing::in_loopback_netns;
+use socialdrive_ros::testing::{in_loopback_netns, init_test_logs, ros_args_with};
 use socialdrive_ros::{ContextConfig, RosArgs, RosNode, Shutdown, SimRunOptions, run_in_threads};
 use socialdrive_sim::kinematics::Control;
 use socialdrive_sim::{AvCommand, SimConfig, Simulator, convert};
@@ -17,17 +17,7 @@ use std::time::{Duration, Instant};
 mod capture;
 mod peers;
 
-fn init_logs() {
-    let _ =
-        tracing_subscriber::fmt().with_env_filter("info,rustdds=error,ros2_client=error").with_test_writer().try_init();
-}
 
-fn args(overrides: &[(&str, &str)]) -> RosArgs {
-    RosArgs {
-        param_overrides: overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
-        ..Default::default()
-    }
-}
 
 /// Collects every message of `/simulator/vehicle_states` and `/simulator/step` until stopped.
 struct Observer {
@@ -114,9 +104,9 @@ fn sync_mode_over_dds_equals_the_in_process_loop() {
     if in_loopback_netns("sync_mode_over_dds_equals_the_in_process_loop") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let seed = 11u64;
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "11"),
         ("node.episodes", "2"),
         ("node.real_time_factor", "0"),
@@ -172,9 +162,9 @@ fn without_a_planner_the_sync_simulator_times_out_and_the_av_stops() {
     if in_loopback_netns("without_a_planner_the_sync_simulator_times_out_and_the_av_stops") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let observer = Observer::start();
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "5"),
         ("node.real_time_factor", "0"),
         ("node.sync_timeout", "0.03"),
@@ -235,7 +225,7 @@ fn malformed_commands_are_skipped_and_the_simulator_keeps_stepping() {
     if in_loopback_netns("malformed_commands_are_skipped_and_the_simulator_keeps_stepping") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let stop = Shutdown::new();
     let garbage = {
         let stop = stop.clone();
@@ -265,7 +255,7 @@ fn malformed_commands_are_skipped_and_the_simulator_keeps_stepping() {
             sent
         })
     };
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "2"),
         ("node.real_time_factor", "6"),
         ("node.startup_timeout", "20"),
@@ -327,7 +317,7 @@ fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
     if in_loopback_netns("a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let scripts = here.join("tests/python");
     let msgs = here.join("../../msgs");
@@ -350,7 +340,7 @@ fn a_cyclone_dds_peer_decodes_the_states_and_brakes_the_av() {
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "4"),
         ("node.real_time_factor", "0"),
         ("node.startup_timeout", "30"),
@@ -391,7 +381,7 @@ fn a_native_peer_decodes_the_states_and_brakes_the_av(peer: &peers::Peer) {
     // Fast DDS matches our endpoints about a second after we match its own, so its first
     // answers may be lost: the simulator's re-sends (every 0.1 s) repair that well within a
     // 5 s wait.
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "4"),
         ("node.real_time_factor", "0"),
         ("node.startup_timeout", "30"),
@@ -412,7 +402,7 @@ fn a_fast_dds_cpp_peer_decodes_the_states_and_brakes_the_av() {
     if in_loopback_netns("a_fast_dds_cpp_peer_decodes_the_states_and_brakes_the_av") {
         return;
     }
-    init_logs();
+    init_test_logs();
     a_native_peer_decodes_the_states_and_brakes_the_av(&peer);
 }
 
@@ -422,7 +412,7 @@ fn a_cyclone_dds_c_peer_decodes_the_states_and_brakes_the_av() {
     if in_loopback_netns("a_cyclone_dds_c_peer_decodes_the_states_and_brakes_the_av") {
         return;
     }
-    init_logs();
+    init_test_logs();
     a_native_peer_decodes_the_states_and_brakes_the_av(&peer);
 }
 
@@ -446,7 +436,7 @@ fn a_recorder_started_first_gets_every_message_of_a_fast_run() {
     if in_loopback_netns("a_recorder_started_first_gets_every_message_of_a_fast_run") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let dir = tempfile::tempdir().unwrap();
     let config = socialdrive_ros::RecordConfig {
         output: dir.path().join("bag"),
@@ -460,7 +450,7 @@ fn a_recorder_started_first_gets_every_message_of_a_fast_run() {
         let stop = stop.clone();
         std::thread::spawn(move || socialdrive_ros::record(&config, &stop))
     };
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "3"),
         ("node.episodes", "2"),
         ("node.real_time_factor", "0"),
@@ -502,9 +492,9 @@ fn a_fast_dds_recorder_started_first_gets_every_message_of_a_fast_run() {
     if in_loopback_netns("a_fast_dds_recorder_started_first_gets_every_message_of_a_fast_run") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let child = peer.spawn(&["record", "60", "1.5"]);
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "3"),
         ("node.episodes", "2"),
         ("node.real_time_factor", "0"),
@@ -539,7 +529,7 @@ fn a_cyclone_dds_client_uses_the_simulators_parameter_services() {
     if in_loopback_netns("a_cyclone_dds_client_uses_the_simulators_parameter_services") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let scripts = here.join("tests/python");
     let py = python();
@@ -564,7 +554,7 @@ fn a_fast_dds_client_uses_the_simulators_parameter_services() {
     if in_loopback_netns("a_fast_dds_client_uses_the_simulators_parameter_services") {
         return;
     }
-    init_logs();
+    init_test_logs();
     a_parameter_client_uses_the_simulators_parameter_services(std::process::Command::new(&client.exe));
 }
 
@@ -614,7 +604,7 @@ fn a_parameter_client_uses_the_simulators_parameter_services(mut client: std::pr
     // Without an AV nothing waits for a planner. 150 sub-steps (10 s simulated) at a
     // real-time factor of 0.05 take 200 s; the client sets it to 0 once it is done.
     let overrides = [("seed", "4"), ("av.enabled", "false"), ("node.real_time_factor", "0.05")];
-    let sim_args = args(&overrides);
+    let sim_args = ros_args_with(&overrides);
     let options = SimRunOptions { max_substeps: Some(150), ..Default::default() };
     let started = Instant::now();
     let report = socialdrive_ros::launch::simulator(&sim_args, &Shutdown::new(), &options).unwrap();
@@ -727,7 +717,7 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
     if in_loopback_netns("a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let scripts = here.join("tests/python");
     let py = python();
@@ -797,7 +787,7 @@ fn a_cyclone_dds_reader_of_ros_discovery_info_sees_each_node_with_its_topics() {
         std::thread::spawn(move || socialdrive_ros::trainer_node::trainer_in_thread(&args, &stop))
     };
     // 90 sub-steps in real time: the nodes live ~6 s while the reader listens.
-    let sim_args = args(&[("seed", "2"), ("node.startup_timeout", "20")]);
+    let sim_args = ros_args_with(&[("seed", "2"), ("node.startup_timeout", "20")]);
     let options = SimRunOptions { max_substeps: Some(90), ..Default::default() };
     let (report, _) = run_in_threads(&sim_args, &RosArgs::default(), &Shutdown::new(), &options).unwrap();
     assert_eq!(report.substeps, 90);
@@ -895,7 +885,7 @@ fn the_planner_brakes_while_states_stop_and_plans_again_when_they_return() {
     if in_loopback_netns("the_planner_brakes_while_states_stop_and_plans_again_when_they_return") {
         return;
     }
-    init_logs();
+    init_test_logs();
     // Real states of one episode, stamped a sub-step (1/15 s) apart.
     let (mut states, _) = in_process(SimConfig { seed: 3, ..SimConfig::default() }, 1);
     assert!(states.len() >= 40);
@@ -984,7 +974,7 @@ fn with_localhost_discovery_nothing_leaves_through_another_interface() {
     if in_loopback_netns("with_localhost_discovery_nothing_leaves_through_another_interface") {
         return;
     }
-    init_logs();
+    init_test_logs();
     // A second, multicast-capable interface, as a host's Ethernet would be.
     let ip = |args: &str| {
         let ok = std::process::Command::new("ip").args(args.split(' ')).status().unwrap().success();
@@ -1022,7 +1012,7 @@ fn bad_remaps_and_parameters_stop_every_node_before_it_sends_anything() {
     if in_loopback_netns("bad_remaps_and_parameters_stop_every_node_before_it_sends_anything") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let bad_remap = |node: &str| RosArgs {
         remaps: socialdrive_ros::parse_ros_args(&[
             "--ros-args".to_owned(),
@@ -1060,7 +1050,7 @@ fn bad_remaps_and_parameters_stop_every_node_before_it_sends_anything() {
         ),
     ];
     for (node, start, (key, value)) in &starts {
-        for (what, a) in [("remap", bad_remap(node)), ("parameter", args(&[(key, value)]))] {
+        for (what, a) in [("remap", bad_remap(node)), ("parameter", ros_args_with(&[(key, value)]))] {
             let mut error = None;
             let sent = udp_datagrams_on("lo", || error = start(&a).err().map(|e| format!("{e:#}")));
             let error = error.unwrap_or_else(|| panic!("{node} started with a bad {what}"));

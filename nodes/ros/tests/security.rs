@@ -11,24 +11,14 @@ use socialdrive_msgs::std_msgs::Header;
 use socialdrive_planner::PlannerDriver;
 use socialdrive_ros::context::ContextConfig;
 use socialdrive_ros::security::{self, Enclave, EnclavePolicy, SecuritySettings};
-use socialdrive_ros::testing::in_loopback_netns;
+use socialdrive_ros::testing::{in_loopback_netns, init_test_logs, ros_args_with};
 use socialdrive_ros::{RosArgs, RosNode, Shutdown, SimRunOptions, run_in_threads_on};
 use socialdrive_sim::{SimConfig, Simulator, convert};
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-fn init_logs() {
-    let _ =
-        tracing_subscriber::fmt().with_env_filter("info,rustdds=error,ros2_client=error").with_test_writer().try_init();
-}
 
-fn args(overrides: &[(&str, &str)]) -> RosArgs {
-    RosArgs {
-        param_overrides: overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
-        ..Default::default()
-    }
-}
 
 /// A keystore with the enclaves `/socialdrive/{simulator,planner,monitor}` (every topic) and
 /// `/socialdrive/no_control` (every topic but publishing on `rt/planner/control`).
@@ -158,10 +148,10 @@ fn a_secured_simulator_and_planner_run_an_episode_with_nothing_in_the_clear() {
     if in_loopback_netns("a_secured_simulator_and_planner_run_an_episode_with_nothing_in_the_clear") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let ks = keystore();
     let contexts = (secured(ks.path(), "/socialdrive/simulator"), secured(ks.path(), "/socialdrive/planner"));
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "3"),
         ("node.real_time_factor", "0"),
         ("node.startup_timeout", "30"),
@@ -263,7 +253,7 @@ fn participants_without_credentials_neither_discover_nor_inject() {
     if in_loopback_netns("participants_without_credentials_neither_discover_nor_inject") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let here = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scripts = here.join("tests/python");
     let py = python();
@@ -321,7 +311,7 @@ fn participants_without_credentials_neither_discover_nor_inject() {
         })
     };
     let contexts = (secured(ks.path(), "/socialdrive/simulator"), secured(ks.path(), "/socialdrive/planner"));
-    let sim_args = args(&[
+    let sim_args = ros_args_with(&[
         ("seed", "5"),
         ("node.real_time_factor", "3"),
         ("node.startup_timeout", "30"),
@@ -380,7 +370,7 @@ fn an_enclave_without_control_publish_rights_is_refused() {
     if in_loopback_netns("an_enclave_without_control_publish_rights_is_refused") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let ks = keystore();
     let denied = secured(ks.path(), "/socialdrive/no_control");
     let err = socialdrive_ros::launch::planner_on(&denied, &RosArgs::default(), &Shutdown::new()).unwrap_err();
@@ -407,7 +397,7 @@ fn the_security_strategy_decides_what_a_node_without_an_enclave_does() {
     if in_loopback_netns("the_security_strategy_decides_what_a_node_without_an_enclave_does") {
         return;
     }
-    init_logs();
+    init_test_logs();
     let ks = keystore();
     let set = |k: &str, v: &str| {
         // SAFETY: this process is the namespaced child running this one test alone

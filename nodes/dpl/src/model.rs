@@ -135,8 +135,7 @@ impl DplModel {
     pub fn decode(&self, input: &Tensor) -> Result<Tensor> {
         let b = input.dim(0)?;
         let how = self.config.gru;
-        let mut rows =
-            self.gru("dec", 0).run_with(how, GruInput::Constant { input, steps: WINDOW_LEN }, None)?;
+        let mut rows = self.gru("dec", 0).run_with(how, GruInput::Constant { input, steps: WINDOW_LEN }, None)?;
         for l in 1..self.config.gru_layers {
             rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps: WINDOW_LEN }, None)?;
         }

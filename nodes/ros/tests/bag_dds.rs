@@ -25,7 +25,6 @@ use socialdrive_ros::{
 const STATES: &str = "/simulator/vehicle_states";
 const CONTROL: &str = "/planner/control";
 
-
 fn context() -> ros2_client::Context {
     ContextConfig::from_env().unwrap().create().unwrap()
 }

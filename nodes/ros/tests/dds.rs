@@ -17,8 +17,6 @@ use std::time::{Duration, Instant};
 mod capture;
 mod peers;
 
-
-
 /// Collects every message of `/simulator/vehicle_states` and `/simulator/step` until stopped.
 struct Observer {
     states: Arc<Mutex<Vec<VehicleStateArray>>>,

@@ -18,8 +18,6 @@ use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-
-
 /// A keystore with the enclaves `/socialdrive/{simulator,planner,monitor}` (every topic) and
 /// `/socialdrive/no_control` (every topic but publishing on `rt/planner/control`).
 fn keystore() -> tempfile::TempDir {

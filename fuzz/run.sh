@@ -66,6 +66,9 @@ if $render_only; then
     exit 0
 fi
 
+# The commit the targets are built from (not the one checked out when a long run ends).
+commit="$(git -C "$fuzz" rev-parse --short HEAD 2>/dev/null || echo unknown)"
+git -C "$fuzz/.." diff --quiet HEAD 2>/dev/null || commit+="+changes"
 "$fuzz/seed-corpora.sh" > /dev/null
 cd "$fuzz"
 # No sanitizer: the code under test is safe Rust, where ASan finds little, and without it
@@ -118,7 +121,6 @@ if $record; then
     cpu="$(sed -n 's/^model name\s*: //p' /proc/cpuinfo | head -1)"
     machine="$(nproc) cores ($cpu), $(uname -sm), shared with other work, so timings are noisy"
     date="$(date -u +%Y-%m-%dT%H:%M:%SZ)"
-    commit="$(git -C "$fuzz" rev-parse --short HEAD 2>/dev/null || echo unknown)"
     {
         printf '{\n  "date": "%s",\n  "commit": "%s",\n  "seconds_per_target": %d,\n  "runs_per_target": %d,\n' \
             "$date" "$commit" "$seconds" "$runs"

@@ -156,3 +156,28 @@ fn the_readme_quotes_the_paper_experiments_cost_as_measured() {
     let safety = report.lines().skip_while(|l| !l.contains("PA-PPO beats A2C")).nth(1).unwrap();
     assert!(safety.ends_with("pa-ppo arrives more often"), "README.md says A2C crashes more: {safety}");
 }
+
+/// The README's soak row quotes the documented 30-minute run (`docs/results/soak/soak.json`,
+/// written by the ignored memory test in `tests/soak.rs`), which met the memory goal.
+#[test]
+fn the_readme_quotes_the_documented_soak_as_measured() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let s = json("soak/soak.json");
+    let growth = s["rss_growth_after_warm_up"].as_f64().unwrap();
+    assert!(growth < 0.05, "the documented soak met the < 5 % goal: {growth}");
+    assert_eq!(s["sync_timeouts"], 0);
+    let row = readme
+        .lines()
+        .find(|l| l.starts_with('|') && l.contains("docs/results/soak/soak.json"))
+        .expect("README.md has a row naming docs/results/soak/soak.json");
+    for w in [
+        format!("{} episodes", s["episodes"]),
+        format!("{:.0} min", s["wall_s"].as_f64().unwrap() / 60.0),
+        format!("{:+.1} %", 100.0 * growth),
+        format!("{:.1} MiB", s["rss_after_warm_up_mib"].as_f64().unwrap()),
+        format!("{:.1} MiB", s["rss_late_peak_mib"].as_f64().unwrap()),
+        format!("{} messages", s["bag_messages"]),
+    ] {
+        assert!(row.contains(w.as_str()), "README.md's soak row should quote `{w}`: {row}");
+    }
+}

@@ -3,6 +3,15 @@
 //! (`SOCIALDRIVE_SOAK_EPISODES=600` is about 30 minutes here): no message is lost, the
 //! simulator never times out waiting for a command, and the bag is valid. Resident memory is
 //! measured and printed; its goal (< 5 % growth after warm-up) is the ignored test below.
+//!
+//! With `SOCIALDRIVE_SOAK_OUT=DIR` a run also writes `DIR/soak.json` (what it measured, the
+//! resident size every 10 s) and `DIR/soak_rss.png`; `docs/results/soak/` holds the documented
+//! 30-minute run's, which the README quotes (`tests/results_docs.rs` checks it):
+//!
+//! ```sh
+//! SOCIALDRIVE_SOAK_EPISODES=600 SOCIALDRIVE_SOAK_OUT=docs/results/soak \
+//!     cargo test --test soak a_long_launch_keeps_its_memory -- --ignored --nocapture
+//! ```
 
 use socialdrive_bags::BagReader;
 use socialdrive_msgs::msg;
@@ -33,9 +42,12 @@ fn a_long_launch_loses_nothing_and_leaves_a_valid_bag() {
     soak("a_long_launch_loses_nothing_and_leaves_a_valid_bag", false);
 }
 
-/// The memory goal (< 5 % growth after warm-up) is not met yet: on this 2-core machine the
-/// resident size still rises ~1.5 MiB a minute in the second half of a 3-minute run (+6.8 and
-/// +7.3 % in two runs), flattening but not flat. Run it with `--ignored`.
+/// The memory goal (< 5 % growth after warm-up), on a run long enough to have one: the
+/// resident size rises for about 5 minutes (models loaded, DDS histories, allocator arenas;
+/// RustDDS frees acknowledged samples every 6 s, so the heap is a sawtooth whose highest peak
+/// creeps up), so the 3-minute run above is still warming up in its second half (+6.8 and
+/// +7.3 % in two runs), while the 30-minute one (`docs/results/soak/soak.json`) is not. Run it
+/// with `--ignored` and `SOCIALDRIVE_SOAK_EPISODES=600`.
 ///
 /// What heaptrack sees (`heaptrack target/release/socialdrive launch --no-netns --episodes N
 /// --seed 1000 --real-time-factor 4 --record DIR` inside `unshare --net`, 2026-12-15): peak heap
@@ -44,7 +56,7 @@ fn a_long_launch_loses_nothing_and_leaves_a_valid_bag() {
 /// serialised-sample histories (keep-last buffers sized by the largest messages seen so far)
 /// and RustDDS's receive buffers. Resident size also keeps pages malloc has freed.
 #[test]
-#[ignore = "resident memory still grows after warm-up; see the doc comment"]
+#[ignore = "30 minutes: warm-up alone takes about 5; see the doc comment"]
 fn a_long_launch_keeps_its_memory() {
     soak("a_long_launch_keeps_its_memory", true);
 }
@@ -132,6 +144,60 @@ fn soak(name: &str, assert_memory: bool) {
     assert_eq!(unanswered, 0, "every sub-step's command was recorded");
     let steps = reader.messages::<msg::StepOutcome>("/simulator/step").count() as u64;
     assert_eq!(steps, sim.policy_steps, "every policy step's outcome was recorded");
+    if let Some(out) = std::env::var_os("SOCIALDRIVE_SOAK_OUT") {
+        write_report(Path::new(&out), name, &report, &samples, warm, late_peak, reader.info().message_count);
+    }
     // Last, so that a growing memory does not hide the other findings.
     assert!(!assert_memory || growth < 0.05, "resident memory grew {:.1} % after warm-up", 100.0 * growth);
+}
+
+/// `soak.json` and `soak_rss.png` in `out`: the run's figures and its resident size.
+fn write_report(
+    out: &Path,
+    test: &str,
+    report: &socialdrive::launch::LaunchReport,
+    samples: &[(f64, u64)],
+    warm: f64,
+    late_peak: f64,
+    bag_messages: u64,
+) {
+    const MIB: f64 = 1048576.0;
+    std::fs::create_dir_all(out).unwrap();
+    let series: Vec<[f64; 2]> = samples.iter().step_by(20).map(|&(t, b)| [t.round(), b as f64 / MIB]).collect();
+    let sim = &report.sim;
+    let json = serde_json::json!({
+        "command": format!(
+            "SOCIALDRIVE_SOAK_EPISODES={} SOCIALDRIVE_SOAK_OUT={} cargo test --test soak {test} -- --ignored --nocapture",
+            episodes(),
+            out.display()
+        ),
+        "machine": format!("{} cores, shared with other work, so wall times are noisy", std::thread::available_parallelism().map_or(0, |n| n.get())),
+        "episodes": sim.episodes,
+        "wall_s": samples.last().map_or(0.0, |s| s.0).round(),
+        "substeps": sim.substeps,
+        "policy_steps": sim.policy_steps,
+        "sync_timeouts": sim.timeouts,
+        "bag_messages": bag_messages,
+        "warm_up": "the first half of the run",
+        "rss_after_warm_up_mib": warm / MIB,
+        "rss_late_peak_mib": late_peak / MIB,
+        "rss_growth_after_warm_up": late_peak / warm - 1.0,
+        "rss_mib_every_10_s": series,
+    });
+    std::fs::write(out.join("soak.json"), serde_json::to_string_pretty(&json).unwrap() + "\n").unwrap();
+    let chart = socialdrive::report_plot::Chart {
+        title: format!("Resident memory of a {}-episode launch", sim.episodes),
+        x_label: "wall time [s]".into(),
+        y_label: "resident set size [MiB]".into(),
+        x_ticks: Vec::new(),
+        style: socialdrive::report_plot::Style::Lines,
+        series: vec![socialdrive::report_plot::Series {
+            label: "RSS".into(),
+            rgb: socialdrive::report_plot::PALETTE[0],
+            x: series.iter().map(|p| p[0]).collect(),
+            y: series.iter().map(|p| p[1]).collect(),
+            half_width: vec![f64::NAN; series.len()],
+        }],
+    };
+    chart.save(&out.join("soak_rss.png")).unwrap();
 }

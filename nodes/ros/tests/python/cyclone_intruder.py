@@ -11,12 +11,11 @@ import sys
 import time
 
 import msg_types
+import ros_qos
 from cyclonedds.domain import DomainParticipant
-from cyclonedds.core import Qos, Policy
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.util import duration
 
 
 def main():
@@ -26,8 +25,7 @@ def main():
     Command = types["socialdrive_msgs/ControlCommand"]
     Header = types["std_msgs/Header"]
     Time = types["builtin_interfaces/Time"]
-    qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile,
-              Policy.History.KeepLast(10))
+    qos = ros_qos.DEFAULT
     dp = DomainParticipant(0)
     states = DataReader(dp, Topic(dp, "rt/simulator/vehicle_states", States, qos=qos), qos=qos)
     control = Topic(dp, "rt/planner/control", Command, qos=qos)

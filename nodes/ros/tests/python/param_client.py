@@ -11,14 +11,14 @@ import sys
 import time
 from dataclasses import dataclass
 
-from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import float64, int32, int64, sequence, uint8, uint32, uint64
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.util import duration
+
+import ros_qos
 
 # rcl_interfaces (Jazzy), field order = wire order.
 NOT_SET, BOOL, INTEGER, DOUBLE, STRING = 0, 1, 2, 3, 4
@@ -177,8 +177,7 @@ class AtomicResp(IdlStruct, typename=srv("SetParametersAtomically")[1]):
     result: SetParametersResult
 
 
-QOS = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile,
-          Policy.History.KeepLast(10))
+QOS = ros_qos.DEFAULT
 
 
 class Service:

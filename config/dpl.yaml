@@ -27,6 +27,9 @@
       # What the decoder reads besides the latent: latent (z only, the paper) or
       # latent_and_first_velocity (z and the window's first normalised displacement).
       decoder_input: latent
+      # What the encoder reads at every step: positions (the paper) or positions_and_gap_ahead
+      # (also the gap to the nearest other HV ahead, from the same trajectory message).
+      encoder_input: positions
     data:
       # Simulated HV-only episodes (the paper: 10⁴) [-].
       episodes: 10000

@@ -66,7 +66,7 @@ pub fn synthetic_windows(n: usize) -> Vec<Window> {
     (0..n)
         .map(|i| {
             let valid = if i % 5 == 4 { 8 } else { WINDOW_LEN as u8 };
-            let mut w = Window { positions: [[0.0; 2]; WINDOW_LEN], valid };
+            let mut w = Window::new([[0.0; 2]; WINDOW_LEN], valid);
             let speed = 4.0 + (i % 7) as f32;
             for t in 0..valid as usize {
                 w.positions[t] = [-60.0 + speed * 0.2 * t as f32, -2.0];

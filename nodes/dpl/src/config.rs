@@ -50,6 +50,30 @@ impl DecoderInput {
     }
 }
 
+/// What the encoder reads at every step besides the normalised position.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderInput {
+    /// The position only (the paper).
+    #[default]
+    Positions,
+    /// The position and the gap to the nearest other HV ahead at that step (divided by
+    /// `position_scale`, [`crate::features::NO_LEADER_GAP`] without one): the headway a
+    /// driver keeps is what tells styles apart most, and one vehicle's positions alone do
+    /// not show it. Computed from the same trajectory message the encoder reads.
+    PositionsAndGapAhead,
+}
+
+impl EncoderInput {
+    /// Entries per step the encoder reads besides the position.
+    pub fn extra_inputs(self) -> usize {
+        match self {
+            EncoderInput::Positions => 0,
+            EncoderInput::PositionsAndGapAhead => 1,
+        }
+    }
+}
+
 /// Sizes and input handling of the DPL variational autoencoder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -71,6 +95,8 @@ pub struct ModelConfig {
     pub gru: GruImpl,
     /// What the decoder reads besides z: `latent` (z only) or `latent_and_first_velocity`.
     pub decoder_input: DecoderInput,
+    /// What the encoder reads at each step: `positions` or `positions_and_gap_ahead`.
+    pub encoder_input: EncoderInput,
 }
 
 impl ModelConfig {
@@ -101,6 +127,7 @@ impl Default for ModelConfig {
             position_scale: 10.0,
             gru: GruImpl::Fused,
             decoder_input: DecoderInput::Latent,
+            encoder_input: EncoderInput::Positions,
         }
     }
 }

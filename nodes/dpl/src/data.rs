@@ -117,10 +117,11 @@ pub fn samples_of(record: &Record, min_valid: u8, out: &mut Vec<Sample>) {
             continue;
         }
         let Some(gt) = record.ground_truth.vehicles.iter().find(|g| g.id == t.id) else { continue };
+        let Some(window) = Window::from_array(&record.trajectories, i) else { continue };
         out.push(Sample {
             episode: record.episode,
             id: t.id,
-            window: Window::from_msg(t),
+            window,
             style: gt.style,
             intention: gt.intention,
             features: window_features(&record.trajectories, i),

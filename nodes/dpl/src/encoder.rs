@@ -63,7 +63,7 @@ impl DplEncoder {
 
     /// The priors of every HV of `msg`, in its order, stamped with its header.
     pub fn latents(&self, msg: &HvTrajectoryArray) -> candle_core::Result<DrivingPriorArray> {
-        let windows: Vec<Window> = msg.trajectories.iter().map(Window::from_msg).collect();
+        let windows = Window::all_of(msg);
         let (mu, sigma) = self.encode(&windows)?;
         let priors = msg
             .trajectories

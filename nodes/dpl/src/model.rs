@@ -92,9 +92,13 @@ impl DplModel {
     /// from the current weights (used with the fused GRU, in inference).
     pub fn encode_prepared(&self, batch: &WindowBatch, prepared: Option<&PreparedEncoder>) -> Result<Encoded> {
         let (b, t) = (batch.inputs.dim(0)?, batch.inputs.dim(1)?);
-        // Time-major from here on, (T, B, ·): each GRU step is one contiguous block.
         // Time-major rows from here on, (T·B, ·): each GRU step is one contiguous block.
-        let flat = batch.inputs.transpose(0, 1)?.contiguous()?.reshape((t * b, 2))?;
+        let per_step = match &batch.extra_inputs {
+            Some(extra) => Tensor::cat(&[&batch.inputs, extra], 2)?,
+            None => batch.inputs.clone(),
+        };
+        let width = per_step.dim(2)?;
+        let flat = per_step.transpose(0, 1)?.contiguous()?.reshape((t * b, width))?;
         let mut rows = self.linear("enc.embed", &flat)?.relu()?;
         for l in 0..self.config.gru_layers {
             // No per-step mask: states after a window's last valid step are computed but
@@ -174,7 +178,7 @@ mod tests {
     fn windows(n: usize) -> Vec<Window> {
         (0..n)
             .map(|i| {
-                let mut w = Window { positions: [[0.0; 2]; WINDOW_LEN], valid: (5 + i % 16) as u8 };
+                let mut w = Window::new([[0.0; 2]; WINDOW_LEN], (5 + i % 16) as u8);
                 for t in 0..w.valid as usize {
                     w.positions[t] = [t as f32 * (1.0 + i as f32 * 0.1), (i % 3) as f32 * t as f32 * 0.2];
                 }
@@ -229,6 +233,41 @@ mod tests {
         // A latent-only model's weights do not fit this config.
         let plain = ModelConfig { decoder_input: DecoderInput::Latent, ..cfg };
         assert_ne!(parameter_shapes(&plain), parameter_shapes(&model.config));
+    }
+
+    #[test]
+    fn the_encoder_can_read_the_gap_ahead_beside_the_position() {
+        let cfg = ModelConfig { encoder_input: crate::config::EncoderInput::PositionsAndGapAhead, ..tiny() };
+        let shapes: std::collections::HashMap<_, _> = parameter_shapes(&cfg).into_iter().collect();
+        assert_eq!(shapes["enc.embed.weight"], vec![8, 3]);
+        assert_eq!(shapes["dec.fc2.weight"], vec![2, 12], "it still reconstructs positions only");
+        let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 5, &Device::Cpu).unwrap());
+        let mu = |ws: &[Window], cfg: &ModelConfig, model: &DplModel| -> Vec<Vec<f32>> {
+            model.encode(&WindowBatch::new(ws, cfg, &Device::Cpu).unwrap()).unwrap().mu.to_vec2().unwrap()
+        };
+        let ws = windows(3);
+        let clean = mu(&ws, &cfg, &model);
+        // A leader 8 m ahead at the first valid step of window 0 moves its μ, and only its μ.
+        let mut near = ws.clone();
+        near[0].gaps[0] = 8.0;
+        let moved = mu(&near, &cfg, &model);
+        assert_ne!(moved[0], clean[0]);
+        assert_eq!(&moved[1..], &clean[1..]);
+        // A gap after the last valid step is not read.
+        let mut late = ws.clone();
+        let after = late[1].valid as usize;
+        late[1].gaps[after] = 1.0;
+        assert_eq!(mu(&late, &cfg, &model), clean);
+        // A positions-only model ignores the gaps altogether.
+        let plain = tiny();
+        let plain_model = DplModel::new(plain.clone(), Weights::init(&plain, 5, &Device::Cpu).unwrap());
+        assert_eq!(mu(&near, &plain, &plain_model), mu(&ws, &plain, &plain_model));
+        // It trains: the embedding's gap column gets a gradient.
+        let batch = WindowBatch::new(&near, &cfg, &Device::Cpu).unwrap();
+        let eps = Tensor::zeros((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let grads = model.loss(&batch, &eps, 1e-3).unwrap().total.backward().unwrap();
+        let g = grads.get(model.weights.get("enc.embed.weight")).unwrap().narrow(1, 2, 1).unwrap();
+        assert!(g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() > 0.0);
     }
 
     #[test]

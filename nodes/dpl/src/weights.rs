@@ -43,7 +43,7 @@ pub fn parameter_shapes(cfg: &ModelConfig) -> Vec<(String, Vec<usize>)> {
         out.push((format!("{name}.weight"), vec![out_dim, in_dim]));
         out.push((format!("{name}.bias"), vec![out_dim]));
     };
-    linear("enc.embed", e, 2);
+    linear("enc.embed", e, 2 + cfg.encoder_input.extra_inputs());
     linear("enc.fc", h, h);
     linear("enc.fc_mu", m, h);
     linear("enc.fc_logvar", m, h);

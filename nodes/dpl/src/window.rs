@@ -1,9 +1,10 @@
 //! One HV's trajectory window (δ = 20 positions, oldest first, `valid` of them real) and its
 //! conversion into the network's input tensors.
 
-use crate::config::{ModelConfig, Normalisation, WINDOW_LEN};
+use crate::config::{EncoderInput, ModelConfig, Normalisation, WINDOW_LEN};
+use crate::features::{NO_LEADER_GAP, gaps_ahead};
 use candle_core::{Device, Tensor};
-use socialdrive_msgs::msg::HvTrajectory;
+use socialdrive_msgs::msg::{HvTrajectory, HvTrajectoryArray};
 
 /// Distance that fixes a window's initial direction of travel (`Normalisation::FirstPose`) [m].
 pub const HEADING_MIN_DISTANCE: f32 = 0.5;
@@ -14,10 +15,34 @@ pub struct Window {
     pub positions: [[f32; 2]; WINDOW_LEN],
     /// Number of valid positions, 0..=20, at the start of `positions`.
     pub valid: u8,
+    /// Gap to the nearest other HV ahead at each valid position [m]
+    /// ([`crate::features::gaps_ahead`]; [`NO_LEADER_GAP`] where none is known).
+    pub gaps: [f32; WINDOW_LEN],
 }
 
 impl Window {
-    /// From a message entry; a `valid` beyond 20 (a malformed peer message) is clamped.
+    /// A window with no vehicle known ahead.
+    pub fn new(positions: [[f32; 2]; WINDOW_LEN], valid: u8) -> Self {
+        Window { positions, valid, gaps: [NO_LEADER_GAP as f32; WINDOW_LEN] }
+    }
+
+    /// Trajectory `index` of `msg`, with the gaps ahead to the message's other HVs; `None`
+    /// past the end.
+    pub fn from_array(msg: &HvTrajectoryArray, index: usize) -> Option<Self> {
+        let mut w = Self::from_msg(msg.trajectories.get(index)?);
+        for (slot, g) in w.gaps.iter_mut().zip(gaps_ahead(msg, index)).take(w.valid as usize) {
+            *slot = g as f32;
+        }
+        Some(w)
+    }
+
+    /// The windows of every trajectory of `msg`, in its order ([`Self::from_array`]).
+    pub fn all_of(msg: &HvTrajectoryArray) -> Vec<Self> {
+        (0..msg.trajectories.len()).filter_map(|i| Self::from_array(msg, i)).collect()
+    }
+
+    /// From a message entry alone (no vehicle known ahead); a `valid` beyond 20 (a malformed
+    /// peer message) is clamped.
     pub fn from_msg(t: &HvTrajectory) -> Self {
         let mut positions = [[0.0f32; 2]; WINDOW_LEN];
         let valid = (t.valid as usize).min(WINDOW_LEN);
@@ -25,7 +50,7 @@ impl Window {
             let finite = p.x.is_finite() && p.y.is_finite();
             *slot = if finite { [p.x as f32, p.y as f32] } else { [0.0, 0.0] };
         }
-        Window { positions, valid: valid as u8 }
+        Self::new(positions, valid as u8)
     }
 
     pub fn valid_positions(&self) -> &[[f32; 2]] {
@@ -71,6 +96,9 @@ impl Window {
 pub struct WindowBatch {
     /// Normalised positions, (B, T, 2), zero at invalid steps.
     pub inputs: Tensor,
+    /// What the encoder reads besides the positions ([`EncoderInput`]), (B, T, extra), zero
+    /// at invalid steps; `None` when it reads the positions only.
+    pub extra_inputs: Option<Tensor>,
     /// 1 at valid steps, 0 after, (B, T).
     pub mask: Tensor,
     /// Valid positions per window, at least 1 (to divide by), (B,).
@@ -89,17 +117,25 @@ impl WindowBatch {
         let mut mask = Vec::new();
         let mut counts = Vec::new();
         let mut last = Vec::new();
+        let mut gaps = Vec::new();
+        let gap_scale = 1.0 / model.position_scale as f32;
         for w in windows {
             for (t, p) in w.normalised(model).iter().enumerate() {
                 inputs.extend_from_slice(p);
+                gaps.push(if t < w.valid as usize { w.gaps[t] * gap_scale } else { 0.0 });
                 mask.push(if t < w.valid as usize { 1.0f32 } else { 0.0 });
                 last.push(if t + 1 == w.valid as usize { 1.0f32 } else { 0.0 });
             }
             counts.push((w.valid as f32).max(1.0));
         }
         let b = counts.len();
+        let extra_inputs = match model.encoder_input {
+            EncoderInput::Positions => None,
+            EncoderInput::PositionsAndGapAhead => Some(Tensor::from_vec(gaps, (b, WINDOW_LEN, 1), device)?),
+        };
         Ok(WindowBatch {
             inputs: Tensor::from_vec(inputs, (b, WINDOW_LEN, 2), device)?,
+            extra_inputs,
             mask: Tensor::from_vec(mask, (b, WINDOW_LEN), device)?,
             valid_counts: Tensor::from_vec(counts, b, device)?,
             last_valid: Tensor::from_vec(last, (b, WINDOW_LEN), device)?,
@@ -144,7 +180,7 @@ mod tests {
     fn first_pose_turns_the_initial_direction_to_plus_x() {
         // Heading north (+y) from (3, −20), then bending west (left): must come out heading
         // +x and bending to +y.
-        let mut w = Window { positions: [[0.0; 2]; WINDOW_LEN], valid: 3 };
+        let mut w = Window::new([[0.0; 2]; WINDOW_LEN], 3);
         w.positions[0] = [3.0, -20.0];
         w.positions[1] = [3.0, -18.0];
         w.positions[2] = [2.0, -17.0];
@@ -154,7 +190,7 @@ mod tests {
         assert_eq!(n[0], [0.0, 0.0]);
         assert!((n[1][0] - 2.0).abs() < 1e-6 && n[1][1].abs() < 1e-6, "{:?}", n[1]);
         assert!((n[2][0] - 3.0).abs() < 1e-6 && (n[2][1] - 1.0).abs() < 1e-6, "{:?}", n[2]);
-        let still = Window { positions: [[5.0, 5.0]; WINDOW_LEN], valid: 20 };
+        let still = Window::new([[5.0, 5.0]; WINDOW_LEN], 20);
         assert_eq!(still.initial_direction(), [1.0, 0.0]);
     }
 
@@ -172,6 +208,37 @@ mod tests {
         let last: Vec<Vec<f32>> = b.last_valid.to_vec2().unwrap();
         assert_eq!((last[0][19], last[1][6], last[1].iter().sum::<f32>()), (1.0, 1.0, 1.0));
         assert_eq!(last[2].iter().sum::<f32>(), 0.0);
+    }
+
+    #[test]
+    fn the_gap_ahead_comes_from_the_other_trajectories_and_enters_the_batch_scaled() {
+        // Me eastwards from x = 10; a leader 12 m ahead on the same line, its buffer as long.
+        let me = msg_with(7);
+        let mut leader = msg_with(7);
+        leader.id = 4;
+        for p in &mut leader.positions[..7] {
+            p.x += 12.0;
+        }
+        let msg =
+            HvTrajectoryArray { sample_period: 0.2, trajectories: vec![me.clone(), leader], ..Default::default() };
+        let w = Window::from_array(&msg, 0).unwrap();
+        assert_eq!(w.positions, Window::from_msg(&me).positions);
+        assert!(w.gaps[..7].iter().all(|&g| (g - 7.0).abs() < 1e-6), "12 m less one length: {:?}", w.gaps);
+        assert!(w.gaps[7..].iter().all(|&g| g == NO_LEADER_GAP as f32));
+        assert_eq!(Window::from_array(&msg, 1).unwrap().gaps[0], NO_LEADER_GAP as f32, "nobody ahead of the leader");
+        assert!(Window::from_array(&msg, 2).is_none());
+        assert_eq!(Window::all_of(&msg), vec![w, Window::from_array(&msg, 1).unwrap()]);
+        assert_eq!(Window::from_msg(&me).gaps, [NO_LEADER_GAP as f32; WINDOW_LEN], "alone, nobody is known ahead");
+
+        let plain = ModelConfig::default();
+        assert!(WindowBatch::new(&[w], &plain, &Device::Cpu).unwrap().extra_inputs.is_none());
+        let cfg = ModelConfig { encoder_input: EncoderInput::PositionsAndGapAhead, ..plain };
+        let b = WindowBatch::new(&[w], &cfg, &Device::Cpu).unwrap();
+        let extra = b.extra_inputs.unwrap();
+        assert_eq!(extra.dims(), &[1, WINDOW_LEN, 1]);
+        let g: Vec<f32> = extra.flatten_all().unwrap().to_vec1().unwrap();
+        assert!(g[..7].iter().all(|&x| (x - 0.7).abs() < 1e-6), "divided by the 10 m scale: {g:?}");
+        assert!(g[7..].iter().all(|&x| x == 0.0), "zero after the last valid step");
     }
 
     #[test]

@@ -63,7 +63,7 @@ fn to_window(p: &PinnedWindow) -> Window {
     for (slot, xy) in positions.iter_mut().zip(p.positions.chunks_exact(2)) {
         *slot = [f32::from_bits(xy[0]), f32::from_bits(xy[1])];
     }
-    Window { positions, valid: p.valid }
+    Window::new(positions, p.valid)
 }
 
 fn bits(rows: Vec<Vec<f32>>) -> Vec<u32> {
@@ -97,8 +97,8 @@ fn fresh_windows() -> Vec<Window> {
         }
     }
     windows.truncate(BATCHES[BATCHES.len() - 1] - 2);
-    windows.push(Window { positions: [[3.0, -40.0]; WINDOW_LEN], valid: 0 });
-    windows.push(Window { positions: [[3.0, -40.0]; WINDOW_LEN], valid: 1 });
+    windows.push(Window::new([[3.0, -40.0]; WINDOW_LEN], 0));
+    windows.push(Window::new([[3.0, -40.0]; WINDOW_LEN], 1));
     windows
 }
 

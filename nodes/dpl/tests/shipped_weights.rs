@@ -38,8 +38,8 @@ fn shipped_weights_give_the_reference_latents_with_the_fused_gru() {
     let data = DataConfig { episodes: 4, ..side.data.clone() };
     let mut windows: Vec<Window> = generate_samples(&data).unwrap().iter().map(|s| s.window).take(700).collect();
     assert!(windows.len() >= 300, "{} windows", windows.len());
-    windows.push(Window { positions: [[3.0, -40.0]; 20], valid: 0 });
-    windows.push(Window { positions: [[3.0, -40.0]; 20], valid: 1 });
+    windows.push(Window::new([[3.0, -40.0]; 20], 0));
+    windows.push(Window::new([[3.0, -40.0]; 20], 1));
     for batch in [&windows[..], &windows[..15], &windows[windows.len() - 2..]] {
         let (mu_f, sigma_f) = fused.encode(batch).unwrap();
         let (mu_r, sigma_r) = reference.encode(batch).unwrap();

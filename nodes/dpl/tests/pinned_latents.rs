@@ -19,7 +19,8 @@
 use serde::{Deserialize, Serialize};
 use socialdrive_dpl::DplEncoder;
 use socialdrive_dpl::checkpoint::Sidecar;
-use socialdrive_dpl::config::{DataConfig, SHIPPED_WEIGHTS, WINDOW_LEN};
+use socialdrive_dpl::config::{DataConfig, EncoderInput, SHIPPED_WEIGHTS, WINDOW_LEN};
+use socialdrive_dpl::features::NO_LEADER_GAP;
 use socialdrive_dpl::data::generate_samples;
 use socialdrive_dpl::window::Window;
 use std::path::PathBuf;
@@ -32,6 +33,10 @@ struct PinnedWindow {
     /// x, y of each of the 20 positions, as f32 bits [m].
     positions: Vec<u32>,
     valid: u8,
+    /// The gap ahead at each of the 20 positions, as f32 bits [m]; absent in fixtures made
+    /// before the encoder could read it (no vehicle known ahead).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    gaps: Vec<u32>,
 }
 
 #[derive(Serialize, Deserialize, PartialEq, Debug)]
@@ -63,7 +68,11 @@ fn to_window(p: &PinnedWindow) -> Window {
     for (slot, xy) in positions.iter_mut().zip(p.positions.chunks_exact(2)) {
         *slot = [f32::from_bits(xy[0]), f32::from_bits(xy[1])];
     }
-    Window::new(positions, p.valid)
+    let mut w = Window::new(positions, p.valid);
+    for (slot, g) in w.gaps.iter_mut().zip(&p.gaps) {
+        *slot = f32::from_bits(*g);
+    }
+    w
 }
 
 fn bits(rows: Vec<Vec<f32>>) -> Vec<u32> {
@@ -117,6 +126,7 @@ fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
                 .map(|w| PinnedWindow {
                     positions: w.positions.iter().flatten().map(|v| v.to_bits()).collect(),
                     valid: w.valid,
+                    gaps: w.gaps.iter().map(|v| v.to_bits()).collect(),
                 })
                 .collect(),
             batches: encode_all(&encoder, &windows),
@@ -130,6 +140,10 @@ fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
     assert_eq!(windows.len(), 40);
     let valid: std::collections::BTreeSet<u8> = windows.iter().map(|w| w.valid).collect();
     assert!(valid.len() >= 17 && valid.contains(&0) && valid.contains(&20), "valid lengths pinned: {valid:?}");
+    if encoder.model().config.encoder_input != EncoderInput::Positions {
+        let led = windows.iter().filter(|w| w.gaps[..w.valid as usize].iter().any(|&g| g < NO_LEADER_GAP as f32));
+        assert!(led.count() >= 5, "an encoder that reads the gap ahead needs windows with a leader pinned");
+    }
     let got = encode_all(&encoder, &windows);
     for (g, want) in got.iter().zip(&fixture.batches) {
         assert_eq!(g.size, want.size);

@@ -8,7 +8,8 @@
 //! the planner and the policy trainer use (one observation holds up to 15 HVs).
 //!
 //! The fixture was generated (first at commit 48dea05, again when the converged model was
-//! shipped, on ddc6963's code) with
+//! shipped, on ddc6963's code, and when the gap-ahead model was, on 5eec10b's code: its
+//! windows now carry their gaps ahead too) with
 //!
 //! ```text
 //! SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test pinned_latents
@@ -119,7 +120,7 @@ fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
         assert_eq!(windows.len(), BATCHES[BATCHES.len() - 1], "too few distinct windows in the episodes");
         let fixture = Fixture {
             generated_by: "SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test \
-                           pinned_latents (the converged model, on ddc6963's code)"
+                           pinned_latents (the gap-ahead model, on 5eec10b's code)"
                 .into(),
             windows: windows
                 .iter()

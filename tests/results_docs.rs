@@ -157,6 +157,32 @@ fn the_readme_quotes_the_paper_experiments_cost_as_measured() {
     assert!(safety.ends_with("pa-ppo arrives more often"), "README.md says A2C crashes more: {safety}");
 }
 
+/// The DPL ablation run again on the shipped DPL model (`docs/results/priors-gap/`): the
+/// README quotes its verdict as the report gives it, and the report is of that block only.
+#[test]
+fn the_readme_quotes_the_ablation_on_the_shipped_dpl_model_as_measured() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let s = json("priors-gap/summary.json");
+    assert_eq!(s["runs_done"], s["runs_total"], "the committed report covers the whole block");
+    assert_eq!(s["options"]["seeds"], 5);
+    assert_eq!(s["options"]["dpl_weights"], "models/dpl/dpl.safetensors");
+    let report = std::fs::read_to_string(repo().join("docs/results/priors-gap/report.md")).unwrap();
+    let claim = report.lines().find(|l| l.starts_with("- Driving priors help:")).expect("report.md: the priors claim");
+    let difference = claim.split(" = ").nth(1).and_then(|r| r.split(" (").next()).unwrap();
+    assert!(
+        readme.contains(&format!("pa-ppo-no-priors = {difference} in training return")),
+        "README should quote {difference}"
+    );
+    assert!(!claim.contains("**reproduced**"), "README.md says the claim does not reproduce: {claim}");
+    let success = report.lines().skip_while(|l| !l.starts_with("- Driving priors help:")).nth(1).unwrap();
+    let rates: Vec<&str> =
+        success.split("success ").nth(1).unwrap().split(" vs ").map(|r| r.split(' ').next().unwrap()).collect();
+    assert!(
+        readme.contains(&format!("{} % against {} % success", rates[0], rates[1])),
+        "README should quote {rates:?}"
+    );
+}
+
 /// The README's soak row quotes the documented 30-minute run (`docs/results/soak/soak.json`,
 /// written by the ignored memory test in `tests/soak.rs`), which met the memory goal.
 #[test]

@@ -21,8 +21,8 @@ use serde::{Deserialize, Serialize};
 use socialdrive_dpl::DplEncoder;
 use socialdrive_dpl::checkpoint::Sidecar;
 use socialdrive_dpl::config::{DataConfig, EncoderInput, SHIPPED_WEIGHTS, WINDOW_LEN};
-use socialdrive_dpl::features::NO_LEADER_GAP;
 use socialdrive_dpl::data::generate_samples;
+use socialdrive_dpl::features::NO_LEADER_GAP;
 use socialdrive_dpl::window::Window;
 use std::path::PathBuf;
 

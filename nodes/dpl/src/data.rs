@@ -3,7 +3,7 @@
 //! and hand-made features; the train / validation / test split is by episode.
 
 use crate::config::DataConfig;
-use crate::features::{FEATURE_COUNT, window_features};
+use crate::features::{FEATURE_COUNT, features_and_gaps};
 use crate::window::Window;
 use indicatif::{ProgressBar, ProgressStyle};
 use socialdrive_msgs::msg::{GroundTruthArray, HvTrajectoryArray};
@@ -117,14 +117,14 @@ pub fn samples_of(record: &Record, min_valid: u8, out: &mut Vec<Sample>) {
             continue;
         }
         let Some(gt) = record.ground_truth.vehicles.iter().find(|g| g.id == t.id) else { continue };
-        let Some(window) = Window::from_array(&record.trajectories, i) else { continue };
+        let (features, gaps) = features_and_gaps(&record.trajectories, i);
         out.push(Sample {
             episode: record.episode,
             id: t.id,
-            window,
+            window: Window::from_msg(t).with_gaps(&gaps),
             style: gt.style,
             intention: gt.intention,
-            features: window_features(&record.trajectories, i),
+            features,
         });
     }
 }

@@ -2,7 +2,7 @@
 //! `HvTrajectoryArray`, giving a `DrivingPriorArray` stamped with the input's stamp.
 
 use crate::checkpoint::Sidecar;
-use crate::config::ModelConfig;
+use crate::config::{EncoderInput, ModelConfig};
 use crate::model::{DplModel, PreparedEncoder};
 use crate::weights::{Weights, WeightsError};
 use crate::window::{Window, WindowBatch};
@@ -63,7 +63,11 @@ impl DplEncoder {
 
     /// The priors of every HV of `msg`, in its order, stamped with its header.
     pub fn latents(&self, msg: &HvTrajectoryArray) -> candle_core::Result<DrivingPriorArray> {
-        let windows = Window::all_of(msg);
+        // Gaps ahead only for an encoder that reads them (one pass over every other HV).
+        let windows = match self.model.config.encoder_input {
+            EncoderInput::Positions => msg.trajectories.iter().map(Window::from_msg).collect(),
+            EncoderInput::PositionsAndGapAhead => Window::all_of(msg),
+        };
         let (mu, sigma) = self.encode(&windows)?;
         let priors = msg
             .trajectories
@@ -125,6 +129,21 @@ mod tests {
         }
         let empty = enc.latents(&HvTrajectoryArray::default()).unwrap();
         assert!(empty.priors.is_empty());
+    }
+
+    #[test]
+    fn an_encoder_that_reads_the_gap_ahead_gets_it_from_the_message() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = ModelConfig { encoder_input: EncoderInput::PositionsAndGapAhead, ..tiny() };
+        let enc = DplEncoder::from_safetensors(&saved(&cfg, dir.path()), &cfg).unwrap();
+        let msg = message();
+        let with_gaps = Window::all_of(&msg);
+        assert!(with_gaps[1].gaps[0] < crate::features::NO_LEADER_GAP as f32, "HV 4 is ahead of HV 9");
+        let mu = |ws: &[Window]| enc.encode(ws).unwrap().0;
+        let got: Vec<Vec<f32>> = enc.latents(&msg).unwrap().priors.into_iter().map(|p| p.mu).collect();
+        assert_eq!(got, mu(&with_gaps));
+        let alone: Vec<Window> = msg.trajectories.iter().map(Window::from_msg).collect();
+        assert_ne!(got[1], mu(&alone)[1], "without the gap, HV 9's latent would differ");
     }
 
     #[test]

@@ -26,7 +26,13 @@ const MIN_STEP_FOR_HEADING: f64 = 0.05;
 /// Features of trajectory `index` of `msg`: [m/s, m/s², m, rad]. Windows with fewer than
 /// three valid positions give zeros for speed and acceleration.
 pub fn window_features(msg: &HvTrajectoryArray, index: usize) -> [f32; FEATURE_COUNT] {
-    let Some((dt, pts)) = track(msg, index) else { return [0.0; FEATURE_COUNT] };
+    features_and_gaps(msg, index).0
+}
+
+/// [`window_features`] and [`gaps_ahead`] of trajectory `index` of `msg` from one pass over
+/// the other trajectories (data generation needs both).
+pub fn features_and_gaps(msg: &HvTrajectoryArray, index: usize) -> ([f32; FEATURE_COUNT], Vec<f64>) {
+    let Some((dt, pts)) = track(msg, index) else { return ([0.0; FEATURE_COUNT], Vec::new()) };
     let speeds: Vec<f64> = pts.windows(2).map(|w| dist(w[0], w[1]) / dt).collect();
     let mean_speed = mean(&speeds);
     let accels: Vec<f64> = speeds.windows(2).map(|w| ((w[1] - w[0]) / dt).abs()).collect();
@@ -42,8 +48,9 @@ pub fn window_features(msg: &HvTrajectoryArray, index: usize) -> [f32; FEATURE_C
     };
 
     // Minimum gap to another HV ahead over the window.
-    let min_gap = gaps_along(msg, index, &pts, &headings, first).into_iter().fold(NO_LEADER_GAP, f64::min);
-    [mean_speed as f32, mean_abs_accel as f32, min_gap as f32, heading_change as f32]
+    let gaps = gaps_along(msg, index, &pts, &headings, first);
+    let min_gap = gaps.iter().copied().fold(NO_LEADER_GAP, f64::min);
+    ([mean_speed as f32, mean_abs_accel as f32, min_gap as f32, heading_change as f32], gaps)
 }
 
 /// The gap [m] from trajectory `index` of `msg` to the nearest other HV ahead at each of

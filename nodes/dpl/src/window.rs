@@ -29,11 +29,16 @@ impl Window {
     /// Trajectory `index` of `msg`, with the gaps ahead to the message's other HVs; `None`
     /// past the end.
     pub fn from_array(msg: &HvTrajectoryArray, index: usize) -> Option<Self> {
-        let mut w = Self::from_msg(msg.trajectories.get(index)?);
-        for (slot, g) in w.gaps.iter_mut().zip(gaps_ahead(msg, index)).take(w.valid as usize) {
-            *slot = g as f32;
+        Some(Self::from_msg(msg.trajectories.get(index)?).with_gaps(&gaps_ahead(msg, index)))
+    }
+
+    /// This window with `gaps` [m] ([`crate::features::gaps_ahead`] of its trajectory) at its
+    /// valid positions.
+    pub fn with_gaps(mut self, gaps: &[f64]) -> Self {
+        for (slot, g) in self.gaps.iter_mut().zip(gaps).take(self.valid as usize) {
+            *slot = *g as f32;
         }
-        Some(w)
+        self
     }
 
     /// The windows of every trajectory of `msg`, in its order ([`Self::from_array`]).
@@ -118,21 +123,21 @@ impl WindowBatch {
         let mut counts = Vec::new();
         let mut last = Vec::new();
         let mut gaps = Vec::new();
+        let reads_gaps = model.encoder_input == EncoderInput::PositionsAndGapAhead;
         let gap_scale = 1.0 / model.position_scale as f32;
         for w in windows {
             for (t, p) in w.normalised(model).iter().enumerate() {
                 inputs.extend_from_slice(p);
-                gaps.push(if t < w.valid as usize { w.gaps[t] * gap_scale } else { 0.0 });
+                if reads_gaps {
+                    gaps.push(if t < w.valid as usize { w.gaps[t] * gap_scale } else { 0.0 });
+                }
                 mask.push(if t < w.valid as usize { 1.0f32 } else { 0.0 });
                 last.push(if t + 1 == w.valid as usize { 1.0f32 } else { 0.0 });
             }
             counts.push((w.valid as f32).max(1.0));
         }
         let b = counts.len();
-        let extra_inputs = match model.encoder_input {
-            EncoderInput::Positions => None,
-            EncoderInput::PositionsAndGapAhead => Some(Tensor::from_vec(gaps, (b, WINDOW_LEN, 1), device)?),
-        };
+        let extra_inputs = if reads_gaps { Some(Tensor::from_vec(gaps, (b, WINDOW_LEN, 1), device)?) } else { None };
         Ok(WindowBatch {
             inputs: Tensor::from_vec(inputs, (b, WINDOW_LEN, 2), device)?,
             extra_inputs,

@@ -18,6 +18,7 @@ from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
+from cyclonedds.util import duration
 
 
 def main():
@@ -63,6 +64,9 @@ def main():
     while len(marker_counts) < len(speeds) and time.time() < drain:
         take_markers()
         time.sleep(0.001)
+    # The last answer must outlive us: were the participant gone the moment it was written, a
+    # datagram lost on a busy machine could not be repaired and the simulator would wait in vain.
+    writer.wait_for_acks(duration(seconds=3))
     print(json.dumps({"received": len(speeds), "speeds": speeds, "counts": counts, "stamps": stamps,
                       "frame_ids": frame_ids, "marker_counts": marker_counts, "marker_stamps": marker_stamps}))
 

@@ -133,6 +133,28 @@ int main(int argc, char **argv) {
       }
       dds_return_loan(reader, samples, k);
     }
+    /* The last answer must outlive us: deleted the moment it was written, a datagram lost on a
+     * busy machine could not be repaired and the simulator would wait in vain. Until the
+     * simulator acknowledged everything, for at most 3 s, answer whatever it re-sends. */
+    for (double linger = now_s(); now_s() - linger < 3.0;) {
+      void *samples[1] = {NULL};
+      dds_sample_info_t info[1];
+      dds_return_t k;
+      while ((k = dds_take(reader, samples, info, 1, 1)) > 0) {
+        if (info[0].valid_data) {
+          const States *s = samples[0];
+          Command c;
+          memset(&c, 0, sizeof c);
+          c.header.stamp = s->header.stamp;
+          c.header.frame_id = s->header.frame_id;
+          c.acceleration = -brake;
+          dds_write(writer, &c);
+        }
+        dds_return_loan(reader, samples, k);
+        samples[0] = NULL;
+      }
+      if (dds_wait_for_acks(writer, DDS_MSECS(20)) == DDS_RETCODE_OK) break;
+    }
     put(&out, "{\"received\":%ld,\"speeds\":[%s],\"counts\":[%s],\"stamps\":[%s],\"frame_ids\":[%s]}", got,
         speeds.p ? speeds.p : "", counts.p ? counts.p : "", stamps.p ? stamps.p : "", frames.p ? frames.p : "");
   } else if (strcmp(mode, "listen") == 0) {

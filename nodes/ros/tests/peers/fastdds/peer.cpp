@@ -148,6 +148,27 @@ int main(int argc, char **argv) {
             }
             got++;
         }
+        // The last answer must outlive us: were the participant deleted the moment it was
+        // written, a datagram lost on a busy machine could not be repaired and the simulator
+        // would wait in vain. Until the simulator acknowledged everything (or left), for at
+        // most 3 s, answer whatever it re-sends meanwhile.
+        const eprosima::fastrtps::Duration_t tick(0, 20000000);
+        for (const auto linger = Clock::now(); since(linger) < 3.0;) {
+            States s;
+            SampleInfo info;
+            while (reader->take_next_sample(&s, &info) == ReturnCode_t::RETCODE_OK) {
+                if (!info.valid_data) continue;
+                Command c;
+                c.header(s.header());
+                c.acceleration(-extra);
+                c.steering(0.0);
+                writer->write(&c);
+            }
+            if (writer->wait_for_acknowledgments(tick) == ReturnCode_t::RETCODE_OK) break;
+            PublicationMatchedStatus m;
+            writer->get_publication_matched_status(m);
+            if (m.current_count == 0) break;
+        }
         out << "{\"received\":" << got << ",\"speeds\":[" << speeds << "],\"counts\":[" << counts
             << "],\"stamps\":[" << stamps << "],\"frame_ids\":[" << frames << "]}";
     } else if (mode == "listen") {

@@ -30,6 +30,9 @@
       # What the encoder reads at every step: positions (the paper) or positions_and_gap_ahead
       # (also the gap to the nearest other HV ahead, from the same trajectory message).
       encoder_input: positions
+      # What the decoder reconstructs at every step: positions (the paper) or
+      # positions_and_gap_ahead (also the gap ahead; the loss adds its squared error).
+      decoder_output: positions
     data:
       # Simulated HV-only episodes (the paper: 10⁴) [-].
       episodes: 10000

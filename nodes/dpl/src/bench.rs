@@ -1,11 +1,10 @@
-//! Speed figures: encoder inference for 15 HVs, one training step at batch 1024, and the
-//! shipped training run's wall time (from its sidecar). Pin to one thread with
+//! Speed figures: encoder inference for 15 HVs and one training step at batch 1024 (the
+//! shipped training run's wall time is in its own sidecar, `history[-1].wall_time`). Pin to one thread with
 //! `RAYON_NUM_THREADS=1` for comparable numbers; the thread count used is reported, and so
 //! are the CPU time of each repeat and the machine's load average, since on a shared machine
 //! the wall time also counts the time other processes held the cores.
 
 use crate::adam::Adam;
-use crate::checkpoint::Sidecar;
 use crate::config::{ModelConfig, WINDOW_LEN};
 use crate::gru::GruImpl;
 use crate::model::DplModel;
@@ -15,7 +14,6 @@ use crate::window::{Window, WindowBatch};
 use candle_core::Device;
 use serde::Serialize;
 use socialdrive_sim::stats;
-use std::path::Path;
 use std::time::Instant;
 
 /// HVs in an encoder pass (the observation's 15 vehicles).
@@ -56,9 +54,6 @@ pub struct BenchReport {
     /// The fastest rate of a 1024 × 1024 × 1024 f32 matrix product in candle here: about the
     /// most this machine computes on `threads` threads [GFLOP/s].
     pub matmul_gflops: f64,
-    /// Wall time of the shipped default training run, from its sidecar [s].
-    pub default_training_wall_time_s: Option<f64>,
-    pub default_training_epochs: Option<u32>,
 }
 
 /// Deterministic synthetic windows: straight approaches at different speeds, some short.
@@ -159,14 +154,8 @@ fn time(
 }
 
 /// Runs the benchmarks for each GRU implementation of `grus`; `train_repeats` training steps
-/// per preset (0 skips them); `shipped` is the shipped weights file whose sidecar holds the
-/// training wall time.
-pub fn run(
-    encoder_repeats: usize,
-    train_repeats: usize,
-    grus: &[GruImpl],
-    shipped: Option<&Path>,
-) -> anyhow::Result<BenchReport> {
+/// per preset (0 skips them).
+pub fn run(encoder_repeats: usize, train_repeats: usize, grus: &[GruImpl]) -> anyhow::Result<BenchReport> {
     let device = Device::Cpu;
     let load_average_before = load_average();
     let peak = matmul_gflops(&device)?;
@@ -201,7 +190,6 @@ pub fn run(
             })?);
         }
     }
-    let side = shipped.and_then(|p| Sidecar::load(p).ok());
     Ok(BenchReport {
         threads: candle_core::utils::get_num_threads(),
         load_average_before,
@@ -209,8 +197,6 @@ pub fn run(
         malloc_keeps_freed_memory: crate::alloc::keep_freed_memory(),
         timings,
         matmul_gflops: peak,
-        default_training_wall_time_s: side.as_ref().and_then(|s| s.history.last().map(|h| h.wall_time)),
-        default_training_epochs: side.as_ref().map(|s| s.epoch),
     })
 }
 
@@ -243,10 +229,7 @@ impl std::fmt::Display for BenchReport {
                 t.what, t.preset, gru, t.repeats, t.p50_ms, t.min_ms, t.max_ms, t.cpu_p50_ms, floor
             )?;
         }
-        match (self.default_training_wall_time_s, self.default_training_epochs) {
-            (Some(w), Some(e)) => writeln!(f, "shipped default training run: {w:.0} s over {e} epochs"),
-            _ => writeln!(f, "shipped default training run: no sidecar found"),
-        }
+        Ok(())
     }
 }
 
@@ -256,7 +239,7 @@ mod tests {
 
     #[test]
     fn a_short_run_reports_wall_and_cpu_time_per_preset_and_implementation() {
-        let r = run(2, 0, &[GruImpl::Fused, GruImpl::Reference], None).unwrap();
+        let r = run(2, 0, &[GruImpl::Fused, GruImpl::Reference]).unwrap();
         let rows: Vec<_> = r.timings.iter().map(|t| (t.preset.as_str(), t.gru)).collect();
         assert_eq!(
             rows,
@@ -280,6 +263,6 @@ mod tests {
             * (20.0 * (128.0 * 2.0 + 768.0 * 128.0 + 3.0 * 768.0 * 256.0) + 256.0 * 256.0 + 2.0 * 16.0 * 256.0);
         assert!((paper.gflop.unwrap() * 1e9 / by_hand - 1.0).abs() < 1e-9, "{:?} vs {by_hand}", paper.gflop);
         assert!((paper.floor_ms.unwrap() - paper.gflop.unwrap() / r.matmul_gflops * 1e3).abs() < 1e-12);
-        assert!(run(0, 0, &[GruImpl::Fused], None).is_err(), "zero repeats are refused, not a panic");
+        assert!(run(0, 0, &[GruImpl::Fused]).is_err(), "zero repeats are refused, not a panic");
     }
 }

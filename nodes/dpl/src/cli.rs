@@ -108,9 +108,6 @@ pub struct BenchArgs {
     /// Training steps timed per preset (0 skips them; the paper preset takes seconds each).
     #[arg(long, default_value_t = 3)]
     pub train_repeats: usize,
-    /// Shipped weights whose sidecar holds the training run's wall time.
-    #[arg(long, default_value = "models/dpl/dpl.safetensors")]
-    pub weights: PathBuf,
     /// Also time the op-by-op reference GRU (the paper preset's step takes ~10 s).
     #[arg(long)]
     pub reference: bool,
@@ -268,7 +265,7 @@ fn print_report(r: &eval::EvalReport, weights: &Path) {
 pub fn bench_command(args: BenchArgs) -> anyhow::Result<()> {
     crate::alloc::keep_freed_memory();
     let grus: &[GruImpl] = if args.reference { &[GruImpl::Fused, GruImpl::Reference] } else { &[GruImpl::Fused] };
-    let report = bench::run(args.repeats as usize, args.train_repeats, grus, Some(&args.weights))?;
+    let report = bench::run(args.repeats as usize, args.train_repeats, grus)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

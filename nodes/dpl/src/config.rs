@@ -74,6 +74,29 @@ impl EncoderInput {
     }
 }
 
+/// What the decoder reconstructs at every step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DecoderOutput {
+    /// The normalised position (the paper).
+    #[default]
+    Positions,
+    /// The position and the gap to the nearest other HV ahead (the encoder's
+    /// `positions_and_gap_ahead` input, divided by `position_scale`): the latent must then
+    /// describe how the HV keeps its headway, not only where it went.
+    PositionsAndGapAhead,
+}
+
+impl DecoderOutput {
+    /// Entries per step the decoder outputs.
+    pub fn width(self) -> usize {
+        match self {
+            DecoderOutput::Positions => 2,
+            DecoderOutput::PositionsAndGapAhead => 3,
+        }
+    }
+}
+
 /// Sizes and input handling of the DPL variational autoencoder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -97,9 +120,18 @@ pub struct ModelConfig {
     pub decoder_input: DecoderInput,
     /// What the encoder reads at each step: `positions` or `positions_and_gap_ahead`.
     pub encoder_input: EncoderInput,
+    /// What the decoder reconstructs at each step: `positions` or `positions_and_gap_ahead`.
+    pub decoder_output: DecoderOutput,
 }
 
 impl ModelConfig {
+    /// Whether a batch needs each step's gap ahead: the encoder reads it or the decoder
+    /// reconstructs it.
+    pub fn uses_gaps(&self) -> bool {
+        self.encoder_input == EncoderInput::PositionsAndGapAhead
+            || self.decoder_output == DecoderOutput::PositionsAndGapAhead
+    }
+
     /// The paper's sizes (§VI-B): embedding 128, two GRU layers of 256.
     pub fn paper() -> Self {
         Self { embedding_size: 128, hidden_size: 256, ..Self::default() }
@@ -128,6 +160,7 @@ impl Default for ModelConfig {
             gru: GruImpl::Fused,
             decoder_input: DecoderInput::Latent,
             encoder_input: EncoderInput::Positions,
+            decoder_output: DecoderOutput::Positions,
         }
     }
 }

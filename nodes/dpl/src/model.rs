@@ -11,8 +11,11 @@
 //!   would make the latent δ times larger than the prior fed to the policy); with
 //!   `model.decoder_input: latent_and_first_velocity` it also reads the window's first
 //!   displacement (a try: the latent need not encode the initial speed).
+//! - With `model.decoder_output: positions_and_gap_ahead` the decoder's last FC also outputs
+//!   each step's gap ahead, and the loss adds its squared error (a try: the latent must carry
+//!   the headway the HV keeps, which tells the styles apart most).
 
-use crate::config::{DecoderInput, ModelConfig, WINDOW_LEN};
+use crate::config::{DecoderInput, DecoderOutput, EncoderInput, ModelConfig, WINDOW_LEN};
 use crate::fused_gru::{gru_sequence_prepared, prepare};
 use crate::gru::{GruImpl, GruInput, GruLayer};
 use crate::gru_kernel::Prepared;
@@ -50,10 +53,13 @@ pub struct PreparedEncoder {
 
 /// Loss terms of a batch (scalars).
 pub struct Loss {
-    /// Reconstruction + β·KL.
+    /// Reconstruction + gap reconstruction + β·KL.
     pub total: Tensor,
-    /// Mean squared error per valid coordinate, in `position_scale` units².
+    /// Mean squared error per valid position coordinate, in `position_scale` units².
     pub reconstruction: Tensor,
+    /// Mean squared error of the gap ahead per valid step, in `position_scale` units²; zero
+    /// unless the decoder reconstructs it ([`DecoderOutput::PositionsAndGapAhead`]).
+    pub gap_reconstruction: Tensor,
     /// KL(q(z|x) ‖ N(0, I)) per window, summed over the latent entries.
     pub kl: Tensor,
 }
@@ -93,9 +99,10 @@ impl DplModel {
     pub fn encode_prepared(&self, batch: &WindowBatch, prepared: Option<&PreparedEncoder>) -> Result<Encoded> {
         let (b, t) = (batch.inputs.dim(0)?, batch.inputs.dim(1)?);
         // Time-major rows from here on, (T·B, ·): each GRU step is one contiguous block.
-        let per_step = match &batch.extra_inputs {
-            Some(extra) => Tensor::cat(&[&batch.inputs, extra], 2)?,
-            None => batch.inputs.clone(),
+        let per_step = match (self.config.encoder_input, &batch.gaps) {
+            (EncoderInput::PositionsAndGapAhead, Some(gaps)) => Tensor::cat(&[&batch.inputs, gaps], 2)?,
+            (EncoderInput::PositionsAndGapAhead, None) => candle_core::bail!("the encoder reads gaps the batch lacks"),
+            (EncoderInput::Positions, _) => batch.inputs.clone(),
         };
         let width = per_step.dim(2)?;
         let flat = per_step.transpose(0, 1)?.contiguous()?.reshape((t * b, width))?;
@@ -134,8 +141,9 @@ impl DplModel {
         }
     }
 
-    /// Reconstructed normalised positions (B, δ, 2) from the decoder's input (B, m + extra):
-    /// [`Self::decoder_input`].
+    /// Reconstructed normalised positions (B, δ, 2) — and, with
+    /// [`DecoderOutput::PositionsAndGapAhead`], the scaled gap ahead as a third column
+    /// (B, δ, 3) — from the decoder's input (B, m + extra): [`Self::decoder_input`].
     pub fn decode(&self, input: &Tensor) -> Result<Tensor> {
         let b = input.dim(0)?;
         let how = self.config.gru;
@@ -143,24 +151,36 @@ impl DplModel {
         for l in 1..self.config.gru_layers {
             rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps: WINDOW_LEN }, None)?;
         }
-        // Rows (T·B, H) → positions (T, B, 2) → (B, T, 2).
+        // Rows (T·B, H) → outputs (T, B, width) → (B, T, width).
         let hidden = self.linear("dec.fc1", &rows)?.relu()?;
-        self.linear("dec.fc2", &hidden)?.reshape((WINDOW_LEN, b, 2))?.transpose(0, 1)?.contiguous()
+        let width = self.config.decoder_output.width();
+        self.linear("dec.fc2", &hidden)?.reshape((WINDOW_LEN, b, width))?.transpose(0, 1)?.contiguous()
     }
 
     /// The loss of a batch with noise ε (B, m); ε = 0 evaluates at z = μ.
     pub fn loss(&self, batch: &WindowBatch, eps: &Tensor, kl_weight: f64) -> Result<Loss> {
         let enc = self.encode(batch)?;
         let z = (&enc.mu + (eps * enc.sigma()?)?)?;
-        let recon = self.decode(&self.decoder_input(&z, batch)?)?;
-        let sq = (recon - &batch.inputs)?.sqr()?.sum(D::Minus1)?; // (B, T)
+        let out = self.decode(&self.decoder_input(&z, batch)?)?;
+        let positions = out.narrow(2, 0, 2)?;
+        let sq = (positions - &batch.inputs)?.sqr()?.sum(D::Minus1)?; // (B, T)
         let valid = batch.mask.sum_all()?.maximum(1.0)?;
-        let reconstruction = ((sq * &batch.mask)?.sum_all()? / (valid * 2.0)?)?;
+        let reconstruction = ((sq * &batch.mask)?.sum_all()? / (&valid * 2.0)?)?;
+        let gap_reconstruction = match (self.config.decoder_output, &batch.gaps) {
+            (DecoderOutput::Positions, _) => reconstruction.zeros_like()?,
+            (DecoderOutput::PositionsAndGapAhead, Some(gaps)) => {
+                let sq = (out.narrow(2, 2, 1)? - gaps)?.sqr()?.squeeze(2)?; // (B, T)
+                ((sq * &batch.mask)?.sum_all()? / &valid)?
+            }
+            (DecoderOutput::PositionsAndGapAhead, None) => {
+                candle_core::bail!("the decoder reconstructs gaps the batch lacks")
+            }
+        };
         // KL = ½ Σ (μ² + σ² − 1 − log σ²), averaged over the batch.
         let kl_terms = ((enc.mu.sqr()? + enc.logvar.exp()?)? - 1.0)?;
         let kl = ((kl_terms - &enc.logvar)?.sum(D::Minus1)? * 0.5)?.mean_all()?;
-        let total = (&reconstruction + (&kl * kl_weight)?)?;
-        Ok(Loss { total, reconstruction, kl })
+        let total = ((&reconstruction + &gap_reconstruction)? + (&kl * kl_weight)?)?;
+        Ok(Loss { total, reconstruction, gap_reconstruction, kl })
     }
 }
 
@@ -268,6 +288,65 @@ mod tests {
         let grads = model.loss(&batch, &eps, 1e-3).unwrap().total.backward().unwrap();
         let g = grads.get(model.weights.get("enc.embed.weight")).unwrap().narrow(1, 2, 1).unwrap();
         assert!(g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() > 0.0);
+    }
+
+    #[test]
+    fn the_decoder_can_reconstruct_the_gap_ahead_beside_the_position() {
+        // Positions-only encoder: the decoder's gap target alone makes the batch carry gaps.
+        let cfg = ModelConfig { decoder_output: DecoderOutput::PositionsAndGapAhead, ..tiny() };
+        let shapes: std::collections::HashMap<_, _> = parameter_shapes(&cfg).into_iter().collect();
+        assert_eq!(shapes["dec.fc2.weight"], vec![3, 12]);
+        assert_eq!(shapes["enc.embed.weight"], vec![8, 2], "the encoder is unchanged");
+        let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 5, &Device::Cpu).unwrap());
+        let mut ws = windows(3);
+        for (i, w) in ws.iter_mut().enumerate() {
+            for t in 0..WINDOW_LEN {
+                w.gaps[t] = 5.0 + i as f32 + t as f32;
+            }
+        }
+        let batch = WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap();
+        let eps = Tensor::zeros((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let loss = model.loss(&batch, &eps, 1e-3).unwrap();
+        // The gap term, by hand: the decoder's third column against gap / position_scale at
+        // the valid steps only.
+        let enc = model.encode(&batch).unwrap();
+        let out: Vec<Vec<Vec<f32>>> = model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().to_vec3().unwrap();
+        let (mut sum, mut n) = (0.0f64, 0.0f64);
+        for (w, rows) in ws.iter().zip(&out) {
+            for t in 0..w.valid as usize {
+                sum += (rows[t][2] as f64 - w.gaps[t] as f64 / cfg.position_scale).powi(2);
+                n += 1.0;
+            }
+        }
+        let gap = loss.gap_reconstruction.to_scalar::<f32>().unwrap() as f64;
+        assert!((gap - sum / n).abs() < 1e-5 * (sum / n), "{gap} vs {}", sum / n);
+        let parts = loss.reconstruction.to_scalar::<f32>().unwrap() as f64
+            + gap
+            + 1e-3 * loss.kl.to_scalar::<f32>().unwrap() as f64;
+        assert!((loss.total.to_scalar::<f32>().unwrap() as f64 - parts).abs() < 1e-5 * parts);
+        // A gap after the last valid step changes nothing.
+        let mut late = ws.clone();
+        let after = late[0].valid as usize;
+        late[0].gaps[after] = 100.0;
+        let late_loss = model.loss(&WindowBatch::new(&late, &cfg, &Device::Cpu).unwrap(), &eps, 1e-3).unwrap();
+        assert_eq!(late_loss.total.to_scalar::<f32>().unwrap(), loss.total.to_scalar::<f32>().unwrap());
+        // ...and the encoder does not read the gaps: μ is the same without them.
+        let mut none = ws.clone();
+        none.iter_mut().for_each(|w| w.gaps = [0.0; WINDOW_LEN]);
+        let mu_none: Vec<Vec<f32>> =
+            model.encode(&WindowBatch::new(&none, &cfg, &Device::Cpu).unwrap()).unwrap().mu.to_vec2().unwrap();
+        assert_eq!(mu_none, enc.mu.to_vec2::<f32>().unwrap());
+        // It trains: the gap row of the last FC gets a gradient.
+        let grads = loss.total.backward().unwrap();
+        let g = grads.get(model.weights.get("dec.fc2.weight")).unwrap().narrow(0, 2, 1).unwrap();
+        assert!(g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() > 0.0);
+        // A positions-only model has no gap term.
+        let plain = tiny();
+        let plain_model = DplModel::new(plain.clone(), Weights::init(&plain, 5, &Device::Cpu).unwrap());
+        let plain_batch = WindowBatch::new(&ws, &plain, &Device::Cpu).unwrap();
+        assert!(plain_batch.gaps.is_none());
+        let plain_loss = plain_model.loss(&plain_batch, &eps, 1e-3).unwrap();
+        assert_eq!(plain_loss.gap_reconstruction.to_scalar::<f32>().unwrap(), 0.0);
     }
 
     #[test]

@@ -48,7 +48,7 @@ pub fn parameter_shapes(cfg: &ModelConfig) -> Vec<(String, Vec<usize>)> {
     linear("enc.fc_mu", m, h);
     linear("enc.fc_logvar", m, h);
     linear("dec.fc1", h, h);
-    linear("dec.fc2", 2, h);
+    linear("dec.fc2", cfg.decoder_output.width(), h);
     for (part, first_in) in [("enc", e), ("dec", m + cfg.decoder_input.extra_inputs())] {
         for l in 0..cfg.gru_layers {
             let input = if l == 0 { first_in } else { h };

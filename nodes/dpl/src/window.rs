@@ -1,7 +1,7 @@
 //! One HV's trajectory window (δ = 20 positions, oldest first, `valid` of them real) and its
 //! conversion into the network's input tensors.
 
-use crate::config::{EncoderInput, ModelConfig, Normalisation, WINDOW_LEN};
+use crate::config::{ModelConfig, Normalisation, WINDOW_LEN};
 use crate::features::{NO_LEADER_GAP, gaps_ahead};
 use candle_core::{Device, Tensor};
 use socialdrive_msgs::msg::{HvTrajectory, HvTrajectoryArray};
@@ -101,9 +101,11 @@ impl Window {
 pub struct WindowBatch {
     /// Normalised positions, (B, T, 2), zero at invalid steps.
     pub inputs: Tensor,
-    /// What the encoder reads besides the positions ([`EncoderInput`]), (B, T, extra), zero
-    /// at invalid steps; `None` when it reads the positions only.
-    pub extra_inputs: Option<Tensor>,
+    /// Each step's gap ahead divided by `position_scale`, (B, T, 1), zero at invalid steps:
+    /// what the encoder reads besides the positions ([`crate::config::EncoderInput`]) or the decoder
+    /// reconstructs besides them ([`crate::config::DecoderOutput`]); `None` when neither
+    /// uses it ([`ModelConfig::uses_gaps`]).
+    pub gaps: Option<Tensor>,
     /// 1 at valid steps, 0 after, (B, T).
     pub mask: Tensor,
     /// Valid positions per window, at least 1 (to divide by), (B,).
@@ -123,7 +125,7 @@ impl WindowBatch {
         let mut counts = Vec::new();
         let mut last = Vec::new();
         let mut gaps = Vec::new();
-        let reads_gaps = model.encoder_input == EncoderInput::PositionsAndGapAhead;
+        let reads_gaps = model.uses_gaps();
         let gap_scale = 1.0 / model.position_scale as f32;
         for w in windows {
             for (t, p) in w.normalised(model).iter().enumerate() {
@@ -137,10 +139,10 @@ impl WindowBatch {
             counts.push((w.valid as f32).max(1.0));
         }
         let b = counts.len();
-        let extra_inputs = if reads_gaps { Some(Tensor::from_vec(gaps, (b, WINDOW_LEN, 1), device)?) } else { None };
+        let gaps = if reads_gaps { Some(Tensor::from_vec(gaps, (b, WINDOW_LEN, 1), device)?) } else { None };
         Ok(WindowBatch {
             inputs: Tensor::from_vec(inputs, (b, WINDOW_LEN, 2), device)?,
-            extra_inputs,
+            gaps,
             mask: Tensor::from_vec(mask, (b, WINDOW_LEN), device)?,
             valid_counts: Tensor::from_vec(counts, b, device)?,
             last_valid: Tensor::from_vec(last, (b, WINDOW_LEN), device)?,
@@ -236,10 +238,10 @@ mod tests {
         assert_eq!(Window::from_msg(&me).gaps, [NO_LEADER_GAP as f32; WINDOW_LEN], "alone, nobody is known ahead");
 
         let plain = ModelConfig::default();
-        assert!(WindowBatch::new(&[w], &plain, &Device::Cpu).unwrap().extra_inputs.is_none());
-        let cfg = ModelConfig { encoder_input: EncoderInput::PositionsAndGapAhead, ..plain };
+        assert!(WindowBatch::new(&[w], &plain, &Device::Cpu).unwrap().gaps.is_none());
+        let cfg = ModelConfig { encoder_input: crate::config::EncoderInput::PositionsAndGapAhead, ..plain };
         let b = WindowBatch::new(&[w], &cfg, &Device::Cpu).unwrap();
-        let extra = b.extra_inputs.unwrap();
+        let extra = b.gaps.unwrap();
         assert_eq!(extra.dims(), &[1, WINDOW_LEN, 1]);
         let g: Vec<f32> = extra.flatten_all().unwrap().to_vec1().unwrap();
         assert!(g[..7].iter().all(|&x| (x - 0.7).abs() < 1e-6), "divided by the 10 m scale: {g:?}");

@@ -310,7 +310,8 @@ mod tests {
         // The gap term, by hand: the decoder's third column against gap / position_scale at
         // the valid steps only.
         let enc = model.encode(&batch).unwrap();
-        let out: Vec<Vec<Vec<f32>>> = model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().to_vec3().unwrap();
+        let out: Vec<Vec<Vec<f32>>> =
+            model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().to_vec3().unwrap();
         let (mut sum, mut n) = (0.0f64, 0.0f64);
         for (w, rows) in ws.iter().zip(&out) {
             for t in 0..w.valid as usize {

@@ -231,6 +231,17 @@ enum Simd {
     Baseline,
 }
 
+/// The instruction set this CPU runs the GRU steps with, the one gemm's kernels pick too
+/// (`avx512`, `avx2_fma` or `baseline`): floating-point results are bit-identical only
+/// between machines of the same one (other kernels round and sum in other orders).
+pub fn instruction_set() -> &'static str {
+    match simd() {
+        Simd::Avx512 => "avx512",
+        Simd::Avx2 => "avx2_fma",
+        Simd::Baseline => "baseline",
+    }
+}
+
 fn simd() -> Simd {
     static LEVEL: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
     *LEVEL.get_or_init(|| {

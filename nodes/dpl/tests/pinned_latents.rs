@@ -7,15 +7,24 @@
 //! f32 bits) and the μ and σ bits the shipped weights gave for them, in batches of the sizes
 //! the planner and the policy trainer use (one observation holds up to 15 HVs).
 //!
+//! Bits are pinned per instruction set (`socialdrive_dpl::gru_step::instruction_set`): gemm
+//! and the GRU steps pick AVX-512 or AVX2+FMA kernels at run time, which round and sum in
+//! other orders, so the same code gives other last bits on another CPU. On a machine whose
+//! instruction set has an entry, the latents must equal it bit for bit; on any other, they
+//! must agree closely with every entry (and the test says which sets are pinned).
+//!
 //! The fixture was generated (first at commit 48dea05, again when the converged model was
 //! shipped, on ddc6963's code, and when the gap-ahead model was, on 5eec10b's code: its
-//! windows now carry their gaps ahead too) with
+//! windows now carry their gaps ahead too; on an AVX-512 machine) with
 //!
 //! ```text
 //! SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test pinned_latents
 //! ```
 //!
-//! Regenerating it on changed code defeats its purpose: do so only with new shipped weights.
+//! Regenerating it on changed code defeats its purpose: do so only with new shipped weights
+//! (it drops every instruction set's entry). `SOCIALDRIVE_WRITE_PINNED_LATENTS=add` adds this
+//! machine's instruction set to the fixture's windows, and refuses unless its latents agree
+//! closely with every entry already there.
 
 use serde::{Deserialize, Serialize};
 use socialdrive_dpl::DplEncoder;
@@ -40,7 +49,7 @@ struct PinnedWindow {
     gaps: Vec<u32>,
 }
 
-#[derive(Serialize, Deserialize, PartialEq, Debug)]
+#[derive(Serialize, Deserialize, PartialEq, Debug, Clone)]
 struct PinnedBatch {
     size: usize,
     /// μ, row by row, as f32 bits.
@@ -49,11 +58,18 @@ struct PinnedBatch {
     sigma: Vec<u32>,
 }
 
+/// The latents of the fixture's windows on the machines of one instruction set.
+#[derive(Serialize, Deserialize, Clone)]
+struct Pinned {
+    instruction_set: String,
+    generated_by: String,
+    batches: Vec<PinnedBatch>,
+}
+
 #[derive(Serialize, Deserialize)]
 struct Fixture {
-    generated_by: String,
     windows: Vec<PinnedWindow>,
-    batches: Vec<PinnedBatch>,
+    pinned: Vec<Pinned>,
 }
 
 fn path(p: &str) -> PathBuf {
@@ -112,28 +128,80 @@ fn fresh_windows() -> Vec<Window> {
     windows
 }
 
+/// Entries whose bits differ, and the largest difference relative to 1 + |pinned|, between
+/// two encodings of the same windows.
+fn compare(got: &[PinnedBatch], want: &[PinnedBatch]) -> (usize, f32) {
+    let (mut differ, mut worst) = (0, 0.0f32);
+    for (g, w) in got.iter().zip(want) {
+        assert_eq!(g.size, w.size);
+        for (a, b) in g.mu.iter().chain(&g.sigma).zip(w.mu.iter().chain(&w.sigma)) {
+            if a != b {
+                differ += 1;
+                let (a, b) = (f32::from_bits(*a), f32::from_bits(*b));
+                worst = worst.max((a - b).abs() / (1.0 + b.abs()));
+            }
+        }
+    }
+    (differ, worst)
+}
+
+/// How far latents computed with another instruction set's kernels may be from the pinned
+/// ones (relative to 1 + |value|); a change of the equations moves them by far more.
+const ACROSS_INSTRUCTION_SETS: f32 = 1e-5;
+
+fn write_fixture(fixture: &Fixture) {
+    std::fs::create_dir_all(fixture_path().parent().unwrap()).unwrap();
+    std::fs::write(fixture_path(), serde_json::to_string(fixture).unwrap()).unwrap();
+}
+
 #[test]
 fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
     let encoder = DplEncoder::from_checkpoint(&path("../..").join(SHIPPED_WEIGHTS)).unwrap();
-    if std::env::var_os("SOCIALDRIVE_WRITE_PINNED_LATENTS").is_some() {
-        let windows = fresh_windows();
-        assert_eq!(windows.len(), BATCHES[BATCHES.len() - 1], "too few distinct windows in the episodes");
-        let fixture = Fixture {
-            generated_by: "SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test \
-                           pinned_latents (the gap-ahead model, on 5eec10b's code)"
-                .into(),
-            windows: windows
-                .iter()
-                .map(|w| PinnedWindow {
-                    positions: w.positions.iter().flatten().map(|v| v.to_bits()).collect(),
-                    valid: w.valid,
-                    gaps: w.gaps.iter().map(|v| v.to_bits()).collect(),
-                })
-                .collect(),
-            batches: encode_all(&encoder, &windows),
-        };
-        std::fs::create_dir_all(fixture_path().parent().unwrap()).unwrap();
-        std::fs::write(fixture_path(), serde_json::to_string(&fixture).unwrap()).unwrap();
+    let here = socialdrive_dpl::gru_step::instruction_set();
+    let generated_by = format!(
+        "SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test pinned_latents \
+         (encoder input {:?}, crate {}, on a {here} machine)",
+        encoder.model().config.encoder_input,
+        env!("CARGO_PKG_VERSION")
+    );
+    match std::env::var("SOCIALDRIVE_WRITE_PINNED_LATENTS").ok().as_deref() {
+        None => {}
+        Some("add") => {
+            let mut fixture: Fixture = serde_json::from_str(&std::fs::read_to_string(fixture_path()).unwrap()).unwrap();
+            let windows: Vec<Window> = fixture.windows.iter().map(to_window).collect();
+            let got = encode_all(&encoder, &windows);
+            for p in &fixture.pinned {
+                let (differ, worst) = compare(&got, &p.batches);
+                assert!(
+                    worst <= ACROSS_INSTRUCTION_SETS,
+                    "not adding {here}: {differ} entries differ from the {} ones, by up to {worst:e}",
+                    p.instruction_set
+                );
+            }
+            fixture.pinned.retain(|p| p.instruction_set != here);
+            fixture.pinned.push(Pinned {
+                instruction_set: here.to_owned(),
+                generated_by: generated_by.replace("=1 ", "=add "),
+                batches: got,
+            });
+            write_fixture(&fixture);
+        }
+        Some(_) => {
+            let windows = fresh_windows();
+            assert_eq!(windows.len(), BATCHES[BATCHES.len() - 1], "too few distinct windows in the episodes");
+            let batches = encode_all(&encoder, &windows);
+            write_fixture(&Fixture {
+                windows: windows
+                    .iter()
+                    .map(|w| PinnedWindow {
+                        positions: w.positions.iter().flatten().map(|v| v.to_bits()).collect(),
+                        valid: w.valid,
+                        gaps: w.gaps.iter().map(|v| v.to_bits()).collect(),
+                    })
+                    .collect(),
+                pinned: vec![Pinned { instruction_set: here.to_owned(), generated_by, batches }],
+            });
+        }
     }
     let text = std::fs::read_to_string(fixture_path()).unwrap();
     let fixture: Fixture = serde_json::from_str(&text).unwrap();
@@ -145,21 +213,41 @@ fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
         let led = windows.iter().filter(|w| w.gaps[..w.valid as usize].iter().any(|&g| g < NO_LEADER_GAP as f32));
         assert!(led.count() >= 5, "an encoder that reads the gap ahead needs windows with a leader pinned");
     }
+    assert!(!fixture.pinned.is_empty(), "the fixture pins no instruction set");
     let got = encode_all(&encoder, &windows);
-    for (g, want) in got.iter().zip(&fixture.batches) {
-        assert_eq!(g.size, want.size);
-        assert_eq!(g.mu.len(), want.size * encoder.model().config.latent_size);
-        let differ = |a: &[u32], b: &[u32]| a.iter().zip(b).filter(|(x, y)| x != y).count();
-        let (dm, ds) = (differ(&g.mu, &want.mu), differ(&g.sigma, &want.sigma));
-        assert!(dm == 0 && ds == 0, "batch of {}: {dm} μ and {ds} σ entries differ in their bits", g.size);
+    for g in &got {
+        assert_eq!(g.mu.len(), g.size * encoder.model().config.latent_size);
     }
-    assert_eq!(got, fixture.batches);
+    match fixture.pinned.iter().find(|p| p.instruction_set == here) {
+        Some(p) => {
+            for (g, want) in got.iter().zip(&p.batches) {
+                let (dm, ds) = compare(std::slice::from_ref(g), std::slice::from_ref(want));
+                assert!(dm == 0 && ds == 0.0, "{here}, batch of {}: {dm} entries differ in their bits", g.size);
+            }
+            assert_eq!(got, p.batches);
+        }
+        None => {
+            let sets: Vec<&str> = fixture.pinned.iter().map(|p| p.instruction_set.as_str()).collect();
+            eprintln!(
+                "bits are pinned for {sets:?}, not for this machine's {here}: comparing within {ACROSS_INSTRUCTION_SETS:e}"
+            );
+        }
+    }
+    for p in &fixture.pinned {
+        let (differ, worst) = compare(&got, &p.batches);
+        eprintln!("against the {} latents: {differ} entries differ, by up to {worst:e}", p.instruction_set);
+        assert!(
+            worst <= ACROSS_INSTRUCTION_SETS,
+            "{differ} entries differ from the {} ones, by up to {worst:e} (relative to 1 + |value|)",
+            p.instruction_set
+        );
+    }
     // A window's bits depend on the size of its batch (gemm takes other kernels and paths
     // for other shapes), which is why batches of several sizes are pinned; their values
     // agree closely.
     let latent = encoder.model().config.latent_size;
     let first: Vec<Vec<f32>> =
-        fixture.batches.iter().map(|b| b.mu[..latent].iter().map(|v| f32::from_bits(*v)).collect()).collect();
+        got.iter().map(|b| b.mu[..latent].iter().map(|v| f32::from_bits(*v)).collect()).collect();
     for row in &first[1..] {
         assert!(row.iter().zip(&first[0]).all(|(a, b)| (a - b).abs() <= 1e-5 * (1.0 + b.abs())), "{row:?}");
     }

@@ -339,7 +339,13 @@ fn participants_without_credentials_neither_discover_nor_inject() {
     // the planner may give during the key exchange.
     assert_eq!((report.timeouts, report.malformed_commands), (0, 0), "{report:?}");
     assert!(report.stale_commands <= report.resends, "a stale command per re-sent state at most: {report:?}");
-    assert!(n_states >= 140 && n_commands >= 140, "the secured monitor gets the system's traffic");
+    // The simulator waits for the monitor's state reader, so the monitor gets (nearly) every
+    // state; nobody waits for its handshake with the planner, whose commands it gets from
+    // then on (131 of 150 once, on a loaded 2-core machine).
+    assert!(
+        n_states >= 140 && n_commands >= 100,
+        "the secured monitor gets the system's traffic: {n_states} states, {n_commands} commands"
+    );
     let expected: BTreeSet<String> = [convert::FRAME_ID.to_owned()].into();
     assert_eq!(monitor_ids, expected, "only the planner's commands reach a secured reader");
     // Plain RustDDS: nothing of the secured system, but the Cyclone intruder's reader and data.

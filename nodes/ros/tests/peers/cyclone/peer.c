@@ -66,6 +66,18 @@ static void put(Buf *b, const char *fmt, ...) {
   }
 }
 
+/* Answers a state with full braking, stamped and framed as the state. */
+static void brake_answer(dds_entity_t writer, const States *s, double brake) {
+  Command c;
+  memset(&c, 0, sizeof c);
+  c.header.stamp = s->header.stamp;
+  c.header.frame_id = s->header.frame_id;
+  c.acceleration = -brake;
+  c.steering = 0.0;
+  dds_return_t w = dds_write(writer, &c);
+  if (w < 0) fail("write", w);
+}
+
 int main(int argc, char **argv) {
   if (argc < 4) {
     fprintf(stderr, "usage: %s brake N TIMEOUT_S BRAKE | listen N TIMEOUT_S | publish N TIMEOUT_S\n", argv[0]);
@@ -103,14 +115,7 @@ int main(int argc, char **argv) {
       if (k == 0) { dds_sleepfor(DDS_USECS(500)); continue; }
       if (info[0].valid_data) {
         const States *s = samples[0];
-        Command c;
-        memset(&c, 0, sizeof c);
-        c.header.stamp = s->header.stamp;
-        c.header.frame_id = s->header.frame_id;
-        c.acceleration = -brake;
-        c.steering = 0.0;
-        dds_return_t w = dds_write(writer, &c);
-        if (w < 0) fail("write", w);
+        brake_answer(writer, s, brake);
         /* A state the simulator re-sent while it waited: answered again, reported once. */
         if (stamp_ns(s) == previous) { dds_return_loan(reader, samples, k); continue; }
         previous = stamp_ns(s);
@@ -141,15 +146,7 @@ int main(int argc, char **argv) {
       dds_sample_info_t info[1];
       dds_return_t k;
       while ((k = dds_take(reader, samples, info, 1, 1)) > 0) {
-        if (info[0].valid_data) {
-          const States *s = samples[0];
-          Command c;
-          memset(&c, 0, sizeof c);
-          c.header.stamp = s->header.stamp;
-          c.header.frame_id = s->header.frame_id;
-          c.acceleration = -brake;
-          dds_write(writer, &c);
-        }
+        if (info[0].valid_data) brake_answer(writer, samples[0], brake);
         dds_return_loan(reader, samples, k);
         samples[0] = NULL;
       }

@@ -158,12 +158,14 @@ fn write_fixture(fixture: &Fixture) {
 fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
     let encoder = DplEncoder::from_checkpoint(&path("../..").join(SHIPPED_WEIGHTS)).unwrap();
     let here = socialdrive_dpl::gru_step::instruction_set();
-    let generated_by = format!(
-        "SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test pinned_latents \
-         (encoder input {:?}, crate {}, on a {here} machine)",
-        encoder.model().config.encoder_input,
-        env!("CARGO_PKG_VERSION")
-    );
+    let generated_by = |mode: &str| {
+        format!(
+            "SOCIALDRIVE_WRITE_PINNED_LATENTS={mode} cargo test -p socialdrive_dpl --release --test pinned_latents \
+             (encoder input {:?}, crate {}, on a {here} machine)",
+            encoder.model().config.encoder_input,
+            env!("CARGO_PKG_VERSION")
+        )
+    };
     match std::env::var("SOCIALDRIVE_WRITE_PINNED_LATENTS").ok().as_deref() {
         None => {}
         Some("add") => {
@@ -181,7 +183,7 @@ fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
             fixture.pinned.retain(|p| p.instruction_set != here);
             fixture.pinned.push(Pinned {
                 instruction_set: here.to_owned(),
-                generated_by: generated_by.replace("=1 ", "=add "),
+                generated_by: generated_by("add"),
                 batches: got,
             });
             write_fixture(&fixture);
@@ -199,7 +201,7 @@ fn shipped_encoder_latents_are_bit_identical_to_the_pinned_ones() {
                         gaps: w.gaps.iter().map(|v| v.to_bits()).collect(),
                     })
                     .collect(),
-                pinned: vec![Pinned { instruction_set: here.to_owned(), generated_by, batches }],
+                pinned: vec![Pinned { instruction_set: here.to_owned(), generated_by: generated_by("1"), batches }],
             });
         }
     }

@@ -111,6 +111,14 @@ int main(int argc, char **argv) {
         std::vector<std::string> seen;
         long got = 0;
         unsigned long long previous = ~0ull;
+        // Answers a state with full braking, stamped and framed as the state.
+        const auto brake_answer = [&](const States &s) {
+            Command c;
+            c.header(s.header());
+            c.acceleration(-extra);
+            c.steering(0.0);
+            writer->write(&c);
+        };
         while (got < n && since(start) < timeout) {
             States s;
             SampleInfo info;
@@ -119,14 +127,10 @@ int main(int argc, char **argv) {
                 continue;
             }
             if (!info.valid_data) continue;
-            Command c;
-            c.header(s.header());
-            c.acceleration(-extra);
-            c.steering(0.0);
             // The simulator re-sends a state while it waits (our answer may have gone out
             // before Fast DDS matched our writer): answer it again, count it once.
             const unsigned long long stamp = stamp_ns(s.header().stamp());
-            writer->write(&c);
+            brake_answer(s);
             if (stamp == previous) continue;
             previous = stamp;
             const char *sep = got ? "," : "";
@@ -157,12 +161,7 @@ int main(int argc, char **argv) {
             States s;
             SampleInfo info;
             while (reader->take_next_sample(&s, &info) == ReturnCode_t::RETCODE_OK) {
-                if (!info.valid_data) continue;
-                Command c;
-                c.header(s.header());
-                c.acceleration(-extra);
-                c.steering(0.0);
-                writer->write(&c);
+                if (info.valid_data) brake_answer(s);
             }
             if (writer->wait_for_acknowledgments(tick) == ReturnCode_t::RETCODE_OK) break;
             PublicationMatchedStatus m;

@@ -114,11 +114,10 @@ fn replaying_the_golden_bag_delivers_every_step_to_a_subscriber() {
         node.subscription::<socialdrive_msgs::rosgraph_msgs::Clock>("/clock", &socialdrive_ros::qos::clock()).unwrap();
     let player = std::thread::spawn(move || {
         // At rate 0 the whole bag goes out in milliseconds, so a reader that matches the
-        // player's writers late gets nothing of a volatile topic. ros2-client's stray `/clock`
-        // reader (type builtin_interfaces/Time, nodes/ros/README.md) is in this participant
-        // too, and RustDDS matches it: the player may count it as /clock's subscriber and
-        // start before our Clock reader has matched (CI saw no /clock once, on a loaded
-        // machine). A longer settle gives the rest of the listener's readers time to match.
+        // player's writers late gets nothing of a volatile topic. The player waits for a
+        // reader of each topic's type (not ros2-client's stray `/clock` reader of
+        // builtin_interfaces/Time, nodes/ros/README.md), then settles for the listener to
+        // match its writers in turn: 1 s, since a loaded CI machine once missed /clock.
         let config =
             PlayConfig { bag: bag_path, rate: 0.0, match_settle: Duration::from_secs(1), ..Default::default() };
         socialdrive_ros::play(&config, &Shutdown::new())

@@ -273,6 +273,28 @@ impl RosNode {
         publisher.inner.get_subscription_count(&self.node)
     }
 
+    /// Readers of `publisher`'s topic *and type* that discovery has seen in other participants.
+    /// RustDDS matches endpoints by topic name alone, so
+    /// [`subscription_count`](Self::subscription_count) also counts readers of another type,
+    /// such as the `builtin_interfaces/msg/Time` reader of `/clock` that ros2-client's spinner
+    /// creates in every node.
+    pub fn typed_subscription_count<M: RosMessage>(&self, publisher: &RosPublisher<M>) -> usize {
+        self.discovered_reader_count(&names::dds_topic_name(&publisher.topic), &type_name::<M>().dds_msg_type())
+    }
+
+    /// Readers that discovery has seen in other participants on the DDS topic `dds_topic` with
+    /// the DDS type `dds_type` (`pkg::msg::dds_::Name_`).
+    pub fn discovered_reader_count(&self, dds_topic: &str, dds_type: &str) -> usize {
+        self.participant
+            .discovered_readers()
+            .iter()
+            .filter(|r| {
+                let data = &r.subscription_topic_data;
+                data.topic_name() == dds_topic && data.type_name() == dds_type
+            })
+            .count()
+    }
+
     /// Matched publishers of `subscription`.
     pub fn publisher_count<M: RosMessage>(&self, subscription: &RosSubscription<M>) -> usize {
         subscription.inner.get_publisher_count(&self.node)

@@ -9,7 +9,9 @@
 //!   and the last log time at the end. It never goes backwards: with `loop`, each pass is
 //!   shifted by the bag's duration plus one clock period.
 //! - **Start**: waits, bounded by `wait_for_subscribers`, until every topic has a matched
-//!   subscription, so that the first messages are not lost.
+//!   subscription of the topic's own type, so that the first messages are not lost. (RustDDS
+//!   matches by topic name alone: every ros2-client node's `builtin_interfaces/msg/Time` reader
+//!   of `/clock` would otherwise count as a `/clock` subscriber.)
 //! - **End**: waits, bounded by `ack_timeout`, until reliable subscribers have acknowledged
 //!   everything.
 //! - **Damage**: every intact message is played, then the bag's error is returned.
@@ -151,6 +153,9 @@ pub struct PlayReport {
     pub interrupted: bool,
     /// Wall time from the first message to the last [ns].
     pub wall_ns: u64,
+    /// Topics (`/clock` included) that had no subscriber of their type when playback began:
+    /// `wait_for_subscribers` ran out (or was zero) before one matched.
+    pub unmatched_at_start: Vec<String>,
 }
 
 /// A raw writer of one encapsulation.
@@ -206,6 +211,9 @@ struct PlayTopic {
     name: String,
     reliable: bool,
     dds_topic: rustdds::Topic,
+    /// The DDS topic and type names, to tell this topic's readers from other types' ones.
+    dds_name: String,
+    dds_type: String,
     qos: QosPolicies,
     le: RawWriter,
     be: Option<RawWriter>,
@@ -282,12 +290,12 @@ pub fn play(config: &PlayConfig, shutdown: &Shutdown) -> Result<PlayReport, BagN
     for t in &topics {
         announcer.add_writer(t.le.guid());
     }
-    wait_for_subscribers(&node, &mut topics, clock.as_ref(), config, shutdown);
+    let unmatched_at_start = wait_for_subscribers(&node, &mut topics, clock.as_ref(), config, shutdown);
 
     let index: HashMap<String, usize> = topics.iter().enumerate().map(|(i, t)| (t.name.clone(), i)).collect();
     let period_ns = (1e9 / config.clock_rate_hz) as u64;
     let shift_per_pass = reader.info().duration_ns() + period_ns;
-    let mut report = PlayReport::default();
+    let mut report = PlayReport { unmatched_at_start, ..PlayReport::default() };
     let started = Instant::now();
     let outcome = loop {
         report.passes += 1;
@@ -381,6 +389,8 @@ fn create_topic(
         name: t.name.clone(),
         reliable: matches!(ros_qos.reliability, ros2_client::qos::Reliability::Reliable { .. }),
         dds_topic,
+        dds_name,
+        dds_type,
         qos,
         le,
         be: None,
@@ -388,18 +398,15 @@ fn create_topic(
     })
 }
 
-/// Waits until every topic (and `/clock`) has a matched subscription, at most
-/// `wait_for_subscribers`, then `match_settle`.
+/// Waits until every topic (and `/clock`) has a matched subscription of its type, at most
+/// `wait_for_subscribers`, then `match_settle`; the topics still without one.
 fn wait_for_subscribers(
     node: &RosNode,
     topics: &mut [PlayTopic],
     clock: Option<&ClockPublisher>,
     config: &PlayConfig,
     shutdown: &Shutdown,
-) {
-    if config.wait_for_subscribers.is_zero() {
-        return;
-    }
+) -> Vec<String> {
     let deadline = Instant::now() + config.wait_for_subscribers;
     loop {
         for t in topics.iter_mut() {
@@ -407,18 +414,27 @@ fn wait_for_subscribers(
                 t.matched = n;
             }
         }
-        let mut unmatched: Vec<&str> = topics.iter().filter(|t| t.matched <= 0).map(|t| t.name.as_str()).collect();
-        if clock.is_some_and(|c| node.subscription_count(&c.publisher) == 0) {
-            unmatched.push(CLOCK_TOPIC);
+        // Matched (QoS compatible) and of the topic's type: RustDDS matches by name alone.
+        let mut unmatched: Vec<String> = topics
+            .iter()
+            .filter(|t| t.matched <= 0 || node.discovered_reader_count(&t.dds_name, &t.dds_type) == 0)
+            .map(|t| t.name.clone())
+            .collect();
+        if clock.is_some_and(|c| {
+            node.subscription_count(&c.publisher) == 0 || node.typed_subscription_count(&c.publisher) == 0
+        }) {
+            unmatched.push(CLOCK_TOPIC.to_string());
         }
         if unmatched.is_empty() {
             std::thread::sleep(config.match_settle);
             debug!("every topic has a subscriber");
-            return;
+            return unmatched;
         }
         if Instant::now() >= deadline || shutdown.requested() {
-            info!(?unmatched, "starting without subscribers on some topics");
-            return;
+            if !config.wait_for_subscribers.is_zero() {
+                info!(?unmatched, "starting without subscribers on some topics");
+            }
+            return unmatched;
         }
         std::thread::sleep(Duration::from_millis(10));
     }

@@ -268,6 +268,7 @@ fn plays_a_bag_in_order_with_its_timing_and_a_clock() {
     let report = result.unwrap();
     assert_eq!(report.published, 121, "{report:?}");
     assert_eq!(report.failed, 0);
+    assert!(report.unmatched_at_start.is_empty(), "{report:?}");
     assert!(!report.interrupted);
     let got_control: Vec<ControlCommand> = got.control.iter().map(|(_, m)| m.clone()).collect();
     let got_states: Vec<VehicleStateArray> = got.states.iter().map(|(_, m)| m.clone()).collect();
@@ -285,6 +286,56 @@ fn plays_a_bag_in_order_with_its_timing_and_a_clock() {
     let last_log = events.last().unwrap().0;
     assert_eq!(ns(got.clock.last().unwrap()), last_log, "the last /clock is the last log time");
     assert!(got.clock.iter().all(|c| (t0..=last_log).contains(&ns(c))));
+}
+
+#[test]
+fn the_player_does_not_count_a_clock_reader_of_another_type_as_a_clock_subscriber() {
+    if in_loopback_netns("the_player_does_not_count_a_clock_reader_of_another_type_as_a_clock_subscriber") {
+        return;
+    }
+    init_test_logs();
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sent: Vec<VehicleStateArray> = (0..10).map(|i| states(i, 2)).collect();
+    let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
+    w.add_topic::<VehicleStateArray>(STATES, &QosProfile::reliable(10)).unwrap();
+    for (i, m) in sent.iter().enumerate() {
+        w.write(STATES, 1_000_000_000 + i as u64 * 50_000_000, m).unwrap();
+    }
+    w.finish().unwrap();
+
+    // The listener reads the states only; its ros2-client spinner still reads /clock, as
+    // builtin_interfaces/msg/Time, which RustDDS matches with the player's Clock writer.
+    let stop = Shutdown::new();
+    let (got, ready) = (Arc::new(Mutex::new(Vec::new())), Arc::new(Mutex::new(false)));
+    let (g, r, s) = (got.clone(), ready.clone(), stop.clone());
+    let listener = std::thread::spawn(move || {
+        let ctx = context();
+        let mut node = RosNode::new(&ctx, "states_only", &RosArgs::default()).unwrap();
+        let states = node.subscription::<VehicleStateArray>(STATES, &deep_reliable()).unwrap();
+        *r.lock().unwrap() = true;
+        while !s.requested() {
+            while let Some(m) = states.try_recv() {
+                g.lock().unwrap().push(m);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        while let Some(m) = states.try_recv() {
+            g.lock().unwrap().push(m);
+        }
+    });
+    assert!(wait_for(Duration::from_secs(10), || *ready.lock().unwrap()));
+    let config = PlayConfig { wait_for_subscribers: Duration::from_secs(2), ..play_config(&bag, 0.0) };
+    let started = Instant::now();
+    let report = play(&config, &Shutdown::new()).unwrap();
+    let took = started.elapsed();
+    std::thread::sleep(Duration::from_millis(500));
+    stop.request();
+    listener.join().unwrap();
+
+    assert_eq!(report.unmatched_at_start, vec!["/clock".to_string()], "{report:?}");
+    assert!(took >= Duration::from_secs(2), "the player started after {took:?}, before its wait ran out");
+    assert_eq!(*got.lock().unwrap(), sent, "the states' subscriber still gets every state");
 }
 
 /// A RustDDS serializer that sends given bytes under a given header, as a foreign or broken

@@ -99,6 +99,9 @@ pub fn play_command(args: &[String]) -> anyhow::Result<()> {
     for (topic, count) in &report.per_topic {
         println!("  {topic}: {count}");
     }
+    if !report.unmatched_at_start.is_empty() {
+        println!("started with no subscriber on: {}", report.unmatched_at_start.join(", "));
+    }
     Ok(())
 }
 

@@ -9,7 +9,8 @@
 //!   and the last log time at the end. It never goes backwards: with `loop`, each pass is
 //!   shifted by the bag's duration plus one clock period.
 //! - **Start**: waits, bounded by `wait_for_subscribers`, until every topic has a matched
-//!   subscription of the topic's own type, so that the first messages are not lost. (RustDDS
+//!   subscription of the topic's own type, so that the first messages are not lost; `/clock`
+//!   at most `clock_wait` longer than the others. (RustDDS
 //!   matches by topic name alone: every ros2-client node's `builtin_interfaces/msg/Time` reader
 //!   of `/clock` would otherwise count as a `/clock` subscriber.)
 //! - **End**: waits, bounded by `ack_timeout`, until reliable subscribers have acknowledged
@@ -62,6 +63,9 @@ pub struct PlayConfig {
     /// Longest wait for every topic to have a matched subscription before starting [s]
     /// (zero: start at once).
     pub wait_for_subscribers: Duration,
+    /// Longest wait for a `/clock` subscriber once every other topic has one [s] (within
+    /// `wait_for_subscribers`): nodes that do not use simulated time never read `/clock`.
+    pub clock_wait: Duration,
     /// Pause after the subscriptions matched, for the subscribers to match the publishers in
     /// turn [s].
     pub match_settle: Duration,
@@ -91,6 +95,7 @@ impl Default for PlayConfig {
             publish_clock: true,
             clock_rate_hz: 40.0,
             wait_for_subscribers: Duration::from_secs(3),
+            clock_wait: Duration::from_secs(1),
             match_settle: Duration::from_millis(200),
             ack_timeout: Duration::from_secs(5),
             min_history_depth: 1000,
@@ -398,8 +403,10 @@ fn create_topic(
     })
 }
 
-/// Waits until every topic (and `/clock`) has a matched subscription of its type, at most
-/// `wait_for_subscribers`, then `match_settle`; the topics still without one.
+/// Waits, at most `wait_for_subscribers`, until every topic has a matched subscription of its
+/// type; `/clock` (ours or the bag's) at most `clock_wait` longer than the other topics, as
+/// nodes that do not use simulated time never read it. Then `match_settle`. Returns the topics
+/// still without a subscriber.
 fn wait_for_subscribers(
     node: &RosNode,
     topics: &mut [PlayTopic],
@@ -407,7 +414,10 @@ fn wait_for_subscribers(
     config: &PlayConfig,
     shutdown: &Shutdown,
 ) -> Vec<String> {
-    let deadline = Instant::now() + config.wait_for_subscribers;
+    let start = Instant::now();
+    let deadline = start + config.wait_for_subscribers;
+    let only_clock = topics.iter().all(|t| t.name == CLOCK_TOPIC);
+    let mut clock_deadline = None;
     loop {
         for t in topics.iter_mut() {
             if let Some(n) = t.le.matched_update() {
@@ -425,12 +435,19 @@ fn wait_for_subscribers(
         }) {
             unmatched.push(CLOCK_TOPIC.to_string());
         }
-        if unmatched.is_empty() {
+        let now = Instant::now();
+        let waiting_for_clock_only = unmatched.iter().all(|t| t == CLOCK_TOPIC);
+        let clock_gave_up =
+            waiting_for_clock_only && !only_clock && now >= *clock_deadline.get_or_insert(now + config.clock_wait);
+        if unmatched.is_empty() || clock_gave_up {
+            if !unmatched.is_empty() {
+                info!(after_s = config.clock_wait.as_secs_f64(), "starting without a /clock subscriber");
+            }
             std::thread::sleep(config.match_settle);
-            debug!("every topic has a subscriber");
+            debug!(?unmatched, "subscribers matched");
             return unmatched;
         }
-        if Instant::now() >= deadline || shutdown.requested() {
+        if now >= deadline || shutdown.requested() {
             if !config.wait_for_subscribers.is_zero() {
                 info!(?unmatched, "starting without subscribers on some topics");
             }

@@ -325,7 +325,11 @@ fn the_player_does_not_count_a_clock_reader_of_another_type_as_a_clock_subscribe
         }
     });
     assert!(wait_for(Duration::from_secs(10), || *ready.lock().unwrap()));
-    let config = PlayConfig { wait_for_subscribers: Duration::from_secs(2), ..play_config(&bag, 0.0) };
+    let config = PlayConfig {
+        wait_for_subscribers: Duration::from_secs(20),
+        clock_wait: Duration::from_secs(2),
+        ..play_config(&bag, 0.0)
+    };
     let started = Instant::now();
     let report = play(&config, &Shutdown::new()).unwrap();
     let took = started.elapsed();
@@ -334,7 +338,12 @@ fn the_player_does_not_count_a_clock_reader_of_another_type_as_a_clock_subscribe
     listener.join().unwrap();
 
     assert_eq!(report.unmatched_at_start, vec!["/clock".to_string()], "{report:?}");
-    assert!(took >= Duration::from_secs(2), "the player started after {took:?}, before its wait ran out");
+    // It waited for a Clock reader `clock_wait` beyond the states' subscriber, not the full
+    // `wait_for_subscribers`: the listener does not use simulated time.
+    assert!(
+        (Duration::from_secs(2)..Duration::from_secs(15)).contains(&took),
+        "the player started after {took:?}, not after its 2 s clock wait"
+    );
     assert_eq!(*got.lock().unwrap(), sent, "the states' subscriber still gets every state");
 }
 

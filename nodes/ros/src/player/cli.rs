@@ -35,6 +35,10 @@ pub struct PlayArgs {
     /// Longest wait for subscribers before starting [s].
     #[arg(long, default_value_t = 3.0, value_name = "SECONDS")]
     pub wait_for_subscribers: f64,
+    /// Longest wait for a /clock subscriber once every other topic has one [s] (nodes that do
+    /// not use simulated time never read /clock).
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
+    pub clock_wait: f64,
 }
 
 impl PlayArgs {
@@ -51,6 +55,9 @@ impl PlayArgs {
         if !(self.wait_for_subscribers.is_finite() && self.wait_for_subscribers >= 0.0) {
             bail!("--wait-for-subscribers {}: must be ≥ 0 s", self.wait_for_subscribers);
         }
+        if !(self.clock_wait.is_finite() && self.clock_wait >= 0.0) {
+            bail!("--clock-wait {}: must be ≥ 0 s", self.clock_wait);
+        }
         Ok(PlayConfig {
             bag: self.bag.clone(),
             rate: self.rate,
@@ -59,6 +66,7 @@ impl PlayArgs {
             publish_clock: !self.no_clock,
             clock_rate_hz,
             wait_for_subscribers: Duration::from_secs_f64(self.wait_for_subscribers),
+            clock_wait: Duration::from_secs_f64(self.clock_wait),
             ros_args,
             ..defaults
         })

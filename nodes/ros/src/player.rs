@@ -10,9 +10,9 @@
 //!   shifted by the bag's duration plus one clock period.
 //! - **Start**: waits, bounded by `wait_for_subscribers`, until every topic has a matched
 //!   subscription of the topic's own type, so that the first messages are not lost; `/clock`
-//!   at most `clock_wait` longer than the others. (RustDDS
-//!   matches by topic name alone: every ros2-client node's `builtin_interfaces/msg/Time` reader
-//!   of `/clock` would otherwise count as a `/clock` subscriber.)
+//!   at most `clock_wait` longer than the others. (RustDDS matches by topic name alone: every
+//!   ros2-client node's `builtin_interfaces/msg/Time` reader of `/clock` would otherwise count
+//!   as a `/clock` subscriber.)
 //! - **End**: waits, bounded by `ack_timeout`, until reliable subscribers have acknowledged
 //!   everything.
 //! - **Damage**: every intact message is played, then the bag's error is returned.
@@ -159,7 +159,8 @@ pub struct PlayReport {
     /// Wall time from the first message to the last [ns].
     pub wall_ns: u64,
     /// Topics (`/clock` included) that had no subscriber of their type when playback began:
-    /// `wait_for_subscribers` ran out (or was zero) before one matched.
+    /// `wait_for_subscribers` (or, for `/clock`, `clock_wait`) ran out, or was zero, before one
+    /// matched.
     pub unmatched_at_start: Vec<String>,
 }
 
@@ -414,8 +415,7 @@ fn wait_for_subscribers(
     config: &PlayConfig,
     shutdown: &Shutdown,
 ) -> Vec<String> {
-    let start = Instant::now();
-    let deadline = start + config.wait_for_subscribers;
+    let deadline = Instant::now() + config.wait_for_subscribers;
     let only_clock = topics.iter().all(|t| t.name == CLOCK_TOPIC);
     let mut clock_deadline = None;
     loop {

@@ -45,6 +45,12 @@ pub struct EvalReport {
     pub kl: f64,
     /// Test loss (reconstruction + β·KL) in training units.
     pub loss: f64,
+    /// Variance of each entry of μ over the test windows [-]: an entry near 0 is one the
+    /// encoder does not use (its posterior is the prior).
+    pub latent_variance: Vec<f64>,
+    /// Entries of μ whose test variance exceeds 0.01, the active-unit criterion of Burda,
+    /// Grosse and Salakhutdinov (2016, "Importance Weighted Autoencoders") [-].
+    pub active_units: usize,
     /// Always-the-most-frequent-class accuracy: what a probe must beat.
     pub majority_style_accuracy: f64,
     pub majority_intention_accuracy: f64,
@@ -143,6 +149,14 @@ pub fn evaluate(
                 score: knn.score(&rows(x_test, &knn_test), &labels(&y_test, &knn_test)),
             });
         }
+        // μ in the prior's own metric as well (the features' units need standardising; μ's do not).
+        let knn = KnnProbe::fit_unscaled(&rows(&mu_train, &knn_ref), &labels(&y_train, &knn_ref), cfg.knn_k);
+        probes.push(ProbeResult {
+            inputs: "latent".to_string(),
+            target: target.to_string(),
+            probe: format!("knn{}_unscaled", cfg.knn_k),
+            score: knn.score(&rows(&mu_test, &knn_test), &labels(&y_test, &knn_test)),
+        });
     }
     bar.inc(1);
     if let Some(path) = projection_png {
@@ -155,7 +169,10 @@ pub fn evaluate(
     let styles = |s: &[&Sample]| s.iter().map(|s| s.style).collect::<Vec<_>>();
     let intentions = |s: &[&Sample]| s.iter().map(|s| s.intention).collect::<Vec<_>>();
     let scale = model.config.position_scale;
+    let latent_variance = column_variance(&mu_test);
     Ok(EvalReport {
+        active_units: latent_variance.iter().filter(|v| **v > 0.01).count(),
+        latent_variance,
         test_windows: test.len(),
         probe_train_windows: train.len(),
         knn_test_windows: knn_test.len(),
@@ -167,6 +184,21 @@ pub fn evaluate(
         majority_intention_accuracy: majority_accuracy(&intentions(&train), &intentions(&test)),
         probes,
     })
+}
+
+/// Population variance of each column of `rows`.
+fn column_variance(rows: &[Vec<f32>]) -> Vec<f64> {
+    let d = rows.first().map_or(0, Vec::len);
+    let n = rows.len().max(1) as f64;
+    let mut mean = vec![0.0f64; d];
+    for r in rows {
+        mean.iter_mut().zip(r).for_each(|(m, v)| *m += *v as f64 / n);
+    }
+    let mut var = vec![0.0f64; d];
+    for r in rows {
+        var.iter_mut().zip(r).zip(&mean).for_each(|((s, v), m)| *s += (*v as f64 - m).powi(2) / n);
+    }
+    var
 }
 
 /// Projection of rows on their first two principal components (power iteration with
@@ -240,6 +272,12 @@ mod tests {
             assert!((800..1200).contains(&in_tenth), "tenth {k}: {in_tenth}");
         }
         assert_eq!(sample_indices(5, 10, 1), vec![0, 1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn column_variance_is_per_entry() {
+        let v = column_variance(&[vec![1.0, 5.0], vec![3.0, 5.0]]);
+        assert_eq!(v, vec![1.0, 0.0]);
     }
 
     #[test]

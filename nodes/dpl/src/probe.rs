@@ -153,6 +153,17 @@ impl KnnProbe {
         KnnProbe { k: k.max(1), mean: linear.mean, scale: linear.scale, reference, labels: y.to_vec() }
     }
 
+    /// The same classifier on the rows as they are (Euclidean distance in their own units):
+    /// for a VAE's μ, whose prior N(0, I) already gives every entry one scale, so that an
+    /// entry the encoder leaves unused (μ ≈ 0 everywhere) adds nothing to a distance, where
+    /// standardising would blow its noise up to the scale of the used ones.
+    pub fn fit_unscaled(x: &[Vec<f32>], y: &[u8], k: usize) -> Self {
+        let d = x.first().map_or(0, Vec::len);
+        let (mean, scale) = (vec![0.0; d], vec![1.0; d]);
+        let reference = x.iter().map(|r| standardise(r, &mean, &scale)).collect();
+        KnnProbe { k: k.max(1), mean, scale, reference, labels: y.to_vec() }
+    }
+
     pub fn predict(&self, row: &[f32]) -> u8 {
         let q = standardise(row, &self.mean, &self.scale);
         let mut best: Vec<(f64, u8)> = Vec::with_capacity(self.k + 1);
@@ -196,5 +207,27 @@ mod knn_tests {
         let linear = LinearProbe::fit(&x[..450], &y[..450], 300, 1e-4).score(&x[450..], &y[450..]);
         assert!(knn.accuracy > 0.95, "{knn:?}");
         assert!(linear.accuracy < 0.6, "{linear:?}");
+    }
+
+    #[test]
+    fn unscaled_knn_ignores_nearly_constant_noise_entries() {
+        use rand::{Rng, SeedableRng};
+        // Class = band of the first entry; eleven more entries are tiny noise, as the latent
+        // entries the encoder does not use. Standardised, the noise outweighs the signal;
+        // unscaled, it weighs nothing.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut x = Vec::new();
+        let mut y = Vec::new();
+        for i in 0..900 {
+            let c = (i % 3) as u8;
+            let mut row = vec![c as f32 + rng.random_range(-0.4..0.4)];
+            row.extend((0..11).map(|_| rng.random_range(-1e-3..1e-3)));
+            x.push(row);
+            y.push(c);
+        }
+        let unscaled = KnnProbe::fit_unscaled(&x[..600], &y[..600], 15).score(&x[600..], &y[600..]);
+        let scaled = KnnProbe::fit(&x[..600], &y[..600], 15).score(&x[600..], &y[600..]);
+        assert!(unscaled.accuracy > 0.99, "{unscaled:?}");
+        assert!(scaled.accuracy < unscaled.accuracy - 0.05, "{scaled:?}");
     }
 }

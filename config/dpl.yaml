@@ -30,8 +30,9 @@
       # What the encoder reads at every step: positions (the paper) or positions_and_gap_ahead
       # (also the gap to the nearest other HV ahead, from the same trajectory message).
       encoder_input: positions
-      # What the decoder reconstructs at every step: positions (the paper) or
-      # positions_and_gap_ahead (also the gap ahead; the loss adds its squared error).
+      # What the decoder reconstructs at every step: positions (the paper),
+      # positions_and_gap_ahead (also the gap ahead; the loss adds its squared error) or
+      # positions_and_future (then also the HV's next 2 s of positions, from its next window).
       decoder_output: positions
     data:
       # Simulated HV-only episodes (the paper: 10⁴) [-].

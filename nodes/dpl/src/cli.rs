@@ -3,7 +3,7 @@
 
 use crate::checkpoint::{BEST_FILE, Sidecar};
 use crate::config::{DataConfig, DplConfig, ModelConfig};
-use crate::data::{Sample, generate, generate_samples, samples_of};
+use crate::data::{Sample, generate, generate_samples, link_futures, samples_of};
 use crate::encoder::DplEncoder;
 use crate::gru::GruImpl;
 use crate::overrides::{overlay, refuse_replaced, refuse_unread};
@@ -167,6 +167,7 @@ pub fn load_samples(
             for r in bag_io::read_records(dir)? {
                 samples_of(&r, data.min_valid, &mut samples);
             }
+            link_futures(&mut samples, &data);
             Ok((samples, data, dir.display().to_string()))
         }
         (None, episodes) => {

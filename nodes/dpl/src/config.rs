@@ -10,6 +10,9 @@ use socialdrive_params::{Validate, Validator};
 
 /// Positions per window, δ (the paper's 20; fixed by `HvTrajectory.positions[20]`).
 pub const WINDOW_LEN: usize = 20;
+/// Positions after a window that `model.decoder_output: positions_and_future` predicts: 2 s at
+/// the trajectory buffer's 0.2 s sample period [-].
+pub const FUTURE_LEN: usize = 10;
 
 /// How window positions are turned into network inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,6 +88,10 @@ pub enum DecoderOutput {
     /// `positions_and_gap_ahead` input, divided by `position_scale`): the latent must then
     /// describe how the HV keeps its headway, not only where it went.
     PositionsAndGapAhead,
+    /// The window's positions, then the HV's next [`FUTURE_LEN`] positions (from its next
+    /// window in the data set; masked where unknown), in the window's frame: the latent must
+    /// then say where the HV goes next, which is its intention.
+    PositionsAndFuture,
 }
 
 impl DecoderOutput {
@@ -93,6 +100,15 @@ impl DecoderOutput {
         match self {
             DecoderOutput::Positions => 2,
             DecoderOutput::PositionsAndGapAhead => 3,
+            DecoderOutput::PositionsAndFuture => 2,
+        }
+    }
+
+    /// Steps the decoder runs: the window's, and the future's when it predicts one.
+    pub fn steps(self) -> usize {
+        match self {
+            DecoderOutput::PositionsAndFuture => WINDOW_LEN + FUTURE_LEN,
+            _ => WINDOW_LEN,
         }
     }
 }
@@ -120,7 +136,8 @@ pub struct ModelConfig {
     pub decoder_input: DecoderInput,
     /// What the encoder reads at each step: `positions` or `positions_and_gap_ahead`.
     pub encoder_input: EncoderInput,
-    /// What the decoder reconstructs at each step: `positions` or `positions_and_gap_ahead`.
+    /// What the decoder reconstructs at each step: `positions`, `positions_and_gap_ahead` or
+    /// `positions_and_future` (then also the next 2 s).
     pub decoder_output: DecoderOutput,
 }
 

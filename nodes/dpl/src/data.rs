@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use socialdrive_msgs::msg::{GroundTruthArray, HvTrajectoryArray};
 use socialdrive_sim::convert::{ground_truth, hv_trajectories, time_from_secs};
 use socialdrive_sim::{NoAv, SimConfig, Simulator};
+use std::collections::HashMap;
 
 /// What one sample instant of one episode recorded: the messages a live simulator publishes.
 #[derive(Debug, Clone)]
@@ -129,13 +130,27 @@ pub fn samples_of(record: &Record, min_valid: u8, out: &mut Vec<Sample>) {
     }
 }
 
-/// All windows of a freshly simulated data set, in memory.
+/// Gives every window its HV's future ([`Window::link_future`]) from the same HV's next
+/// window in `samples` (in record order, as [`samples_of`] appends them), records being
+/// `cfg.window_stride` trajectory samples apart.
+pub fn link_futures(samples: &mut [Sample], cfg: &DataConfig) {
+    let mut previous: HashMap<(u32, u32), usize> = HashMap::new();
+    for i in 0..samples.len() {
+        if let Some(p) = previous.insert((samples[i].episode, samples[i].id), i) {
+            let next = samples[i].window;
+            samples[p].window.link_future(&next, cfg.window_stride as usize);
+        }
+    }
+}
+
+/// All windows of a freshly simulated data set, in memory, with their futures.
 pub fn generate_samples(cfg: &DataConfig) -> anyhow::Result<Vec<Sample>> {
     let mut samples = Vec::new();
     generate(cfg, |r| {
         samples_of(&r, cfg.min_valid, &mut samples);
         Ok(())
     })?;
+    link_futures(&mut samples, cfg);
     Ok(samples)
 }
 
@@ -164,6 +179,17 @@ mod tests {
         assert!(a.iter().any(|s| s.features[0] > 3.0));
         let styles: std::collections::BTreeSet<u8> = a.iter().map(|s| s.style).collect();
         assert!(styles.len() >= 2);
+        // Most windows know the HV's next 2 s; each future starts one sample after the
+        // window's last position, at the speed the window ends with.
+        let linked: Vec<_> = a.iter().filter(|s| s.window.future_valid as usize == crate::config::FUTURE_LEN).collect();
+        assert!(linked.len() * 2 > a.len(), "{} of {} windows have a future", linked.len(), a.len());
+        for s in linked {
+            let w = &s.window;
+            let p = w.valid_positions();
+            let (last, before) = (p[p.len() - 1], p[p.len() - 2]);
+            let step = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+            assert!((step(w.future[0], last) - step(last, before)).abs() < 0.5, "{w:?}");
+        }
     }
 
     #[test]

@@ -14,8 +14,11 @@
 //! - With `model.decoder_output: positions_and_gap_ahead` the decoder's last FC also outputs
 //!   each step's gap ahead, and the loss adds its squared error (a try: the latent must carry
 //!   the headway the HV keeps, which tells the styles apart most).
+//! - With `model.decoder_output: positions_and_future` the decoder runs 10 steps more and
+//!   predicts the HV's next 2 s (from its next window in the data set), and the loss adds
+//!   their squared error (a try: the latent must carry where the HV goes, its intention).
 
-use crate::config::{DecoderInput, DecoderOutput, EncoderInput, ModelConfig, WINDOW_LEN};
+use crate::config::{DecoderInput, DecoderOutput, EncoderInput, FUTURE_LEN, ModelConfig, WINDOW_LEN};
 use crate::fused_gru::{gru_sequence_prepared, prepare};
 use crate::gru::{GruImpl, GruInput, GruLayer};
 use crate::gru_kernel::Prepared;
@@ -53,13 +56,16 @@ pub struct PreparedEncoder {
 
 /// Loss terms of a batch (scalars).
 pub struct Loss {
-    /// Reconstruction + gap reconstruction + β·KL.
+    /// Reconstruction + gap reconstruction + future prediction + β·KL.
     pub total: Tensor,
     /// Mean squared error per valid position coordinate, in `position_scale` units².
     pub reconstruction: Tensor,
     /// Mean squared error of the gap ahead per valid step, in `position_scale` units²; zero
     /// unless the decoder reconstructs it ([`DecoderOutput::PositionsAndGapAhead`]).
     pub gap_reconstruction: Tensor,
+    /// Mean squared error per known future position coordinate, in `position_scale` units²;
+    /// zero unless the decoder predicts the future ([`DecoderOutput::PositionsAndFuture`]).
+    pub future_prediction: Tensor,
     /// KL(q(z|x) ‖ N(0, I)) per window, summed over the latent entries.
     pub kl: Tensor,
 }
@@ -143,18 +149,21 @@ impl DplModel {
 
     /// Reconstructed normalised positions (B, δ, 2) — and, with
     /// [`DecoderOutput::PositionsAndGapAhead`], the scaled gap ahead as a third column
-    /// (B, δ, 3) — from the decoder's input (B, m + extra): [`Self::decoder_input`].
+    /// (B, δ, 3), and with [`DecoderOutput::PositionsAndFuture`] the future positions after
+    /// the window's (B, δ + F, 2) — from the decoder's input (B, m + extra):
+    /// [`Self::decoder_input`].
     pub fn decode(&self, input: &Tensor) -> Result<Tensor> {
         let b = input.dim(0)?;
         let how = self.config.gru;
-        let mut rows = self.gru("dec", 0).run_with(how, GruInput::Constant { input, steps: WINDOW_LEN }, None)?;
+        let steps = self.config.decoder_output.steps();
+        let mut rows = self.gru("dec", 0).run_with(how, GruInput::Constant { input, steps }, None)?;
         for l in 1..self.config.gru_layers {
-            rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps: WINDOW_LEN }, None)?;
+            rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps }, None)?;
         }
         // Rows (T·B, H) → outputs (T, B, width) → (B, T, width).
         let hidden = self.linear("dec.fc1", &rows)?.relu()?;
         let width = self.config.decoder_output.width();
-        self.linear("dec.fc2", &hidden)?.reshape((WINDOW_LEN, b, width))?.transpose(0, 1)?.contiguous()
+        self.linear("dec.fc2", &hidden)?.reshape((steps, b, width))?.transpose(0, 1)?.contiguous()
     }
 
     /// The loss of a batch with noise ε (B, m); ε = 0 evaluates at z = μ.
@@ -162,12 +171,12 @@ impl DplModel {
         let enc = self.encode(batch)?;
         let z = (&enc.mu + (eps * enc.sigma()?)?)?;
         let out = self.decode(&self.decoder_input(&z, batch)?)?;
-        let positions = out.narrow(2, 0, 2)?;
+        let positions = out.narrow(1, 0, WINDOW_LEN)?.narrow(2, 0, 2)?;
         let sq = (positions - &batch.inputs)?.sqr()?.sum(D::Minus1)?; // (B, T)
         let valid = batch.mask.sum_all()?.maximum(1.0)?;
         let reconstruction = ((sq * &batch.mask)?.sum_all()? / (&valid * 2.0)?)?;
         let gap_reconstruction = match (self.config.decoder_output, &batch.gaps) {
-            (DecoderOutput::Positions, _) => reconstruction.zeros_like()?,
+            (DecoderOutput::Positions | DecoderOutput::PositionsAndFuture, _) => reconstruction.zeros_like()?,
             (DecoderOutput::PositionsAndGapAhead, Some(gaps)) => {
                 let sq = (out.narrow(2, 2, 1)? - gaps)?.sqr()?.squeeze(2)?; // (B, T)
                 ((sq * &batch.mask)?.sum_all()? / &valid)?
@@ -176,11 +185,23 @@ impl DplModel {
                 candle_core::bail!("the decoder reconstructs gaps the batch lacks")
             }
         };
+        let future_prediction = match (self.config.decoder_output, &batch.future) {
+            (DecoderOutput::PositionsAndFuture, Some((targets, mask))) => {
+                let predicted = out.narrow(1, WINDOW_LEN, FUTURE_LEN)?;
+                let sq = (predicted - targets)?.sqr()?.sum(D::Minus1)?; // (B, F)
+                let known = mask.sum_all()?.maximum(1.0)?;
+                ((sq * mask)?.sum_all()? / (known * 2.0)?)?
+            }
+            (DecoderOutput::PositionsAndFuture, None) => {
+                candle_core::bail!("the decoder predicts a future the batch lacks")
+            }
+            _ => reconstruction.zeros_like()?,
+        };
         // KL = ½ Σ (μ² + σ² − 1 − log σ²), averaged over the batch.
         let kl_terms = ((enc.mu.sqr()? + enc.logvar.exp()?)? - 1.0)?;
         let kl = ((kl_terms - &enc.logvar)?.sum(D::Minus1)? * 0.5)?.mean_all()?;
-        let total = ((&reconstruction + &gap_reconstruction)? + (&kl * kl_weight)?)?;
-        Ok(Loss { total, reconstruction, gap_reconstruction, kl })
+        let total = (((&reconstruction + &gap_reconstruction)? + &future_prediction)? + (&kl * kl_weight)?)?;
+        Ok(Loss { total, reconstruction, gap_reconstruction, future_prediction, kl })
     }
 }
 
@@ -348,6 +369,60 @@ mod tests {
         assert!(plain_batch.gaps.is_none());
         let plain_loss = plain_model.loss(&plain_batch, &eps, 1e-3).unwrap();
         assert_eq!(plain_loss.gap_reconstruction.to_scalar::<f32>().unwrap(), 0.0);
+    }
+
+    #[test]
+    fn the_decoder_can_predict_the_future_after_the_window() {
+        let cfg = ModelConfig { decoder_output: DecoderOutput::PositionsAndFuture, ..tiny() };
+        let plain = tiny();
+        assert_eq!(parameter_shapes(&cfg), parameter_shapes(&plain), "the same weights run longer");
+        let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 5, &Device::Cpu).unwrap());
+        let mut ws = windows(3);
+        // Windows 0 and 1 know 10 and 4 positions ahead; window 2 none.
+        for (w, known) in ws.iter_mut().zip([FUTURE_LEN, 4, 0]) {
+            for k in 0..known {
+                w.future[k] = [w.positions[0][0] + 3.0 + k as f32, w.positions[0][1] - 1.0];
+            }
+            w.future_valid = known as u8;
+        }
+        let batch = WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap();
+        let eps = Tensor::zeros((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let loss = model.loss(&batch, &eps, 1e-3).unwrap();
+        let enc = model.encode(&batch).unwrap();
+        let out: Vec<Vec<Vec<f32>>> =
+            model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().to_vec3().unwrap();
+        assert_eq!(out[0].len(), WINDOW_LEN + FUTURE_LEN);
+        // The future term by hand: the steps after the window against the known future
+        // positions, in the window's frame.
+        let (mut sum, mut n) = (0.0f64, 0.0f64);
+        for (w, rows) in ws.iter().zip(&out) {
+            let target = w.normalised_future(&cfg);
+            for k in 0..w.future_valid as usize {
+                for c in 0..2 {
+                    sum += (rows[WINDOW_LEN + k][c] as f64 - target[k][c] as f64).powi(2);
+                    n += 1.0;
+                }
+            }
+        }
+        let future = loss.future_prediction.to_scalar::<f32>().unwrap() as f64;
+        assert!((future - sum / n).abs() < 1e-5 * (sum / n), "{future} vs {}", sum / n);
+        let parts = loss.reconstruction.to_scalar::<f32>().unwrap() as f64
+            + future
+            + 1e-3 * loss.kl.to_scalar::<f32>().unwrap() as f64;
+        assert!((loss.total.to_scalar::<f32>().unwrap() as f64 - parts).abs() < 1e-5 * parts);
+        // The window's own reconstruction is the same as the plain model's with these weights:
+        // the first δ decoder steps do not depend on the ones after.
+        let plain_model = DplModel::new(plain.clone(), model.weights.clone());
+        let plain_loss = plain_model.loss(&WindowBatch::new(&ws, &plain, &Device::Cpu).unwrap(), &eps, 1e-3).unwrap();
+        let (a, b) =
+            (loss.reconstruction.to_scalar::<f32>().unwrap(), plain_loss.reconstruction.to_scalar::<f32>().unwrap());
+        assert!((a - b).abs() < 1e-6 * b.max(1e-6), "{a} vs {b}");
+        assert_eq!(plain_loss.future_prediction.to_scalar::<f32>().unwrap(), 0.0);
+        // An unknown future position changes nothing.
+        let mut other = ws.clone();
+        other[1].future[6] = [99.0, 99.0];
+        let other_loss = model.loss(&WindowBatch::new(&other, &cfg, &Device::Cpu).unwrap(), &eps, 1e-3).unwrap();
+        assert_eq!(other_loss.total.to_scalar::<f32>().unwrap(), loss.total.to_scalar::<f32>().unwrap());
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! One HV's trajectory window (δ = 20 positions, oldest first, `valid` of them real) and its
 //! conversion into the network's input tensors.
 
-use crate::config::{ModelConfig, Normalisation, WINDOW_LEN};
+use crate::config::{DecoderOutput, FUTURE_LEN, ModelConfig, Normalisation, WINDOW_LEN};
 use crate::features::{NO_LEADER_GAP, gaps_ahead};
 use candle_core::{Device, Tensor};
 use socialdrive_msgs::msg::{HvTrajectory, HvTrajectoryArray};
@@ -18,12 +18,38 @@ pub struct Window {
     /// Gap to the nearest other HV ahead at each valid position [m]
     /// ([`crate::features::gaps_ahead`]; [`NO_LEADER_GAP`] where none is known).
     pub gaps: [f32; WINDOW_LEN],
+    /// The HV's positions after the window's last one [m], `future_valid` of them: what
+    /// `model.decoder_output: positions_and_future` predicts. Only data sets know them
+    /// ([`Window::link_future`]); a live window has none.
+    pub future: [[f32; 2]; FUTURE_LEN],
+    pub future_valid: u8,
 }
 
 impl Window {
     /// A window with no vehicle known ahead.
     pub fn new(positions: [[f32; 2]; WINDOW_LEN], valid: u8) -> Self {
-        Window { positions, valid, gaps: [NO_LEADER_GAP as f32; WINDOW_LEN] }
+        Window {
+            positions,
+            valid,
+            gaps: [NO_LEADER_GAP as f32; WINDOW_LEN],
+            future: [[0.0; 2]; FUTURE_LEN],
+            future_valid: 0,
+        }
+    }
+
+    /// Sets this window's future from `next`, the same HV's window `new_samples` trajectory
+    /// samples later: its last `new_samples` positions (at most [`FUTURE_LEN`]), provided the
+    /// position before them is this window's last (both buffers hold the same samples).
+    /// Nothing when they do not line up (another HV under the id, a gap in the records).
+    pub fn link_future(&mut self, next: &Window, new_samples: usize) {
+        let (Some(last), later) = (self.valid_positions().last(), next.valid_positions()) else { return };
+        if new_samples == 0 || later.len() <= new_samples || later[later.len() - new_samples - 1] != *last {
+            return;
+        }
+        let ahead = &later[later.len() - new_samples..];
+        let n = ahead.len().min(FUTURE_LEN);
+        self.future[..n].copy_from_slice(&ahead[..n]);
+        self.future_valid = n as u8;
     }
 
     /// Trajectory `index` of `msg`, with the gaps ahead to the message's other HVs; `None`
@@ -79,6 +105,20 @@ impl Window {
 
     /// Network input of this window: normalised positions, zero after `valid`.
     pub fn normalised(&self, model: &ModelConfig) -> [[f32; 2]; WINDOW_LEN] {
+        let mut out = [[0.0f32; 2]; WINDOW_LEN];
+        self.normalise_into(self.valid_positions(), model, &mut out);
+        out
+    }
+
+    /// The future positions in the same frame as [`Self::normalised`], zero after `future_valid`.
+    pub fn normalised_future(&self, model: &ModelConfig) -> [[f32; 2]; FUTURE_LEN] {
+        let mut out = [[0.0f32; 2]; FUTURE_LEN];
+        self.normalise_into(&self.future[..self.future_valid as usize], model, &mut out);
+        out
+    }
+
+    /// `points` [m] in this window's frame and scale, into the start of `out`.
+    fn normalise_into(&self, points: &[[f32; 2]], model: &ModelConfig, out: &mut [[f32; 2]]) {
         let first = self.positions[0];
         let (origin, dir) = match model.normalisation {
             _ if self.valid == 0 => ([0.0, 0.0], [1.0, 0.0]),
@@ -87,13 +127,11 @@ impl Window {
             Normalisation::IntersectionCentre => ([0.0, 0.0], [1.0, 0.0]),
         };
         let inv = 1.0 / model.position_scale as f32;
-        let mut out = [[0.0f32; 2]; WINDOW_LEN];
-        for (o, p) in out.iter_mut().zip(self.valid_positions()) {
+        for (o, p) in out.iter_mut().zip(points) {
             let d = [p[0] - origin[0], p[1] - origin[1]];
             // Rotate by −heading: (along, left of) the initial direction.
             *o = [(d[0] * dir[0] + d[1] * dir[1]) * inv, (-d[0] * dir[1] + d[1] * dir[0]) * inv];
         }
-        out
     }
 }
 
@@ -112,6 +150,9 @@ pub struct WindowBatch {
     pub valid_counts: Tensor,
     /// 1 at each window's last valid step, 0 elsewhere (all 0 without valid steps), (B, T).
     pub last_valid: Tensor,
+    /// The normalised future positions (B, F, 2) and their mask (B, F) when the decoder
+    /// predicts them ([`DecoderOutput::PositionsAndFuture`]), else `None`.
+    pub future: Option<(Tensor, Tensor)>,
 }
 
 impl WindowBatch {
@@ -127,7 +168,13 @@ impl WindowBatch {
         let mut gaps = Vec::new();
         let reads_gaps = model.uses_gaps();
         let gap_scale = 1.0 / model.position_scale as f32;
+        let predicts_future = model.decoder_output == DecoderOutput::PositionsAndFuture;
+        let (mut future, mut future_mask): (Vec<f32>, Vec<f32>) = (Vec::new(), Vec::new());
         for w in windows {
+            if predicts_future {
+                future.extend(w.normalised_future(model).iter().flatten());
+                future_mask.extend((0..FUTURE_LEN).map(|k| if k < w.future_valid as usize { 1.0f32 } else { 0.0 }));
+            }
             for (t, p) in w.normalised(model).iter().enumerate() {
                 inputs.extend_from_slice(p);
                 if reads_gaps {
@@ -140,12 +187,21 @@ impl WindowBatch {
         }
         let b = counts.len();
         let gaps = if reads_gaps { Some(Tensor::from_vec(gaps, (b, WINDOW_LEN, 1), device)?) } else { None };
+        let future = if predicts_future {
+            Some((
+                Tensor::from_vec(future, (b, FUTURE_LEN, 2), device)?,
+                Tensor::from_vec(future_mask, (b, FUTURE_LEN), device)?,
+            ))
+        } else {
+            None
+        };
         Ok(WindowBatch {
             inputs: Tensor::from_vec(inputs, (b, WINDOW_LEN, 2), device)?,
             gaps,
             mask: Tensor::from_vec(mask, (b, WINDOW_LEN), device)?,
             valid_counts: Tensor::from_vec(counts, b, device)?,
             last_valid: Tensor::from_vec(last, (b, WINDOW_LEN), device)?,
+            future,
         })
     }
 
@@ -246,6 +302,44 @@ mod tests {
         let g: Vec<f32> = extra.flatten_all().unwrap().to_vec1().unwrap();
         assert!(g[..7].iter().all(|&x| (x - 0.7).abs() < 1e-6), "divided by the 10 m scale: {g:?}");
         assert!(g[7..].iter().all(|&x| x == 0.0), "zero after the last valid step");
+    }
+
+    #[test]
+    fn the_future_is_what_the_next_window_adds_in_this_windows_frame() {
+        // Eastwards 1 m a sample from x = 10; the next window, 10 samples later, drops the
+        // first 10 positions and adds 10 new ones.
+        let mut w = Window::from_msg(&msg_with(20));
+        let mut t = msg_with(20);
+        for p in &mut t.positions {
+            p.x += 10.0;
+        }
+        let next = Window::from_msg(&t);
+        w.link_future(&next, 10);
+        assert_eq!(w.future_valid as usize, FUTURE_LEN);
+        assert_eq!(w.future[0], [30.0, -5.0]);
+        assert_eq!(w.future[9], [39.0, -5.0]);
+        let cfg = ModelConfig { decoder_output: DecoderOutput::PositionsAndFuture, ..ModelConfig::default() };
+        let f = w.normalised_future(&cfg);
+        assert!((f[0][0] - 2.0).abs() < 1e-6 && f[0][1].abs() < 1e-6, "20 m on from the first position: {f:?}");
+        let b = WindowBatch::new(&[w, Window::from_msg(&msg_with(5))], &cfg, &Device::Cpu).unwrap();
+        let (targets, mask) = b.future.unwrap();
+        assert_eq!(targets.dims(), &[2, FUTURE_LEN, 2]);
+        let mask: Vec<Vec<f32>> = mask.to_vec2().unwrap();
+        assert_eq!((mask[0].iter().sum::<f32>(), mask[1].iter().sum::<f32>()), (10.0, 0.0), "no future known");
+        assert!(WindowBatch::new(&[w], &ModelConfig::default(), &Device::Cpu).unwrap().future.is_none());
+        // A short window whose next one only grew: the new positions follow its last.
+        let mut short = Window::from_msg(&msg_with(5));
+        short.link_future(&Window::from_msg(&msg_with(8)), 3);
+        assert_eq!((short.future_valid, short.future[0], short.future[2]), (3, [15.0, -5.0], [17.0, -5.0]));
+        // Windows that share no position give no future.
+        let mut far = Window::from_msg(&msg_with(20));
+        let mut t = msg_with(20);
+        t.positions.iter_mut().for_each(|p| p.x += 100.0);
+        far.link_future(&Window::from_msg(&t), 10);
+        assert_eq!(far.future_valid, 0);
+        let mut early = Window::from_msg(&msg_with(5));
+        early.link_future(&Window::from_msg(&msg_with(8)), 2);
+        assert_eq!(early.future_valid, 0, "a sample count that does not line up");
     }
 
     #[test]

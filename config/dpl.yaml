@@ -34,6 +34,9 @@
       # positions_and_gap_ahead (also the gap ahead; the loss adds its squared error) or
       # positions_and_future (then also the HV's next 2 s of positions, from its next window).
       decoder_output: positions
+      # Weight of the future-prediction term against the window's reconstruction, with
+      # decoder_output: positions_and_future (unused otherwise) [-].
+      future_weight: 1.0
     data:
       # Simulated HV-only episodes (the paper: 10⁴) [-].
       episodes: 10000

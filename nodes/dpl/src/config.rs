@@ -139,6 +139,9 @@ pub struct ModelConfig {
     /// What the decoder reconstructs at each step: `positions`, `positions_and_gap_ahead` or
     /// `positions_and_future` (then also the next 2 s).
     pub decoder_output: DecoderOutput,
+    /// Weight of the future-prediction term against the window's reconstruction, with
+    /// `decoder_output: positions_and_future` (unused otherwise) [-].
+    pub future_weight: f64,
 }
 
 impl ModelConfig {
@@ -178,6 +181,7 @@ impl Default for ModelConfig {
             decoder_input: DecoderInput::Latent,
             encoder_input: EncoderInput::Positions,
             decoder_output: DecoderOutput::Positions,
+            future_weight: 1.0,
         }
     }
 }
@@ -189,6 +193,7 @@ impl Validate for ModelConfig {
         v.check("gru_layers", (1..=4).contains(&self.gru_layers), "must be in 1..=4");
         v.check("latent_size", (1..=256).contains(&self.latent_size), "must be in 1..=256");
         v.positive("position_scale", self.position_scale, "m");
+        v.check("future_weight", self.future_weight.is_finite() && self.future_weight >= 0.0, "must be finite and ≥ 0");
     }
 }
 

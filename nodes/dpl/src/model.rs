@@ -56,7 +56,7 @@ pub struct PreparedEncoder {
 
 /// Loss terms of a batch (scalars).
 pub struct Loss {
-    /// Reconstruction + gap reconstruction + future prediction + β·KL.
+    /// Reconstruction + gap reconstruction + `future_weight` · future prediction + β·KL.
     pub total: Tensor,
     /// Mean squared error per valid position coordinate, in `position_scale` units².
     pub reconstruction: Tensor,
@@ -200,7 +200,8 @@ impl DplModel {
         // KL = ½ Σ (μ² + σ² − 1 − log σ²), averaged over the batch.
         let kl_terms = ((enc.mu.sqr()? + enc.logvar.exp()?)? - 1.0)?;
         let kl = ((kl_terms - &enc.logvar)?.sum(D::Minus1)? * 0.5)?.mean_all()?;
-        let total = (((&reconstruction + &gap_reconstruction)? + &future_prediction)? + (&kl * kl_weight)?)?;
+        let weighted_future = (&future_prediction * self.config.future_weight)?;
+        let total = (((&reconstruction + &gap_reconstruction)? + weighted_future)? + (&kl * kl_weight)?)?;
         Ok(Loss { total, reconstruction, gap_reconstruction, future_prediction, kl })
     }
 }
@@ -418,6 +419,11 @@ mod tests {
             (loss.reconstruction.to_scalar::<f32>().unwrap(), plain_loss.reconstruction.to_scalar::<f32>().unwrap());
         assert!((a - b).abs() < 1e-6 * b.max(1e-6), "{a} vs {b}");
         assert_eq!(plain_loss.future_prediction.to_scalar::<f32>().unwrap(), 0.0);
+        // The weight scales the future term in the total.
+        let light = DplModel::new(ModelConfig { future_weight: 0.25, ..cfg.clone() }, model.weights.clone());
+        let light_loss = light.loss(&batch, &eps, 1e-3).unwrap();
+        let expected = parts - 0.75 * future;
+        assert!((light_loss.total.to_scalar::<f32>().unwrap() as f64 - expected).abs() < 1e-5 * expected);
         // An unknown future position changes nothing.
         let mut other = ws.clone();
         other[1].future[6] = [99.0, 99.0];

@@ -312,6 +312,27 @@ mod tests {
         assert!(g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() > 0.0);
     }
 
+    /// The loss at z = μ of `ws` as one batch, and the decoder's output there.
+    fn loss_and_decoded(model: &DplModel, ws: &[Window]) -> (WindowBatch, Tensor, Loss, Vec<Vec<Vec<f32>>>) {
+        let batch = WindowBatch::new(ws, &model.config, &Device::Cpu).unwrap();
+        let eps = Tensor::zeros((ws.len(), model.config.latent_size), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let loss = model.loss(&batch, &eps, 1e-3).unwrap();
+        let enc = model.encode(&batch).unwrap();
+        let out = model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().to_vec3().unwrap();
+        (batch, eps, loss, out)
+    }
+
+    /// Checks that `term` (one of `loss`'s extra terms) equals `by_hand` and that the total is
+    /// reconstruction + term + 10⁻³·KL; returns the term and that total.
+    fn check_extra_term(loss: &Loss, term: &Tensor, by_hand: f64) -> (f64, f64) {
+        let value = |t: &Tensor| t.to_scalar::<f32>().unwrap() as f64;
+        let got = value(term);
+        assert!((got - by_hand).abs() < 1e-5 * by_hand, "{got} vs {by_hand}");
+        let parts = value(&loss.reconstruction) + got + 1e-3 * value(&loss.kl);
+        assert!((value(&loss.total) - parts).abs() < 1e-5 * parts);
+        (got, parts)
+    }
+
     #[test]
     fn the_decoder_can_reconstruct_the_gap_ahead_beside_the_position() {
         // Positions-only encoder: the decoder's gap target alone makes the batch carry gaps.
@@ -326,14 +347,10 @@ mod tests {
                 w.gaps[t] = 5.0 + i as f32 + t as f32;
             }
         }
-        let batch = WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap();
-        let eps = Tensor::zeros((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
-        let loss = model.loss(&batch, &eps, 1e-3).unwrap();
+        let (batch, eps, loss, out) = loss_and_decoded(&model, &ws);
+        let enc = model.encode(&batch).unwrap();
         // The gap term, by hand: the decoder's third column against gap / position_scale at
         // the valid steps only.
-        let enc = model.encode(&batch).unwrap();
-        let out: Vec<Vec<Vec<f32>>> =
-            model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().to_vec3().unwrap();
         let (mut sum, mut n) = (0.0f64, 0.0f64);
         for (w, rows) in ws.iter().zip(&out) {
             for t in 0..w.valid as usize {
@@ -341,12 +358,7 @@ mod tests {
                 n += 1.0;
             }
         }
-        let gap = loss.gap_reconstruction.to_scalar::<f32>().unwrap() as f64;
-        assert!((gap - sum / n).abs() < 1e-5 * (sum / n), "{gap} vs {}", sum / n);
-        let parts = loss.reconstruction.to_scalar::<f32>().unwrap() as f64
-            + gap
-            + 1e-3 * loss.kl.to_scalar::<f32>().unwrap() as f64;
-        assert!((loss.total.to_scalar::<f32>().unwrap() as f64 - parts).abs() < 1e-5 * parts);
+        check_extra_term(&loss, &loss.gap_reconstruction, sum / n);
         // A gap after the last valid step changes nothing.
         let mut late = ws.clone();
         let after = late[0].valid as usize;
@@ -386,12 +398,7 @@ mod tests {
             }
             w.future_valid = known as u8;
         }
-        let batch = WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap();
-        let eps = Tensor::zeros((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
-        let loss = model.loss(&batch, &eps, 1e-3).unwrap();
-        let enc = model.encode(&batch).unwrap();
-        let out: Vec<Vec<Vec<f32>>> =
-            model.decode(&model.decoder_input(&enc.mu, &batch).unwrap()).unwrap().to_vec3().unwrap();
+        let (batch, eps, loss, out) = loss_and_decoded(&model, &ws);
         assert_eq!(out[0].len(), WINDOW_LEN + FUTURE_LEN);
         // The future term by hand: the steps after the window against the known future
         // positions, in the window's frame.
@@ -405,12 +412,7 @@ mod tests {
                 }
             }
         }
-        let future = loss.future_prediction.to_scalar::<f32>().unwrap() as f64;
-        assert!((future - sum / n).abs() < 1e-5 * (sum / n), "{future} vs {}", sum / n);
-        let parts = loss.reconstruction.to_scalar::<f32>().unwrap() as f64
-            + future
-            + 1e-3 * loss.kl.to_scalar::<f32>().unwrap() as f64;
-        assert!((loss.total.to_scalar::<f32>().unwrap() as f64 - parts).abs() < 1e-5 * parts);
+        let (future, parts) = check_extra_term(&loss, &loss.future_prediction, sum / n);
         // The window's own reconstruction is the same as the plain model's with these weights:
         // the first δ decoder steps do not depend on the ones after.
         let plain_model = DplModel::new(plain.clone(), model.weights.clone());

@@ -353,8 +353,8 @@ mod tests {
         // the valid steps only.
         let (mut sum, mut n) = (0.0f64, 0.0f64);
         for (w, rows) in ws.iter().zip(&out) {
-            for t in 0..w.valid as usize {
-                sum += (rows[t][2] as f64 - w.gaps[t] as f64 / cfg.position_scale).powi(2);
+            for (row, gap) in rows.iter().zip(&w.gaps).take(w.valid as usize) {
+                sum += (row[2] as f64 - *gap as f64 / cfg.position_scale).powi(2);
                 n += 1.0;
             }
         }

@@ -6,7 +6,7 @@ use crate::config::{DataConfig, EvalConfig};
 use crate::data::{Sample, Split, split};
 use crate::model::DplModel;
 use crate::plot;
-use crate::probe::{KnnProbe, LinearProbe, ProbeScore, majority_accuracy};
+use crate::probe::{KnnProbe, LinearProbe, ProbeScore, column_mean_and_variance, majority_accuracy};
 use crate::train::evaluate_loss;
 use crate::window::WindowBatch;
 use candle_core::Device;
@@ -169,7 +169,7 @@ pub fn evaluate(
     let styles = |s: &[&Sample]| s.iter().map(|s| s.style).collect::<Vec<_>>();
     let intentions = |s: &[&Sample]| s.iter().map(|s| s.intention).collect::<Vec<_>>();
     let scale = model.config.position_scale;
-    let latent_variance = column_variance(&mu_test);
+    let (_, latent_variance) = column_mean_and_variance(&mu_test);
     Ok(EvalReport {
         active_units: latent_variance.iter().filter(|v| **v > 0.01).count(),
         latent_variance,
@@ -184,21 +184,6 @@ pub fn evaluate(
         majority_intention_accuracy: majority_accuracy(&intentions(&train), &intentions(&test)),
         probes,
     })
-}
-
-/// Population variance of each column of `rows`.
-fn column_variance(rows: &[Vec<f32>]) -> Vec<f64> {
-    let d = rows.first().map_or(0, Vec::len);
-    let n = rows.len().max(1) as f64;
-    let mut mean = vec![0.0f64; d];
-    for r in rows {
-        mean.iter_mut().zip(r).for_each(|(m, v)| *m += *v as f64 / n);
-    }
-    let mut var = vec![0.0f64; d];
-    for r in rows {
-        var.iter_mut().zip(r).zip(&mean).for_each(|((s, v), m)| *s += (*v as f64 - m).powi(2) / n);
-    }
-    var
 }
 
 /// Projection of rows on their first two principal components (power iteration with
@@ -272,12 +257,6 @@ mod tests {
             assert!((800..1200).contains(&in_tenth), "tenth {k}: {in_tenth}");
         }
         assert_eq!(sample_indices(5, 10, 1), vec![0, 1, 2, 3, 4]);
-    }
-
-    #[test]
-    fn column_variance_is_per_entry() {
-        let v = column_variance(&[vec![1.0, 5.0], vec![3.0, 5.0]]);
-        assert_eq!(v, vec![1.0, 0.0]);
     }
 
     #[test]

@@ -27,18 +27,7 @@ impl LinearProbe {
     pub fn fit(x: &[Vec<f32>], y: &[u8], iterations: u32, l2: f64) -> Self {
         let d = x.first().map_or(0, Vec::len);
         let n = x.len().max(1) as f64;
-        let mut mean = vec![0.0; d];
-        let mut var = vec![0.0; d];
-        for row in x {
-            for (m, v) in mean.iter_mut().zip(row) {
-                *m += *v as f64 / n;
-            }
-        }
-        for row in x {
-            for ((s, v), m) in var.iter_mut().zip(row).zip(&mean) {
-                *s += (*v as f64 - m).powi(2) / n;
-            }
-        }
+        let (mean, var) = column_mean_and_variance(x);
         let scale: Vec<f64> = var.iter().map(|v| if *v > 1e-12 { 1.0 / v.sqrt() } else { 0.0 }).collect();
         let z: Vec<Vec<f64>> = x.iter().map(|r| standardise(r, &mean, &scale)).collect();
         let mut w = vec![[0.0; CLASSES]; d + 1];
@@ -73,6 +62,25 @@ impl LinearProbe {
     pub fn score(&self, x: &[Vec<f32>], y: &[u8]) -> ProbeScore {
         score_with(|row| self.predict(row), x, y)
     }
+}
+
+/// Mean and population variance of each column of `x` (rows of one width).
+pub fn column_mean_and_variance(x: &[Vec<f32>]) -> (Vec<f64>, Vec<f64>) {
+    let d = x.first().map_or(0, Vec::len);
+    let n = x.len().max(1) as f64;
+    let mut mean = vec![0.0; d];
+    let mut var = vec![0.0; d];
+    for row in x {
+        for (m, v) in mean.iter_mut().zip(row) {
+            *m += *v as f64 / n;
+        }
+    }
+    for row in x {
+        for ((s, v), m) in var.iter_mut().zip(row).zip(&mean) {
+            *s += (*v as f64 - m).powi(2) / n;
+        }
+    }
+    (mean, var)
 }
 
 fn standardise(row: &[f32], mean: &[f64], scale: &[f64]) -> Vec<f64> {
@@ -207,6 +215,12 @@ mod knn_tests {
         let linear = LinearProbe::fit(&x[..450], &y[..450], 300, 1e-4).score(&x[450..], &y[450..]);
         assert!(knn.accuracy > 0.95, "{knn:?}");
         assert!(linear.accuracy < 0.6, "{linear:?}");
+    }
+
+    #[test]
+    fn column_moments_are_per_entry() {
+        let (mean, var) = column_mean_and_variance(&[vec![1.0, 5.0], vec![3.0, 5.0]]);
+        assert_eq!((mean, var), (vec![2.0, 5.0], vec![1.0, 0.0]));
     }
 
     #[test]

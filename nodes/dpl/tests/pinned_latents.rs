@@ -14,8 +14,9 @@
 //! must agree closely with every entry (and the test says which sets are pinned).
 //!
 //! The fixture was generated (first at commit 48dea05, again when the converged model was
-//! shipped, on ddc6963's code, and when the gap-ahead model was, on 5eec10b's code: its
-//! windows now carry their gaps ahead too; on an AVX-512 machine) with
+//! shipped, on ddc6963's code, when the gap-ahead model was, on 5eec10b's code: its
+//! windows now carry their gaps ahead too, and when the future-predicting model was, on
+//! ba5b0bd's code; on an AVX-512 machine) with
 //!
 //! ```text
 //! SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test pinned_latents

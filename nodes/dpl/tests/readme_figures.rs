@@ -1,6 +1,7 @@
 //! Every DPL figure the READMEs quote comes from the JSON shipped beside the weights
 //! (`models/dpl/bench.json`, `eval.json`, the sidecar `dpl.safetensors.json`), and this test
-//! fails when a README and its file disagree.
+//! fails when a README and its file disagree. The shipped policy's README is checked the same
+//! way: its choice of seed rests on the DPL model's policy validations.
 //!
 //! A figure carries a marker right after it (units and `**` may sit in between), invisible
 //! when the Markdown is rendered:
@@ -222,7 +223,7 @@ fn unmarked_cells(path: &str, row: impl Fn(&str) -> bool) -> Vec<String> {
 fn readme_figures_match_the_shipped_json() {
     let mut all = Vec::new();
     let mut total = 0;
-    for readme in ["models/dpl/README.md", "nodes/dpl/README.md", "README.md"] {
+    for readme in ["models/dpl/README.md", "nodes/dpl/README.md", "models/policy/pa-ppo/README.md", "README.md"] {
         let (n, errors) = check_readme(readme);
         eprintln!("{readme}: {n} figures checked");
         total += n;

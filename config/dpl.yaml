@@ -24,8 +24,9 @@
       # Implementation of the GRU layers: fused (one op per layer, hand-written backward
       # pass) or reference (op by op under candle's autograd); same weights and equations.
       gru: fused
-      # What the decoder reads besides the latent: latent (z only, the paper) or
-      # latent_and_first_velocity (z and the window's first normalised displacement).
+      # What the decoder reads besides the latent: latent (z only, the paper),
+      # latent_and_first_velocity (z and the window's first normalised displacement) or
+      # latent_first_velocity_and_gap_ahead (also each step's gap to the nearest HV ahead).
       decoder_input: latent
       # What the encoder reads at every step: positions (the paper) or positions_and_gap_ahead
       # (also the gap to the nearest other HV ahead, from the same trajectory message).

@@ -41,6 +41,10 @@ pub enum DecoderInput {
     /// zero with fewer than two valid positions): the decoder knows the initial velocity, so
     /// the latent need not spend itself on it.
     LatentAndFirstVelocity,
+    /// z, the first displacement and, at every step, the gap to the nearest HV ahead (the
+    /// last valid one held over a predicted future): a conditional decoder, told the traffic
+    /// the HV drove in, so that the latent is left with how the HV answered it, its style.
+    LatentFirstVelocityAndGapAhead,
 }
 
 impl DecoderInput {
@@ -49,7 +53,14 @@ impl DecoderInput {
         match self {
             DecoderInput::Latent => 0,
             DecoderInput::LatentAndFirstVelocity => 2,
+            DecoderInput::LatentFirstVelocityAndGapAhead => 3,
         }
+    }
+
+    /// Whether the decoder's input changes from step to step (else it is one row per window,
+    /// the same at every step).
+    pub fn per_step(self) -> bool {
+        self == DecoderInput::LatentFirstVelocityAndGapAhead
     }
 }
 
@@ -132,7 +143,8 @@ pub struct ModelConfig {
     /// Implementation of the GRU layers: `fused` (one op per layer) or `reference` (op by
     /// op); the same weights and equations, equal to float rounding.
     pub gru: GruImpl,
-    /// What the decoder reads besides z: `latent` (z only) or `latent_and_first_velocity`.
+    /// What the decoder reads besides z: `latent` (z only), `latent_and_first_velocity` or
+    /// `latent_first_velocity_and_gap_ahead`.
     pub decoder_input: DecoderInput,
     /// What the encoder reads at each step: `positions` or `positions_and_gap_ahead`.
     pub encoder_input: EncoderInput,
@@ -145,11 +157,12 @@ pub struct ModelConfig {
 }
 
 impl ModelConfig {
-    /// Whether a batch needs each step's gap ahead: the encoder reads it or the decoder
-    /// reconstructs it.
+    /// Whether a batch needs each step's gap ahead: the encoder or the decoder reads it, or
+    /// the decoder reconstructs it.
     pub fn uses_gaps(&self) -> bool {
         self.encoder_input == EncoderInput::PositionsAndGapAhead
             || self.decoder_output == DecoderOutput::PositionsAndGapAhead
+            || self.decoder_input == DecoderInput::LatentFirstVelocityAndGapAhead
     }
 
     /// The paper's sizes (§VI-B): embedding 128, two GRU layers of 256.

@@ -10,7 +10,9 @@
 //! - The decoder reads z at every step (the paper reshapes z into an m × δ matrix, which
 //!   would make the latent δ times larger than the prior fed to the policy); with
 //!   `model.decoder_input: latent_and_first_velocity` it also reads the window's first
-//!   displacement (a try: the latent need not encode the initial speed).
+//!   displacement (a try: the latent need not encode the initial speed), and with
+//!   `latent_first_velocity_and_gap_ahead` each step's gap ahead too (a try: a decoder told
+//!   the traffic leaves the latent the HV's answer to it).
 //! - With `model.decoder_output: positions_and_gap_ahead` the decoder's last FC also outputs
 //!   each step's gap ahead, and the loss adds its squared error (a try: the latent must carry
 //!   the headway the HV keeps, which tells the styles apart most).
@@ -131,18 +133,30 @@ impl DplModel {
         Ok(Encoded { mu: self.linear("enc.fc_mu", &features)?, logvar: self.linear("enc.fc_logvar", &features)? })
     }
 
-    /// What the decoder reads at every step: z (B, m), with `model.decoder_input` also the
-    /// batch's first displacements (B, 2) beside it.
+    /// What the decoder reads: z (B, m), with `model.decoder_input` also the batch's first
+    /// displacements (B, 2) beside it — one row per window, read at every step — or, with
+    /// [`DecoderInput::LatentFirstVelocityAndGapAhead`], each step's row of z, the first
+    /// displacement and that step's scaled gap ahead, time-major (S·B, m + 3) for the
+    /// decoder's S steps.
     pub fn decoder_input(&self, z: &Tensor, batch: &WindowBatch) -> Result<Tensor> {
         match self.config.decoder_input {
             DecoderInput::Latent => Ok(z.clone()),
-            DecoderInput::LatentAndFirstVelocity => {
-                // Zero unless the second position is valid (mask 1).
-                let first = batch.inputs.narrow(1, 0, 1)?.squeeze(1)?;
-                let second = batch.inputs.narrow(1, 1, 1)?.squeeze(1)?;
-                let valid = batch.mask.narrow(1, 1, 1)?;
-                let velocity = (second - first)?.broadcast_mul(&valid)?;
-                Tensor::cat(&[z, &velocity], 1)
+            DecoderInput::LatentAndFirstVelocity => Tensor::cat(&[z, &first_displacement(batch)?], 1),
+            DecoderInput::LatentFirstVelocityAndGapAhead => {
+                let Some(gaps) = &batch.gaps else { candle_core::bail!("the decoder reads gaps the batch lacks") };
+                let constant = Tensor::cat(&[z, &first_displacement(batch)?], 1)?;
+                let (b, width) = constant.dims2()?;
+                let steps = self.config.decoder_output.steps();
+                let mut per_step = gaps.clone(); // (B, δ, 1)
+                if steps > WINDOW_LEN {
+                    // Past the window the gap is unknown: the last valid one is held.
+                    let last = (gaps.squeeze(2)? * &batch.last_valid)?.sum_keepdim(1)?; // (B, 1)
+                    let held = last.unsqueeze(2)?.broadcast_as((b, steps - WINDOW_LEN, 1))?.contiguous()?;
+                    per_step = Tensor::cat(&[&per_step, &held], 1)?;
+                }
+                let repeated = constant.unsqueeze(1)?.broadcast_as((b, steps, width))?.contiguous()?;
+                let rows = Tensor::cat(&[&repeated, &per_step], 2)?; // (B, S, m + 3)
+                rows.transpose(0, 1)?.contiguous()?.reshape((steps * b, width + 1))
             }
         }
     }
@@ -153,10 +167,14 @@ impl DplModel {
     /// the window's (B, δ + F, 2) — from the decoder's input (B, m + extra):
     /// [`Self::decoder_input`].
     pub fn decode(&self, input: &Tensor) -> Result<Tensor> {
-        let b = input.dim(0)?;
         let how = self.config.gru;
         let steps = self.config.decoder_output.steps();
-        let mut rows = self.gru("dec", 0).run_with(how, GruInput::Constant { input, steps }, None)?;
+        let (b, first) = if self.config.decoder_input.per_step() {
+            (input.dim(0)? / steps, GruInput::Rows { input, steps })
+        } else {
+            (input.dim(0)?, GruInput::Constant { input, steps })
+        };
+        let mut rows = self.gru("dec", 0).run_with(how, first, None)?;
         for l in 1..self.config.gru_layers {
             rows = self.gru("dec", l).run_with(how, GruInput::Rows { input: &rows, steps }, None)?;
         }
@@ -204,6 +222,15 @@ impl DplModel {
         let total = (((&reconstruction + &gap_reconstruction)? + weighted_future)? + (&kl * kl_weight)?)?;
         Ok(Loss { total, reconstruction, gap_reconstruction, future_prediction, kl })
     }
+}
+
+/// Each window's first displacement, its second normalised position less its first (B, 2):
+/// zero unless the second position is valid.
+fn first_displacement(batch: &WindowBatch) -> Result<Tensor> {
+    let first = batch.inputs.narrow(1, 0, 1)?.squeeze(1)?;
+    let second = batch.inputs.narrow(1, 1, 1)?.squeeze(1)?;
+    let valid = batch.mask.narrow(1, 1, 1)?;
+    (second - first)?.broadcast_mul(&valid)
 }
 
 #[cfg(test)]
@@ -275,6 +302,76 @@ mod tests {
         // A latent-only model's weights do not fit this config.
         let plain = ModelConfig { decoder_input: DecoderInput::Latent, ..cfg };
         assert_ne!(parameter_shapes(&plain), parameter_shapes(&model.config));
+    }
+
+    #[test]
+    fn the_decoder_can_read_each_steps_gap_ahead_beside_z_and_the_first_velocity() {
+        let positions_only = ModelConfig { decoder_input: DecoderInput::LatentFirstVelocityAndGapAhead, ..tiny() };
+        for cfg in [
+            positions_only.clone(),
+            ModelConfig { decoder_output: DecoderOutput::PositionsAndFuture, ..positions_only.clone() },
+        ] {
+            let steps = cfg.decoder_output.steps();
+            let shapes: std::collections::HashMap<_, _> = parameter_shapes(&cfg).into_iter().collect();
+            assert_eq!(shapes["dec.gru0.w_ih"], vec![3 * 12, 3 + 3]);
+            assert_eq!(shapes["enc.embed.weight"], vec![8, 2], "the encoder is unchanged");
+            let model = DplModel::new(cfg.clone(), Weights::init(&cfg, 5, &Device::Cpu).unwrap());
+            let mut ws = windows(3);
+            for (i, w) in ws.iter_mut().enumerate() {
+                for t in 0..w.valid as usize {
+                    w.gaps[t] = 5.0 + t as f32 + 10.0 * i as f32;
+                }
+            }
+            let batch = WindowBatch::new(&ws, &cfg, &Device::Cpu).unwrap();
+            assert!(batch.gaps.is_some(), "a decoder that reads gaps makes the batch carry them");
+            let z = Tensor::ones((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+            let rows: Vec<Vec<f32>> = model.decoder_input(&z, &batch).unwrap().to_vec2().unwrap();
+            assert_eq!(rows.len(), steps * 3, "time-major: one row per step and window");
+            let plain = ModelConfig { decoder_input: DecoderInput::LatentAndFirstVelocity, ..cfg.clone() };
+            let plain_model = DplModel::new(plain.clone(), Weights::init(&plain, 5, &Device::Cpu).unwrap());
+            let constant: Vec<Vec<f32>> = plain_model.decoder_input(&z, &batch).unwrap().to_vec2().unwrap();
+            for (b, w) in ws.iter().enumerate() {
+                let last = w.valid as usize - 1;
+                for t in 0..steps {
+                    let row = &rows[t * 3 + b];
+                    assert_eq!(&row[..5], &constant[b][..], "z and the first displacement at every step");
+                    let expected = match t {
+                        t if t <= last => w.gaps[t] / 10.0,
+                        t if t < WINDOW_LEN => 0.0,
+                        _ => w.gaps[last] / 10.0, // held past the window
+                    };
+                    assert!((row[5] - expected).abs() < 1e-6, "window {b} step {t}: {} vs {expected}", row[5]);
+                }
+            }
+            // The decoder reads it: another gap moves the output; the shape is as without it.
+            let out = model.decode(&model.decoder_input(&z, &batch).unwrap()).unwrap();
+            assert_eq!(out.dims(), &[3, steps, 2]);
+            let mut near = ws.clone();
+            near[1].gaps[0] = 1.0;
+            let near_batch = WindowBatch::new(&near, &cfg, &Device::Cpu).unwrap();
+            let moved = model.decode(&model.decoder_input(&z, &near_batch).unwrap()).unwrap().to_vec3::<f32>().unwrap();
+            let out = out.to_vec3::<f32>().unwrap();
+            // The op-by-op GRU reads the per-step rows alike.
+            let reference =
+                DplModel::new(ModelConfig { gru: GruImpl::Reference, ..cfg.clone() }, model.weights.clone());
+            let by_ops =
+                reference.decode(&reference.decoder_input(&z, &batch).unwrap()).unwrap().to_vec3::<f32>().unwrap();
+            let worst = by_ops
+                .iter()
+                .flatten()
+                .flatten()
+                .zip(out.iter().flatten().flatten())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-5, "fused and reference decoders differ by {worst}");
+            assert_ne!(moved[1], out[1]);
+            assert_eq!((&moved[0], &moved[2]), (&out[0], &out[2]), "only window 1's output moves");
+            // It trains: the decoder's gap column gets a gradient.
+            let eps = Tensor::zeros((3, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+            let grads = model.loss(&batch, &eps, 1e-3).unwrap().total.backward().unwrap();
+            let g = grads.get(model.weights.get("dec.gru0.w_ih")).unwrap().narrow(1, 5, 1).unwrap();
+            assert!(g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() > 0.0);
+        }
     }
 
     #[test]

@@ -27,6 +27,10 @@
       prior_wait: 1.0
       # Priors older than this, relative to the states, count as missing [s].
       max_prior_age: 0.25
+      # When a decision's priors message is missing or stale as a whole (the DPL node down):
+      # `advisor` (the advisor's veto decides until it returns) or `zeros` (the policy with
+      # zero priors and every row's flag set).
+      missing_priors: advisor
       # `greedy` (most probable action), `sample` (draws, for training rollouts) or
       # `epsilon_greedy` (DQN's exploration).
       action_selection: greedy

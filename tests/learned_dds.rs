@@ -225,7 +225,7 @@ fn the_trainer_node_trains_on_recorded_bags_and_the_planner_drives_the_new_versi
     assert!(last.last_bag.ends_with("run1") && last.success_rate.is_finite() && last.decisions > 0, "{last:?}");
 }
 
-/// SIGKILL of the DPL node mid-run: the planner decides with zero latents (flagged, counted),
+/// SIGKILL of the DPL node mid-run: the advisor's veto decides without latents (flagged, counted),
 /// the AV stays safe, and once the node is restarted the planner has latents again.
 #[test]
 fn the_planner_survives_a_killed_dpl_node_and_uses_latents_again_after_its_restart() {

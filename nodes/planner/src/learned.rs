@@ -37,6 +37,19 @@ pub enum ActionSelection {
     EpsilonGreedy,
 }
 
+/// What a decision does when the priors message the policy reads (the DPL node's latents, or
+/// the windows for hand-made features) is missing or stale as a whole: the DPL node down or late.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissingPriors {
+    /// Decide by the advisor's veto (the `advisor` policy: SPEED_UP unless the rule-based
+    /// planner brakes), which reads no priors, until they return. The policy never saw a whole
+    /// scene without priors in training; the advisor alone had 0.2 % collisions on 500 seeds.
+    Advisor,
+    /// Let the policy decide with zero priors and every row's flag set.
+    Zeros,
+}
+
 /// Settings of the learned planner.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -49,11 +62,20 @@ pub struct LearnedConfig {
     pub max_prior_age: f64,
     /// Probability of a random action with `epsilon_greedy` selection [-].
     pub epsilon: f64,
+    /// What a decision does when the priors message is missing or stale as a whole (a single
+    /// HV without a prior always gets zeros and its flag, as in training).
+    pub missing_priors: MissingPriors,
 }
 
 impl Default for LearnedConfig {
     fn default() -> Self {
-        Self { action_selection: ActionSelection::Greedy, seed: 0, max_prior_age: 0.25, epsilon: 0.05 }
+        Self {
+            action_selection: ActionSelection::Greedy,
+            seed: 0,
+            max_prior_age: 0.25,
+            epsilon: 0.05,
+            missing_priors: MissingPriors::Advisor,
+        }
     }
 }
 
@@ -78,14 +100,16 @@ pub struct Decision {
     pub row_ids: Vec<Option<u32>>,
     /// HV rows that had no prior (fallback latents).
     pub rows_without_prior: usize,
-    /// The decision was a fallback (no usable AV state): SLOW_DOWN without the policy.
+    /// The decision was taken without the policy: SLOW_DOWN for no usable AV state, the
+    /// advisor's veto for a missing priors message (`MissingPriors::Advisor`).
     pub fallback: bool,
 }
 
 /// Why a fallback was taken; each is logged once per episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct FallbackCounts {
-    /// Decisions taken with at least one HV's prior missing or stale (zeros and the flag).
+    /// Decisions taken with at least one HV's prior missing or stale (zeros and the flag, or
+    /// the advisor's veto when the whole message was).
     pub missing_priors: u64,
     /// Decisions replaced by SLOW_DOWN because the states held no usable AV.
     pub missing_states: u64,
@@ -273,11 +297,28 @@ impl LearnedPlanner {
             let lat = self.fresh(stamp_ns, latents, |m| nanos_from_time(&m.header.stamp));
             let traj = self.fresh(stamp_ns, trajectories, |m| nanos_from_time(&m.header.stamp));
             let priors = Priors::from_messages(lat, traj);
+            let outage = (self.needs_latents() && lat.is_none()) || (self.needs_trajectories() && traj.is_none());
             let me = self.av_self(states);
-            let d = self.decide(&obs, &priors, &me);
+            let d = if outage && self.config.missing_priors == MissingPriors::Advisor {
+                Ok(self.advisor_decision(states, &obs, &priors, &me))
+            } else {
+                self.decide(&obs, &priors, &me)
+            };
             match d {
                 Ok(d) => {
-                    if d.rows_without_prior > 0 {
+                    if d.fallback {
+                        self.fallbacks.missing_priors += 1;
+                        if self.logged.missing_priors == 0 {
+                            warn!(
+                                stamp_ns,
+                                latents = lat.is_some(),
+                                windows = traj.is_some(),
+                                "HV priors missing or stale as a whole: the advisor's veto decides until they \
+                                 return (logged once per episode)"
+                            );
+                        }
+                        self.logged.missing_priors += 1;
+                    } else if d.rows_without_prior > 0 {
                         self.fallbacks.missing_priors += 1;
                         if self.logged.missing_priors == 0 && (self.needs_latents() || self.needs_trajectories()) {
                             warn!(
@@ -324,6 +365,41 @@ impl LearnedPlanner {
         let period = self.decision_period_ns as f64 * 1e-9;
         let advice = if self.policy.net.config.advisor { advise(&mut self.advisor, states, period) } else { None };
         AvSelf { set_speed, advice }
+    }
+
+    /// The advisor's veto in place of the policy (`MissingPriors::Advisor`): SLOW_DOWN where
+    /// the rule-based planner brakes harder than the policy's `advice_brake`, else SPEED_UP.
+    fn advisor_decision(
+        &mut self,
+        states: &VehicleStateArray,
+        obs: &socialdrive_sim::observation::Observation,
+        priors: &Priors,
+        me: &AvSelf,
+    ) -> Decision {
+        let cfg = &self.policy.net.config;
+        // A policy with advice has asked the advisor already; asking twice would step its state.
+        let advice = if cfg.advisor {
+            me.advice
+        } else {
+            let period = self.decision_period_ns as f64 * 1e-9;
+            advise(&mut self.advisor, states, period)
+        };
+        let cfg = &self.policy.net.config;
+        // No advice (the advisor saw no usable AV): the cautious action.
+        let action = advice.map_or(0, |a| a.action(cfg.advice_brake) as usize);
+        let mut probabilities = [0.0f32; 3];
+        probabilities[action] = 1.0;
+        Decision {
+            action,
+            probabilities,
+            value: 0.0,
+            log_prob: 0.0,
+            policy_version: self.version(),
+            attention: Vec::new(),
+            row_ids: obs.ids.clone(),
+            rows_without_prior: build_input(cfg, obs, priors, me).rows_without_prior,
+            fallback: true,
+        }
     }
 
     fn decide(

@@ -12,5 +12,5 @@ pub mod policy;
 pub mod rule_based;
 pub mod stats;
 
-pub use learned::{ActionSelection, LearnedConfig, LearnedPlanner};
+pub use learned::{ActionSelection, LearnedConfig, LearnedPlanner, MissingPriors};
 pub use rule_based::{PlannerDriver, RuleBasedPlanner};

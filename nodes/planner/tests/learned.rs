@@ -3,7 +3,7 @@
 
 use candle_core::Device;
 use socialdrive_msgs::msg::{DrivingPrior, DrivingPriorArray, VehicleState};
-use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
+use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner, MissingPriors};
 use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, run_pipeline};
 use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyNet, PriorsKind};
 use socialdrive_sim::convert::{self, nanos_from_time};
@@ -48,12 +48,14 @@ fn decides_every_third_sub_step_and_publishes_the_action_it_took() {
 fn missing_latents_are_zeros_with_the_flag_and_counted() {
     let sim = scene();
     let config = sim.config().clone();
-    let mut planner = LearnedPlanner::new(&config, policy(1, 2, PriorsKind::Latent), LearnedConfig::default());
+    let zeros = LearnedConfig { missing_priors: MissingPriors::Zeros, ..Default::default() };
+    let mut planner = LearnedPlanner::new(&config, policy(1, 2, PriorsKind::Latent), zeros);
     let states = convert::vehicle_states(&sim, convert::time_from_secs(1.0));
     let hvs = states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV).count();
     assert!(hvs > 0, "the scene has HVs");
     let d = planner.step(&states, None, None, config.dt()).decision.unwrap();
     assert!(d.rows_without_prior > 0);
+    assert!(!d.fallback, "the policy decided");
     assert_eq!(planner.fallbacks.missing_priors, 1);
     // Latents of every HV, stamped like the states: no fallback.
     let priors = DrivingPriorArray {
@@ -78,6 +80,61 @@ fn missing_latents_are_zeros_with_the_flag_and_counted() {
     let d = planner.step(&much_later, Some(&fresh), None, config.dt()).decision.unwrap();
     assert!(d.rows_without_prior > 0, "stale latents count as missing");
     assert_eq!(planner.fallbacks.missing_priors, 2);
+}
+
+#[test]
+fn a_missing_latents_message_hands_the_decision_to_the_advisor_and_one_missing_hv_does_not() {
+    let sim = scene();
+    let config = sim.config().clone();
+    let mut planner = LearnedPlanner::new(&config, policy(1, 2, PriorsKind::Latent), LearnedConfig::default());
+    let mut advisor = socialdrive_planner::RuleBasedPlanner::new(&config);
+    let states = convert::vehicle_states(&sim, convert::time_from_secs(1.0));
+    let hv_ids: Vec<u32> = states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV).map(|v| v.id).collect();
+    assert!(hv_ids.len() > 1, "the scene has HVs");
+    let d = planner.step(&states, None, None, config.dt()).decision.unwrap();
+    let advice = socialdrive_planner::learned::advise(&mut advisor, &states, 0.2).expect("a usable AV");
+    assert!(d.fallback, "no latents message: the advisor decides");
+    assert_eq!(d.action as u32, advice.action(PolicyConfig::default().advice_brake));
+    assert_eq!(d.probabilities[d.action], 1.0);
+    assert!(d.attention.is_empty());
+    assert_eq!(d.rows_without_prior, hv_ids.len());
+    assert_eq!(planner.fallbacks.missing_priors, 1);
+    // A message that lacks one HV (too few positions for the DPL): zeros and the flag for that
+    // row, as in training, and the policy decides.
+    let mut later = states.clone();
+    later.header.stamp = convert::time_from_secs(1.2);
+    let priors = DrivingPriorArray {
+        header: later.header.clone(),
+        priors: hv_ids[1..].iter().map(|&id| DrivingPrior { id, mu: vec![0.1, -0.2], sigma: vec![1.0, 1.0] }).collect(),
+    };
+    let d = planner.step(&later, Some(&priors), None, config.dt()).decision.unwrap();
+    assert!(!d.fallback);
+    assert_eq!(d.rows_without_prior, 1);
+    assert!(!d.attention.is_empty(), "the policy's own decision");
+    assert_eq!(planner.fallbacks.missing_priors, 2);
+}
+
+#[test]
+fn without_any_dpl_a_latent_policy_drives_exactly_as_the_advisor_veto() {
+    let config = SimConfig { seed: 21, ..Default::default() };
+    let run = |file: PolicyFile| {
+        let mut p = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, file, LearnedConfig::default())));
+        let mut controls = Vec::new();
+        let reports = run_pipeline(config.clone(), 3, &mut p, None, |m| {
+            if let PipelineMessage::Control(c) = m {
+                controls.push((c.acceleration, c.steering));
+            }
+        })
+        .unwrap();
+        (reports, controls)
+    };
+    let veto = PolicyConfig::advisor_veto();
+    let advisor = PolicyFile { net: PolicyNet::init(&veto, 0, &Device::Cpu).unwrap(), version: 1, dpl_weights: None };
+    let (by_advisor, advisor_controls) = run(advisor);
+    let (without_dpl, controls) = run(policy(1, 8, PriorsKind::Latent));
+    assert!(advisor_controls.len() > 100);
+    assert_eq!(without_dpl, by_advisor, "same episodes");
+    assert_eq!(controls, advisor_controls, "same commands, sub-step by sub-step");
 }
 
 #[test]

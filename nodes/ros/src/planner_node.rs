@@ -39,7 +39,7 @@ use socialdrive_msgs::msg::{
 use socialdrive_msgs::visualization_msgs::MarkerArray;
 use socialdrive_params::{ParamValue, Validate, Validator};
 use socialdrive_planner::RuleBasedPlanner;
-use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner, learned_messages};
+use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner, MissingPriors, learned_messages};
 use socialdrive_planner::markers::{AttentionMarkerConfig, attention_markers};
 use socialdrive_planner::policy::PolicyFile;
 use socialdrive_planner::rule_based::command_messages;
@@ -86,6 +86,10 @@ pub struct PlannerNodeConfig {
     pub prior_wait: f64,
     /// Priors older than this, relative to the states, count as missing [s].
     pub max_prior_age: f64,
+    /// When the priors message of a decision is missing or stale as a whole (the DPL node down):
+    /// `advisor` (decide by the advisor's veto until it returns) or `zeros` (the policy with
+    /// zero priors and every row's flag set).
+    pub missing_priors: MissingPriors,
     /// `greedy` (most probable action), `sample` (draws, for training rollouts) or
     /// `epsilon_greedy` (DQN's exploration).
     pub action_selection: ActionSelection,
@@ -116,6 +120,7 @@ impl Default for PlannerNodeConfig {
             trajectories_topic: "/simulator/hv_trajectories".to_owned(),
             prior_wait: 1.0,
             max_prior_age: LearnedConfig::default().max_prior_age,
+            missing_priors: LearnedConfig::default().missing_priors,
             action_selection: ActionSelection::Greedy,
             epsilon: LearnedConfig::default().epsilon,
             seed: 0,
@@ -266,6 +271,7 @@ impl PlannerNode {
                 seed: config.seed,
                 max_prior_age: config.max_prior_age,
                 epsilon: config.epsilon,
+                missing_priors: config.missing_priors,
             };
             Brain::Learned {
                 planner: Box::new(LearnedPlanner::new(&sim, policy, learned)),

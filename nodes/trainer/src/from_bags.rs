@@ -96,8 +96,9 @@ pub struct BagEpisodes {
     pub episodes: Vec<Episode>,
     /// Episodes cut off by the bag's start or end (dropped) [-].
     pub incomplete_episodes: usize,
-    /// Episodes with a decision on states without a usable AV (the planner's SLOW_DOWN
-    /// fallback, not a policy decision: dropped) [-].
+    /// Episodes with a decision the policy did not take (dropped): on states without a usable
+    /// AV (the planner's SLOW_DOWN), or without the priors message the policy reads (the
+    /// advisor's veto) [-].
     pub fallback_episodes: usize,
 }
 
@@ -412,7 +413,14 @@ fn transition(
     if usize::from(action.action) >= socialdrive_planner::policy::ACTIONS {
         return Err(inconsistent(path, stamp, format!("action {} is not one of the 3 actions", action.action)));
     }
-    let priors = Priors::from_messages(s.latents.get(&stamp), s.trajectories.get(&stamp));
+    let (latents, windows) = (s.latents.get(&stamp), s.trajectories.get(&stamp));
+    let reads = &config.policy.priors;
+    if (reads.uses_latent() && latents.is_none()) || (reads.uses_features() && windows.is_none()) {
+        // Without its priors message the planner hands the decision to the advisor's veto
+        // (`MissingPriors::Advisor`): not the policy's action, so no sample for it.
+        return Ok(None);
+    }
+    let priors = Priors::from_messages(latents, windows);
     let ladder = episode.ladder.get_or_insert_with(|| {
         let speed = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map_or(0.0, |v| v.speed);
         SpeedLadder::new(config.target_speeds.clone(), speed)

@@ -216,6 +216,32 @@ fn an_episode_cut_off_by_the_bags_end_is_dropped_and_counted() {
     assert_eq!(read.episodes[0].len() as u32, published.reports[0].steps);
 }
 
+#[test]
+fn an_episode_with_a_decision_whose_latents_the_bag_lacks_is_dropped_as_the_advisors() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    let (mut episodes_done, mut latents_in_second) = (0, 0);
+    // One latents message of the second episode is lost: a planner that went without it
+    // decided by the advisor's veto, so that episode is not the policy's.
+    let published = pipeline_bag(&bag, &sim, 3, |m| match m {
+        PipelineMessage::Step(s) => {
+            episodes_done += u32::from(s.done);
+            true
+        }
+        PipelineMessage::Latents(_) if episodes_done == 1 => {
+            latents_in_second += 1;
+            latents_in_second != 4
+        }
+        _ => true,
+    });
+    let read = read_bag(&bag, &transition_config(&sim, sim.reward.phi)).unwrap();
+    assert_eq!(published.reports.len(), 3);
+    assert_eq!((read.episodes.len(), read.fallback_episodes, read.incomplete_episodes), (2, 1, 0));
+    let kept: Vec<u32> = read.episodes.iter().map(|e| e.len() as u32).collect();
+    assert_eq!(kept, vec![published.reports[0].steps, published.reports[2].steps]);
+}
+
 /// A bag with the trainer's topics as `topics` says: (topic, type name, schema text).
 fn bag_with(dir: &Path, topics: &[(&str, &str, &str)]) -> PathBuf {
     let bag = dir.join("bag");

@@ -48,11 +48,12 @@ fn shipped_weights_give_the_reference_latents_with_the_fused_gru() {
         eprintln!("batch of {}: μ differs by {e_mu:e}, σ by {e_sigma:e} (relative)", batch.len());
     }
 
-    // Reconstructions at z = μ.
+    // Reconstructions at z = μ, with whatever else the shipped decoder reads.
     let decode = |model: &DplModel| -> Vec<Vec<f32>> {
         let batch = WindowBatch::new(&windows[..64], &model.config, &candle_core::Device::Cpu).unwrap();
         let mu = model.encode(&batch).unwrap().mu;
-        model.decode(&mu).unwrap().flatten_from(1).unwrap().to_vec2().unwrap()
+        let input = model.decoder_input(&mu, &batch).unwrap();
+        model.decode(&input).unwrap().flatten_from(1).unwrap().to_vec2().unwrap()
     };
     let e = relative_error(&decode(fused.model()), &decode(reference.model()));
     assert!(e < 1e-5, "reconstruction differs by {e:e}");

@@ -288,13 +288,17 @@ fn participants_without_credentials_neither_discover_nor_inject() {
             let commands = node.subscription::<ControlCommand>("/planner/control", &qos).unwrap();
             // The simulator waits for two readers of its steps too.
             let steps = node.subscription::<socialdrive_msgs::msg::StepOutcome>("/simulator/step", &qos).unwrap();
-            let (mut n_states, mut frame_ids, mut n_commands) = (0usize, BTreeSet::new(), 0usize);
+            // Stamps of the states and of the planner's commands, and every command's frame id.
+            let (mut state_stamps, mut frame_ids, mut command_stamps) =
+                (BTreeSet::new(), BTreeSet::new(), BTreeSet::new());
             let mut drain = || {
-                while states.try_recv().is_some() {
-                    n_states += 1;
+                while let Some(s) = states.try_recv() {
+                    state_stamps.insert(convert::nanos_from_time(&s.header.stamp));
                 }
                 while let Some(c) = commands.try_recv() {
-                    n_commands += 1;
+                    if c.header.frame_id == convert::FRAME_ID {
+                        command_stamps.insert(convert::nanos_from_time(&c.header.stamp));
+                    }
                     frame_ids.insert(c.header.frame_id);
                 }
                 while steps.try_recv().is_some() {}
@@ -305,7 +309,7 @@ fn participants_without_credentials_neither_discover_nor_inject() {
             }
             std::thread::sleep(Duration::from_millis(200));
             drain();
-            (n_states, n_commands, frame_ids)
+            (state_stamps, command_stamps, frame_ids)
         })
     };
     let contexts = (secured(ks.path(), "/socialdrive/simulator"), secured(ks.path(), "/socialdrive/planner"));
@@ -320,7 +324,13 @@ fn participants_without_credentials_neither_discover_nor_inject() {
     let options = SimRunOptions { max_substeps: Some(150), min_state_subscribers: 2, ..Default::default() };
     let (report, _) = run_in_threads_on(contexts, &sim_args, &RosArgs::default(), &Shutdown::new(), &options).unwrap();
     monitor_stop.request();
-    let (n_states, n_commands, monitor_ids) = monitor.join().unwrap();
+    let (state_stamps, command_stamps, monitor_ids) = monitor.join().unwrap();
+    let (n_states, n_commands) = (state_stamps.len(), command_stamps.len());
+    // The states from the monitor's first planner command on: by then its handshake with the
+    // planner is done, and each of those states has its command.
+    let first_command = command_stamps.first().copied().unwrap_or(u64::MAX);
+    let after: Vec<u64> = state_stamps.iter().copied().filter(|&t| t >= first_command).collect();
+    let answered = after.iter().filter(|t| command_stamps.contains(t)).count();
     let out = cyclone.wait_with_output().unwrap();
     stop.request();
     let plain = intruder.join().unwrap();
@@ -329,7 +339,9 @@ fn participants_without_credentials_neither_discover_nor_inject() {
     let line = text.lines().last().expect("the Cyclone intruder prints a JSON line");
     let cy: serde_json::Value = serde_json::from_str(line).unwrap();
     eprintln!(
-        "sim {report:?}\nplain intruder {plain:?}\ncyclone intruder {line}\nmonitor: {n_states} states, {n_commands} commands {monitor_ids:?}"
+        "sim {report:?}\nplain intruder {plain:?}\ncyclone intruder {line}\nmonitor: {n_states} states, {n_commands} commands \
+         ({answered} of the {} states from the first on) {monitor_ids:?}",
+        after.len()
     );
 
     // The secured system ran undisturbed.
@@ -340,11 +352,15 @@ fn participants_without_credentials_neither_discover_nor_inject() {
     assert_eq!((report.timeouts, report.malformed_commands), (0, 0), "{report:?}");
     assert!(report.stale_commands <= report.resends, "a stale command per re-sent state at most: {report:?}");
     // The simulator waits for the monitor's state reader, so the monitor gets (nearly) every
-    // state; nobody waits for its handshake with the planner, whose commands it gets from
-    // then on (131 of 150 once, on a loaded 2-core machine).
+    // state. Nobody waits for its handshake with the planner, which can take half the run on a
+    // loaded 2-core machine (96 commands of 150 once in CI): counted is that, from the first
+    // command on, the planner's commands reach it.
+    assert!(n_states >= 140, "the secured monitor gets the states: {n_states} of 150");
     assert!(
-        n_states >= 140 && n_commands >= 100,
-        "the secured monitor gets the system's traffic: {n_states} states, {n_commands} commands"
+        n_commands >= 10 && answered * 10 >= after.len() * 9,
+        "the secured monitor gets the planner's commands once matched: {n_commands} commands, \
+         {answered} of the {} states from the first on",
+        after.len()
     );
     let expected: BTreeSet<String> = [convert::FRAME_ID.to_owned()].into();
     assert_eq!(monitor_ids, expected, "only the planner's commands reach a secured reader");

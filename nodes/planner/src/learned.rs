@@ -297,7 +297,7 @@ impl LearnedPlanner {
             let lat = self.fresh(stamp_ns, latents, |m| nanos_from_time(&m.header.stamp));
             let traj = self.fresh(stamp_ns, trajectories, |m| nanos_from_time(&m.header.stamp));
             let priors = Priors::from_messages(lat, traj);
-            let outage = (self.needs_latents() && lat.is_none()) || (self.needs_trajectories() && traj.is_none());
+            let outage = self.policy.net.config.priors.lacks_message(lat.is_some(), traj.is_some());
             let me = self.av_self(states);
             let d = if outage && self.config.missing_priors == MissingPriors::Advisor {
                 Ok(self.advisor_decision(states, &obs, &priors, &me))
@@ -306,27 +306,25 @@ impl LearnedPlanner {
             };
             match d {
                 Ok(d) => {
-                    if d.fallback {
+                    if d.fallback || d.rows_without_prior > 0 {
                         self.fallbacks.missing_priors += 1;
                         if self.logged.missing_priors == 0 {
-                            warn!(
-                                stamp_ns,
-                                latents = lat.is_some(),
-                                windows = traj.is_some(),
-                                "HV priors missing or stale as a whole: the advisor's veto decides until they \
-                                 return (logged once per episode)"
-                            );
-                        }
-                        self.logged.missing_priors += 1;
-                    } else if d.rows_without_prior > 0 {
-                        self.fallbacks.missing_priors += 1;
-                        if self.logged.missing_priors == 0 && (self.needs_latents() || self.needs_trajectories()) {
-                            warn!(
-                                stamp_ns,
-                                rows = d.rows_without_prior,
-                                latents = lat.is_some(),
-                                "HV priors missing or stale: zeros with the flag set (logged once per episode)"
-                            );
+                            if d.fallback {
+                                warn!(
+                                    stamp_ns,
+                                    latents = lat.is_some(),
+                                    windows = traj.is_some(),
+                                    "HV priors missing or stale as a whole: the advisor's veto decides until \
+                                     they return (logged once per episode)"
+                                );
+                            } else if self.needs_latents() || self.needs_trajectories() {
+                                warn!(
+                                    stamp_ns,
+                                    rows = d.rows_without_prior,
+                                    latents = lat.is_some(),
+                                    "HV priors missing or stale: zeros with the flag set (logged once per episode)"
+                                );
+                            }
                         }
                         self.logged.missing_priors += 1;
                     }
@@ -384,7 +382,6 @@ impl LearnedPlanner {
             let period = self.decision_period_ns as f64 * 1e-9;
             advise(&mut self.advisor, states, period)
         };
-        let cfg = &self.policy.net.config;
         // No advice (the advisor saw no usable AV): the cautious action.
         let action = advice.map_or(0, |a| a.action(cfg.advice_brake) as usize);
         let mut probabilities = [0.0f32; 3];

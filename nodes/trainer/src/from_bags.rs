@@ -414,8 +414,7 @@ fn transition(
         return Err(inconsistent(path, stamp, format!("action {} is not one of the 3 actions", action.action)));
     }
     let (latents, windows) = (s.latents.get(&stamp), s.trajectories.get(&stamp));
-    let reads = &config.policy.priors;
-    if (reads.uses_latent() && latents.is_none()) || (reads.uses_features() && windows.is_none()) {
+    if config.policy.priors.lacks_message(latents.is_some(), windows.is_some()) {
         // Without its priors message the planner hands the decision to the advisor's veto
         // (`MissingPriors::Advisor`): not the policy's action, so no sample for it.
         return Ok(None);

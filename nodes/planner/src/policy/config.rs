@@ -43,6 +43,12 @@ impl PriorsKind {
         matches!(self, PriorsKind::Features | PriorsKind::LatentFeatures)
     }
 
+    /// Whether a decision lacks a whole priors message it reads, given which arrived (fresh):
+    /// the planner then hands it to the advisor, and the trainer drops it from bags.
+    pub fn lacks_message(self, latents: bool, windows: bool) -> bool {
+        (self.uses_latent() && !latents) || (self.uses_features() && !windows)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             PriorsKind::None => "none",

@@ -23,6 +23,9 @@
       # Before the first step, wait until every topic the simulator publishes has this many
       # matched subscribers besides the planner's (1: a recorder started first misses nothing) [-].
       min_subscribers: 0
+      # With min_subscribers above 0: then pause this long, for those subscribers to match the
+      # simulator's publishers in turn (a Fast DDS reader drops what comes before) [s].
+      match_settle: 1.5
       # The AV's ControlCommand topic.
       control_topic: /planner/control
       # Publish ~/ground_truth (HV styles and intentions, for evaluating the DPL only).

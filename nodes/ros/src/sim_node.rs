@@ -81,6 +81,12 @@ pub struct SimNodeConfig {
     /// `~/ground_truth` when published) has this many matched subscribers besides the
     /// planner's: 1 for a recorder started first, so that it misses nothing [-].
     pub min_subscribers: u32,
+    /// With `min_subscribers` above 0: once they are all matched, pause this long before the
+    /// first step, for those subscribers to match the simulator's publishers in turn. Our
+    /// writer matches a reader when it discovers it, but the reader may match our writer later
+    /// and drops what it got before: a Fast DDS recorder took over half a second here, and
+    /// once got nothing of a 0.1 s run [s].
+    pub match_settle: f64,
     /// The AV's `ControlCommand` topic (a ROS 2 name, remappable).
     pub control_topic: String,
     /// Publish `~/ground_truth` (HV styles and intentions, for evaluating the DPL) [-].
@@ -101,6 +107,7 @@ impl Default for SimNodeConfig {
             resend_period: 0.1,
             startup_timeout: 10.0,
             min_subscribers: 0,
+            match_settle: 1.5,
             control_topic: "/planner/control".to_owned(),
             publish_ground_truth: true,
             publish_markers: true,
@@ -114,6 +121,7 @@ impl Validate for SimNodeConfig {
         v.positive("sync_timeout", self.sync_timeout, "s");
         v.positive("resend_period", self.resend_period, "s");
         v.non_negative("startup_timeout", self.startup_timeout, "s");
+        v.non_negative("match_settle", self.match_settle, "s");
         v.check("control_topic", !self.control_topic.is_empty(), "must not be empty");
     }
 }
@@ -414,12 +422,24 @@ impl SimNode {
         loop {
             let Some(missing) = self.start_status() else {
                 info!(control = %self.io.control.topic(), min_subscribers = self.config.min_subscribers, "start: everyone is here");
+                if self.config.min_subscribers > 0 {
+                    self.settle(shutdown);
+                }
                 return;
             };
             if Instant::now() >= deadline || shutdown.requested() {
                 warn!(timeout_s = self.config.startup_timeout, "starting without {missing}");
                 return;
             }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Pauses `match_settle`, or until shutdown: see [`SimNodeConfig::match_settle`].
+    fn settle(&self, shutdown: &Shutdown) {
+        let until = Instant::now() + Duration::from_secs_f64(self.config.match_settle);
+        debug!(match_settle_s = self.config.match_settle, "waiting for the subscribers to match us in turn");
+        while Instant::now() < until && !shutdown.requested() {
             std::thread::sleep(Duration::from_millis(10));
         }
     }

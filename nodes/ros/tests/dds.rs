@@ -483,7 +483,10 @@ fn a_recorder_started_first_gets_every_message_of_a_fast_run() {
 /// Issue 13 §4 with the stack that showed the problem: a Fast DDS C++ recorder of the
 /// simulator's topics (`peers/fastdds/peer.cpp`, mode `record`) started before a fast run.
 /// Fast DDS matches its readers about a second after discovery; with `node.min_subscribers: 1`
-/// the simulator waits for that, so the peer gets every message the simulator sent.
+/// the simulator waits until it has matched the peer's readers, then `node.match_settle` (the
+/// default, 1.5 s) for the peer to match its writers in turn, so the peer gets every message
+/// the simulator sent. Without the pause the simulator once started 40 ms after the peer's
+/// readers showed up (CI) and the peer got nothing of the 0.1 s run.
 #[test]
 fn a_fast_dds_recorder_started_first_gets_every_message_of_a_fast_run() {
     let peer = peers::fastdds();

@@ -157,16 +157,16 @@ fn the_readme_quotes_the_paper_experiments_cost_as_measured() {
     assert!(safety.ends_with("pa-ppo arrives more often"), "README.md says A2C crashes more: {safety}");
 }
 
-/// The DPL ablation run again on the shipped DPL model (`docs/results/priors-future/`): the
+/// The DPL ablation run again on the shipped DPL model (`docs/results/priors-gcf/`): the
 /// README quotes its verdict as the report gives it, and the report is of that block only.
 #[test]
 fn the_readme_quotes_the_ablation_on_the_shipped_dpl_model_as_measured() {
     let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
-    let s = json("priors-future/summary.json");
+    let s = json("priors-gcf/summary.json");
     assert_eq!(s["runs_done"], s["runs_total"], "the committed report covers the whole block");
     assert_eq!(s["options"]["seeds"], 5);
     assert_eq!(s["options"]["dpl_weights"], "models/dpl/dpl.safetensors");
-    let report = std::fs::read_to_string(repo().join("docs/results/priors-future/report.md")).unwrap();
+    let report = std::fs::read_to_string(repo().join("docs/results/priors-gcf/report.md")).unwrap();
     let claim = report.lines().find(|l| l.starts_with("- Driving priors help:")).expect("report.md: the priors claim");
     let difference = claim.split(" = ").nth(1).and_then(|r| r.split(" (").next()).unwrap();
     assert!(

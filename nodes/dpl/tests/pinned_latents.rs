@@ -16,7 +16,8 @@
 //! The fixture was generated (first at commit 48dea05, again when the converged model was
 //! shipped, on ddc6963's code, when the gap-ahead model was, on 5eec10b's code: its
 //! windows now carry their gaps ahead too, and when the future-predicting model was, on
-//! ba5b0bd's code; on an AVX-512 machine) with
+//! ba5b0bd's code, on an AVX-512 machine; last when the conditional-decoder model was, on
+//! ef605b3's code, on an AVX2 machine) with
 //!
 //! ```text
 //! SOCIALDRIVE_WRITE_PINNED_LATENTS=1 cargo test -p socialdrive_dpl --release --test pinned_latents

@@ -185,11 +185,13 @@
         # Acceleration exponent δ [-].
         exponent: 4.0
     reward:
-      # Value of r_c (and r_c^j) in a step with a collision [-]. highway-env's −5 is five seconds
-      # of full-speed efficiency reward at its one decision per second; at 5 Hz a second earns
-      # five r_e, so the same balance is −25 (measured: with −5, PA-PPO settles at 20–40 %
-      # collisions, the return of driving fast outweighing the crash).
-      collision_reward: -25.0
+      # Value of r_c (and r_c^j) in a step with a collision [-]. Chosen: −200, the collision
+      # weight of the same group's public MAPPO-PIS code for a task on our time scale (5 Hz
+      # decisions, 20 s episodes: collision 200 against a per-step speed reward in [0, 1]).
+      # The earlier −25 paid for crashing: `socialdrive reward-audit` (500 validation seeds)
+      # had always-SPEED_UP out-earn the rule-based AV at every φ ≤ π/4; at −200 the
+      # rule-based AV earns more (docs/results/reward_audit.json).
+      collision_reward: -200.0
       # Value of r_a in the step the AV arrives [-].
       arrival_reward: 1.0
       # Speeds mapped linearly onto r_e ∈ [0, 1] (clipped): [slow, fast] [m/s].

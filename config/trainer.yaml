@@ -18,6 +18,24 @@
     # Stored and recomputed R_global may differ by this much (relative above 1) when the
     # bag's φ equals the trainer's [reward units].
     reward_tolerance: 1.0e-9
+    # PPO and A2C divide the rewards by the running standard deviation of the discounted
+    # return (SB3's VecNormalize, CleanRL's NormalizeReward) instead of multiplying them by
+    # ppo.reward_scale [-].
+    normalize_returns: true
+    # Safety as a constraint (PPO-Lagrangian, Ray, Achiam and Amodei 2019): the learner
+    # maximises R_global − λ·cost, cost 1 in a step where the AV collides; after each rollout
+    # λ ← clamp(λ + multiplier_lr·(mean episode cost − cost_budget), 0, multiplier_max).
+    safety:
+      # Use the constraint [-].
+      enabled: true
+      # Collision probability per episode allowed (the learning issue's goal: 0.5 %) [cost units].
+      cost_budget: 0.005
+      # Step of λ per rollout per unit of excess cost [reward units per cost unit].
+      multiplier_lr: 100.0
+      # λ at the start [reward units per cost unit].
+      multiplier_init: 0.0
+      # λ's bound [reward units per cost unit].
+      multiplier_max: 1000.0
     ppo:
       # Adam step size (paper: 1e-4) [-].
       learning_rate: 0.0001
@@ -28,8 +46,9 @@
       # Discount γ per decision (0.95 per second in the paper's 1 Hz steps ≈ 0.99 per
       # decision at our 5 Hz) [-].
       gamma: 0.99
-      # Rewards are multiplied by this before GAE and the critic see them (chosen: 0.1; the
-      # policy's advantages are normalised, so only the critic's scale changes) [-].
+      # With normalize_returns false: rewards are multiplied by this before GAE and the critic
+      # see them (chosen: 0.1; the policy's advantages are normalised, so only the critic's
+      # scale changes) [-].
       reward_scale: 0.1
       # GAE λ (chosen: 0.95) [-].
       gae_lambda: 0.95
@@ -49,7 +68,8 @@
       # "S_u = 30 forward steps" is ambiguous; see config.rs) [-].
       rollout_decisions: 1024
       # Weight, at decision 0 of the run, of the cross-entropy pulling the policy towards
-      # the rule-based advisor's action (policies that read the advice) [-].
+      # the rule-based advisor's action (only with `socialdrive train --advisor imitation`;
+      # the other modes set it and its end value to 0) [-].
       advisor_coef: 1.0
       # The weight after advisor_decay_decisions decisions (linear in between) [-].
       advisor_coef_end: 0.0

@@ -131,7 +131,7 @@ fn policies(out: &Path) -> Result<()> {
         let config = tiny(kind, priors)?;
         let net = PolicyNet::init(&config, 1, &Device::Cpu)?;
         let path = tmp.join("p.safetensors");
-        PolicyFile { net, version: 3, dpl_weights: Some("dpl.safetensors".into()) }.save(&path)?;
+        PolicyFile { net, version: 3, dpl_weights: Some("dpl.safetensors".into()), reward: None }.save(&path)?;
         PolicyFile::load(&path, &Device::Cpu)?;
         write(out, "policy_weights", &format!("tiny-{kind}-{}", priors.replace('+', "-")), &std::fs::read(&path)?)?;
     }

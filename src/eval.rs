@@ -8,15 +8,29 @@ use socialdrive_planner::learned::LearnedConfig;
 use socialdrive_planner::lockstep::{PipelineMessage, run_pipeline};
 use socialdrive_sim::SimConfig;
 
-/// Runs `episodes` episodes from `config.seed` with `policy`, calling `on_episode` after each.
+/// Runs `episodes` episodes from `config.seed` with `policy` (greedy actions), calling
+/// `on_episode` after each.
 pub fn evaluate(
     config: SimConfig,
     policy: &PolicySpec,
     dpl: Option<&DplEncoder>,
     episodes: u32,
+    on_episode: impl FnMut(&EpisodeMetrics),
+) -> anyhow::Result<Vec<EpisodeMetrics>> {
+    evaluate_with(config, policy, dpl, episodes, LearnedConfig::default(), on_episode)
+}
+
+/// As [`evaluate`], with the learned planner's settings (`Sample` selection: a sampled
+/// evaluation with its seed).
+pub fn evaluate_with(
+    config: SimConfig,
+    policy: &PolicySpec,
+    dpl: Option<&DplEncoder>,
+    episodes: u32,
+    learned: LearnedConfig,
     mut on_episode: impl FnMut(&EpisodeMetrics),
 ) -> anyhow::Result<Vec<EpisodeMetrics>> {
-    let mut planner = policy.planner(&config, LearnedConfig::default())?;
+    let mut planner = policy.planner(&config, learned)?;
     let mut evaluator = Evaluator::new(&config, policy.needs_latents());
     let mut seen = 0;
     run_pipeline(config, episodes, &mut planner, dpl, |m| {

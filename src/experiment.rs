@@ -200,7 +200,7 @@ fn run_one(
     let train = TrainOptions {
         algo: v.algo,
         priors: v.priors,
-        advisor: true,
+        advisor: crate::train::AdvisorMode::None,
         phi: Some(v.phi),
         steps: Some(options.steps),
         workers: options.workers,

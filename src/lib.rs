@@ -14,6 +14,7 @@ pub mod replay;
 pub mod report;
 pub mod report_cases;
 pub mod report_plot;
+pub mod reward_audit;
 pub mod rollout;
 pub mod run;
 pub mod train;

@@ -67,6 +67,13 @@ enum Command {
         /// With --over-dds: keep the recording here (default: a temporary folder).
         #[arg(long, requires = "over_dds")]
         record: Option<std::path::PathBuf>,
+        /// Also evaluate with actions sampled from the policy (as in training), beside the
+        /// greedy evaluation, on the same seeds; sampler seeded by `--sample-seed`.
+        #[arg(long, conflicts_with = "over_dds")]
+        sample: bool,
+        /// Seed of the sampled evaluation's action sampler.
+        #[arg(long, default_value_t = 0, requires = "sample")]
+        sample_seed: u64,
         #[command(flatten)]
         params: ParamsArgs,
     },
@@ -153,6 +160,31 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Score fixed policies (always slow-down / cruise / speed-up), the rule-based AV, the
+    /// advisor and any given weights under the reward, at every φ of the sweep, on the same
+    /// seeds; checks that the rule-based AV out-earns always-SPEED_UP at every φ ≤ π/4.
+    RewardAudit {
+        /// More policies to score (weights files), besides the built-in ones.
+        #[arg(long)]
+        policy: Vec<String>,
+        /// DPL weights for policies with latent priors (default: those each file names).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
+        /// Episodes per policy; episode k uses seed `seed + k`.
+        #[arg(long, default_value_t = 500)]
+        episodes: u32,
+        /// First seed: the validation block (2^41), on which reward choices are made.
+        #[arg(long, default_value_t = socialdrive_planner::eval::VALIDATION_SEED_START)]
+        seed: u64,
+        /// Print the audit as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Exit with status 1 when the check fails.
+        #[arg(long)]
+        check: bool,
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
     /// Draw an episode top-down: a panel per time to a PNG, or with `--gif` an animation.
     /// The episode is the rule-based AV's on `--seed`, or the one recorded in `--bag`.
     Render {
@@ -214,9 +246,13 @@ enum Command {
         /// Train without DPL latents (the ablation).
         #[arg(long, conflicts_with = "priors")]
         no_priors: bool,
-        /// Train without the rule-based advisor's advice in the input (and so without the
-        /// advisor term of PPO's loss): the ablation.
-        #[arg(long)]
+        /// The rule-based advisor's part: none (the paper's inputs only, the default), input
+        /// (its advice as three more inputs) or imitation (input, plus PPO's term pulling the
+        /// policy towards its action early in training: the shipped policy's recipe).
+        #[arg(long, value_enum, default_value = "none")]
+        advisor: socialdrive::train::AdvisorMode,
+        /// The same as `--advisor none` (kept for older scripts).
+        #[arg(long, conflicts_with = "advisor")]
         no_advisor: bool,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
@@ -622,6 +658,7 @@ fn real_main() -> Result<std::process::ExitCode> {
         cli.command,
         Command::Run { .. }
             | Command::Eval { .. }
+            | Command::RewardAudit { .. }
             | Command::Train { .. }
             | Command::Rollout { .. }
             | Command::Launch { .. }
@@ -706,6 +743,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 config.seed = s;
             }
             let spec = PolicySpec::load(&policy, &config)?;
+            spec.apply_scoring_phi(&mut config, params.overrides.iter().any(|(k, _)| k == "reward.phi"));
             let dpl = spec.dpl(dpl_weights.as_deref())?;
             tracing::info!(episodes, seed = config.seed, policy = %spec.name(), "running");
             let bar = indicatif::ProgressBar::new(episodes as u64);
@@ -760,7 +798,19 @@ fn real_main() -> Result<std::process::ExitCode> {
                 }
             }
         }
-        Command::Eval { policy, dpl_weights, episodes, seed, json, quiet, over_dds, record, params } => {
+        Command::Eval {
+            policy,
+            dpl_weights,
+            episodes,
+            seed,
+            json,
+            quiet,
+            over_dds,
+            record,
+            sample,
+            sample_seed,
+            params,
+        } => {
             anyhow::ensure!(episodes > 0, "--episodes must be > 0");
             if over_dds && let Some(code) = isolate(false)? {
                 return Ok(code);
@@ -774,8 +824,10 @@ fn real_main() -> Result<std::process::ExitCode> {
                 );
             }
             let spec = PolicySpec::load(&policy, &config)?;
+            spec.apply_scoring_phi(&mut config, params.overrides.iter().any(|(k, _)| k == "reward.phi"));
             let dpl = spec.dpl(dpl_weights.as_deref())?;
-            let bar = indicatif::ProgressBar::new(u64::from(episodes));
+            let episode_count = episodes;
+            let bar = indicatif::ProgressBar::new(u64::from(episodes) * if sample { 2 } else { 1 });
             let mut out = std::io::stdout().lock();
             let mut lines = Vec::new();
             let episodes = if over_dds {
@@ -802,23 +854,71 @@ fn real_main() -> Result<std::process::ExitCode> {
                 }
                 got
             } else {
-                socialdrive::eval::evaluate(config, &spec, dpl.as_ref(), episodes, |e| {
+                socialdrive::eval::evaluate(config.clone(), &spec, dpl.as_ref(), episodes, |e| {
                     if !json && !quiet {
                         lines.push(socialdrive_planner::eval::format_episode(e));
                     }
                     bar.inc(1);
                 })?
             };
+            let sampled = if sample {
+                let learned = socialdrive_planner::LearnedConfig {
+                    action_selection: socialdrive_planner::learned::ActionSelection::Sample,
+                    seed: sample_seed,
+                    ..Default::default()
+                };
+                let got = socialdrive::eval::evaluate_with(
+                    config.clone(),
+                    &spec,
+                    dpl.as_ref(),
+                    episode_count,
+                    learned,
+                    |_| bar.inc(1),
+                )?;
+                Some(socialdrive_planner::eval::summarize(&format!("{} (sampled)", spec.name()), &got))
+            } else {
+                None
+            };
             bar.finish_and_clear();
             let summary = socialdrive_planner::eval::summarize(&spec.name(), &episodes);
             if json {
-                let doc = serde_json::json!({ "summary": summary, "episodes": episodes });
+                let mut doc = serde_json::json!({ "summary": summary, "phi": config.reward.phi, "episodes": episodes });
+                if let Some(s) = &sampled {
+                    doc["sampled_summary"] = serde_json::to_value(s)?;
+                }
                 writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
             } else {
                 for l in &lines {
                     writeln!(out, "{l}")?;
                 }
                 write!(out, "{}", socialdrive_planner::eval::format_summary(&summary))?;
+                if let Some(s) = &sampled {
+                    write!(out, "{}", socialdrive_planner::eval::format_summary(s))?;
+                }
+            }
+        }
+        Command::RewardAudit { policy, dpl_weights, episodes, seed, json, check, params } => {
+            let mut config: SimConfig = params.load("/simulator")?;
+            config.seed = seed;
+            let total = episodes as u64 * (socialdrive::reward_audit::BUILT_IN.len() + policy.len()) as u64;
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} episodes  ETA {eta}  {msg}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let audit = socialdrive::reward_audit::audit(&config, &policy, dpl_weights.as_deref(), episodes, |name| {
+                bar.set_message(name.to_owned());
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            let mut out = std::io::stdout().lock();
+            if json {
+                writeln!(out, "{}", serde_json::to_string_pretty(&audit)?)?;
+            } else {
+                write!(out, "{}", socialdrive::reward_audit::format(&audit))?;
+            }
+            if check && !audit.passes {
+                return Ok(std::process::ExitCode::from(1));
             }
         }
         Command::Render { seed, bag, times, columns, gif, frame_period, out, params } => {
@@ -908,7 +1008,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             let options = socialdrive::train::TrainOptions {
                 algo: socialdrive::train::Algo::PaPpo,
                 priors: None,
-                advisor: true,
+                advisor: socialdrive::train::AdvisorMode::None,
                 phi: None,
                 steps: Some(steps),
                 workers,
@@ -984,6 +1084,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             algo,
             phi,
             no_priors,
+            advisor,
             no_advisor,
             priors,
             steps,
@@ -1028,7 +1129,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             let options = socialdrive::train::TrainOptions {
                 algo,
                 priors,
-                advisor: !no_advisor,
+                advisor: if no_advisor { socialdrive::train::AdvisorMode::None } else { advisor },
                 phi,
                 steps,
                 workers,
@@ -1085,7 +1186,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 dpl = Some(dpl_weights.display().to_string());
             }
             let net = socialdrive_planner::policy::PolicyNet::init(&config, seed, &candle_core::Device::Cpu)?;
-            let file = socialdrive_planner::policy::PolicyFile { net, version: 0, dpl_weights: dpl };
+            let file = socialdrive_planner::policy::PolicyFile { net, version: 0, dpl_weights: dpl, reward: None };
             file.save(&out)?;
             println!(
                 "wrote an untrained {kind:?} policy ({} priors, {} parameters) to {}",

@@ -19,6 +19,10 @@ pub const SHIPPED_POLICY: &str = "models/policy/pa-ppo/policy.safetensors";
 /// `--policy advisor`: the advisor's veto (`PolicyKind::Advisor`).
 pub const ADVISOR: &str = "advisor";
 
+/// `--policy slow-down|cruise|speed-up`: one action at every decision (the reward audit's
+/// fixed policies), by action index.
+pub const FIXED: [&str; 3] = ["slow-down", "cruise", "speed-up"];
+
 /// A policy given on the command line.
 pub enum PolicySpec {
     Rule,
@@ -26,7 +30,8 @@ pub enum PolicySpec {
 }
 
 impl PolicySpec {
-    /// `rule`, `advisor` (the advisor's veto, no weights) or a weights file (loaded and
+    /// `rule`, `advisor` (the advisor's veto, no weights), `slow-down` / `cruise` / `speed-up`
+    /// (one action always) or a weights file (loaded and
     /// checked against the scenario now).
     pub fn load(arg: &str, sim: &SimConfig) -> anyhow::Result<Self> {
         if arg == "rule" {
@@ -38,7 +43,20 @@ impl PolicySpec {
             let net = socialdrive_planner::policy::PolicyNet::init(&config, 0, &candle_core::Device::Cpu)?;
             return Ok(PolicySpec::Learned {
                 path: PathBuf::from(ADVISOR),
-                policy: PolicyFile { net, version: 0, dpl_weights: None },
+                policy: PolicyFile { net, version: 0, dpl_weights: None, reward: None },
+            });
+        }
+        if let Some(action) = FIXED.iter().position(|&f| f == arg) {
+            let config = socialdrive_planner::policy::PolicyConfig {
+                priors: socialdrive_planner::policy::PriorsKind::None,
+                advisor: false,
+                rows: sim.observation.vehicles_count,
+                ..Default::default()
+            };
+            let net = socialdrive_planner::policy::PolicyNet::constant(&config, action, &candle_core::Device::Cpu)?;
+            return Ok(PolicySpec::Learned {
+                path: PathBuf::from(arg),
+                policy: PolicyFile { net, version: 0, dpl_weights: None, reward: None },
             });
         }
         let path = PathBuf::from(arg);
@@ -52,6 +70,9 @@ impl PolicySpec {
         match self {
             PolicySpec::Rule => "rule".to_owned(),
             PolicySpec::Learned { policy, .. } if policy.net.config.kind == PolicyKind::Advisor => ADVISOR.to_owned(),
+            PolicySpec::Learned { path, .. } if FIXED.iter().any(|f| Path::new(f) == path) => {
+                path.display().to_string()
+            }
             PolicySpec::Learned { path, policy } => format!("{} (v{})", path.display(), policy.version),
         }
     }
@@ -84,6 +105,27 @@ impl PolicySpec {
             .with_context(|| format!("loading the DPL weights {} for {}", weights.display(), path.display()))?;
         policy.check_inputs(path, policy.net.config.rows, Some(enc.model().config.latent_size))?;
         Ok(Some(enc))
+    }
+
+    /// Sets the φ that `run` and `eval` score R_global with: `-p reward.phi:=…` when given
+    /// (`phi_overridden`), else the φ the policy was trained for (stored in its file), else the
+    /// scenario's, saying so when a learned policy's file has none.
+    pub fn apply_scoring_phi(&self, sim: &mut SimConfig, phi_overridden: bool) {
+        let PolicySpec::Learned { path, policy } = self else { return };
+        match (&policy.reward, phi_overridden) {
+            (_, true) => tracing::info!(phi = sim.reward.phi, "scoring with the φ given by -p reward.phi"),
+            (Some(r), false) => {
+                tracing::info!(phi = r.phi, "scoring with the φ the policy was trained for");
+                sim.reward.phi = r.phi;
+            }
+            (None, false) if FIXED.iter().any(|f| Path::new(f) == path) || path == Path::new(ADVISOR) => {}
+            (None, false) => tracing::warn!(
+                phi = sim.reward.phi,
+                policy = %path.display(),
+                "the policy file does not say which φ it was trained for (written before it was stored): scoring \
+                 with the scenario's φ; pass -p reward.phi:=… to choose"
+            ),
+        }
     }
 
     /// The pipeline's planner for `sim`.

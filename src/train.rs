@@ -54,15 +54,35 @@ impl Algo {
     }
 }
 
+/// Whether and how the policy leans on the rule-based advisor (`--advisor`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum AdvisorMode {
+    /// The paper's inputs only: observed vehicles, own set speed, priors (the default).
+    #[default]
+    None,
+    /// The advisor's acceleration and yield/commit flags as three more AV-row inputs.
+    Input,
+    /// As `input`, plus PPO's cross-entropy pulling the policy towards the advisor's action
+    /// over the first `ppo.advisor_decay_decisions` (the shipped policy's recipe).
+    Imitation,
+}
+
+impl AdvisorMode {
+    /// The policy reads the advice.
+    pub fn reads_advice(self) -> bool {
+        self != AdvisorMode::None
+    }
+}
+
 /// What `train` runs.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrainOptions {
     pub algo: Algo,
     /// Per-HV priors, overriding the algorithm's (`--no-priors` is `none`).
     pub priors: Option<PriorsKind>,
-    /// The policy reads the rule-based advisor's advice (`--no-advisor`: not).
-    #[serde(default = "yes")]
-    pub advisor: bool,
+    /// The rule-based advisor's part (`--advisor`).
+    pub advisor: AdvisorMode,
     /// Coordination tendency φ [rad]; `None` keeps the trainer config's.
     pub phi: Option<f64>,
     /// Decision budget; `None` keeps the trainer config's.
@@ -140,11 +160,15 @@ fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConf
         priors = p;
     }
     let latent_size = dpl.map_or(PolicyConfig::default().latent_size, |d| d.model().config.latent_size);
-    PolicyConfig { kind, priors, latent_size, advisor: options.advisor, ..Default::default() }
-}
-
-fn yes() -> bool {
-    true
+    PolicyConfig {
+        kind,
+        priors,
+        latent_size,
+        advisor: options.advisor.reads_advice(),
+        // The actor's gradient is not to be drowned by the value loss (see the key's doc).
+        separate_critic: true,
+        ..Default::default()
+    }
 }
 
 /// One worker's rollout of at least `quota` decisions into the bag `dir`.
@@ -175,7 +199,7 @@ fn collect(
     crate::rollout::add_topics(&mut w, dpl.is_some())?;
     // Episode seeds: this run's, this worker's, numbered from the update (below the
     // evaluation range by construction).
-    let mut seeds = (0u64..).map(|j| training_seed(run_seed, worker, (update << 10) | (j & 0x3FF)));
+    let mut seeds = (0u64..).map(|j| training_seed(run_seed, worker, update, j));
     let decisions = std::cell::Cell::new(0usize);
     let mut write_s = 0.0;
     let mut error = None;
@@ -221,6 +245,11 @@ pub fn trainer_config(base: TrainerConfig, options: &TrainOptions) -> TrainerCon
         c.total_decisions = steps;
     }
     c.seed = options.seed;
+    if options.advisor != AdvisorMode::Imitation {
+        // The imitation term exists only in the `imitation` mode.
+        c.ppo.advisor_coef = 0.0;
+        c.ppo.advisor_coef_end = 0.0;
+    }
     c
 }
 
@@ -232,7 +261,12 @@ pub fn train(
     resume: bool,
     mut on_update: impl FnMut(&Row),
 ) -> anyhow::Result<TrainReport> {
-    anyhow::ensure!(options.workers > 0, "--workers must be > 0");
+    use socialdrive_planner::eval::{MAX_EPISODES_PER_UPDATE, MAX_TRAINING_UPDATES, MAX_TRAINING_WORKERS};
+    anyhow::ensure!(
+        (1..=MAX_TRAINING_WORKERS).contains(&options.workers),
+        "--workers {}: must be in 1..={MAX_TRAINING_WORKERS} (the episode seeds' worker field)",
+        options.workers
+    );
     std::fs::create_dir_all(options.out.join("bags"))
         .with_context(|| format!("creating the output directory {}", options.out.display()))?;
     let state_path = options.out.join(STATE_FILE);
@@ -240,7 +274,17 @@ pub fn train(
     let mut trainer = if resume {
         let mut state =
             TrainerState::load(&state_path).with_context(|| format!("--resume: reading {}", state_path.display()))?;
-        // The budget is the one setting a resumed run may change (to extend it).
+        // The budget is the one setting a resumed run may change (to extend it); the safety
+        // constraint is refused if it changed, since λ's trace would mean another run.
+        let asked = trainer_config(base.clone(), options);
+        anyhow::ensure!(
+            asked.safety == state.config.safety,
+            "--resume: the safety settings differ from the checkpoint's ({:?} asked, {:?} in {}): resume with \
+             the same `safety.*` values, or start a new run",
+            asked.safety,
+            state.config.safety,
+            state_path.display()
+        );
         if let Some(steps) = options.steps {
             state.config.total_decisions = steps;
         }
@@ -262,7 +306,7 @@ pub fn train(
         };
         let pc = policy_config(options, probe.as_ref());
         let net = PolicyNet::init(&pc, options.seed, &candle_core::Device::Cpu)?;
-        let trainer = Trainer::new(config, &PolicyFile { net, version: 0, dpl_weights: None })?;
+        let trainer = Trainer::new(config, &PolicyFile { net, version: 0, dpl_weights: None, reward: None })?;
         std::fs::write(options.out.join("run.json"), serde_json::to_string_pretty(options)?)?;
         trainer
     };
@@ -304,9 +348,16 @@ pub fn train(
     while !trainer.finished() {
         let cycle = Instant::now();
         let update = trainer.state.updates;
-        let policy = trainer.policy_file(dpl_name.clone())?;
+        let mut policy = trainer.policy_file(dpl_name.clone())?;
+        policy.reward = Some(sim.reward);
         policy.save(&policy_path)?;
         let quota = trainer.config().rollout_decisions().div_ceil(options.workers as usize);
+        // Each episode has at least one decision, so a worker runs at most `quota` episodes.
+        anyhow::ensure!(
+            (quota as u64) <= MAX_EPISODES_PER_UPDATE && update < MAX_TRAINING_UPDATES,
+            "rollout_decisions per worker ({quota}) must be at most {MAX_EPISODES_PER_UPDATE}, and a run at most \
+             {MAX_TRAINING_UPDATES} updates, for every episode seed of the run to be its own"
+        );
         let epsilon = trainer.epsilon().unwrap_or(0.0);
         let dirs: Vec<PathBuf> =
             (0..options.workers).map(|k| options.out.join("bags").join(format!("u{update:05}_w{k}"))).collect();
@@ -349,7 +400,9 @@ pub fn train(
         // Weights, then the metrics row, then the state: a run killed between any two redoes
         // this update on --resume (the state is the last thing written), and the row a
         // killed run wrote for it is dropped then (see `CsvLog::open`).
-        trainer.policy_file(dpl_name.clone())?.save(&policy_path)?;
+        let mut trained = trainer.policy_file(dpl_name.clone())?;
+        trained.reward = Some(sim.reward);
+        trained.save(&policy_path)?;
         split.wall = cycle.elapsed().as_secs_f64();
         for (k, v) in [
             (&mut total.rollout, split.rollout),

@@ -1,5 +1,6 @@
 //! `curves.png` of a training run: one panel per figure (return R_global, R_E and R_C; success
-//! and collision rate; approx-KL; entropy; explained variance; decisions/s) against the
+//! and collision rate; approx-KL; entropy; explained variance; the safety multiplier and the
+//! episode cost; the gradient norms; decisions/s) against the
 //! decisions trained on, drawn with tiny-skia. Each panel has a title and a legend, its
 //! y-range printed at its left edge (bottom and top); the numbers themselves are in
 //! `metrics.csv`.
@@ -32,6 +33,14 @@ const PANELS: &[Panel] = &[
     ("approx. KL", &[("losses/approx_kl", "KL", [148, 103, 189])]),
     ("policy entropy [nats]", &[("losses/entropy", "entropy", [140, 86, 75])]),
     ("critic explained variance", &[("losses/explained_variance", "EV", [23, 190, 207])]),
+    (
+        "safety: multiplier λ and episode cost x100",
+        &[("safety/multiplier", "λ", [214, 39, 40]), ("safety/episode_cost_pct", "cost %", [127, 127, 127])],
+    ),
+    (
+        "gradient norm before clipping",
+        &[("grad_norm", "actor", [31, 119, 180]), ("grad_norm_critic", "critic", [255, 127, 14])],
+    ),
     ("decisions per second", &[("charts/SPS", "SPS", [127, 127, 127])]),
 ];
 
@@ -40,6 +49,15 @@ fn paint(rgb: [u8; 3]) -> Paint<'static> {
     p.set_color(Color::from_rgba8(rgb[0], rgb[1], rgb[2], 255));
     p.anti_alias = true;
     p
+}
+
+/// A row's value of `col` (derived: `safety/episode_cost_pct`, the episode cost in percent).
+fn column(row: &serde_json::Value, col: &str) -> Option<f64> {
+    let get = |c: &str| row.get(c).and_then(|v| v.as_f64()).filter(|v| v.is_finite());
+    match col {
+        "safety/episode_cost_pct" => get("safety/episode_cost").map(|c| 100.0 * c),
+        _ => get(col),
+    }
 }
 
 /// Writes the curves of `rows` (the rows of `metrics.csv`) to `path`.
@@ -52,12 +70,8 @@ pub fn plot_curves(rows: &[serde_json::Value], path: &Path) -> anyhow::Result<()
     let (x0, x1) = (0.0, x.iter().copied().fold(1.0, f64::max));
     for (i, (title, panel)) in PANELS.iter().enumerate() {
         let (ox, oy) = (PAD + (i % COLS) as f32 * (PANEL_W + PAD), PAD / 2.0 + (i / COLS) as f32 * (PANEL_H + PAD));
-        let series: Vec<(Vec<Option<f64>>, [u8; 3])> = panel
-            .iter()
-            .map(|(col, _, rgb)| {
-                (rows.iter().map(|r| r.get(*col).and_then(|v| v.as_f64()).filter(|v| v.is_finite())).collect(), *rgb)
-            })
-            .collect();
+        let series: Vec<(Vec<Option<f64>>, [u8; 3])> =
+            panel.iter().map(|(col, _, rgb)| (rows.iter().map(|r| column(r, col)).collect(), *rgb)).collect();
         let all: Vec<f64> = series.iter().flat_map(|(s, _)| s.iter().flatten().copied()).collect();
         let (mut y0, mut y1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
         if !y0.is_finite() {

@@ -178,7 +178,7 @@ fn wrong_shape_policy(dir: &Path) -> PathBuf {
     let name = net.vars.keys().find(|k| k.ends_with("l0.weight")).cloned().expect("a first layer");
     net.vars.insert(name, candle_core::Var::from_tensor(&bad).unwrap());
     let path = dir.join("wrong.safetensors");
-    PolicyFile { net, version: 1, dpl_weights: None }.save(&path).unwrap();
+    PolicyFile { net, version: 1, dpl_weights: None, reward: None }.save(&path).unwrap();
     path
 }
 

@@ -23,7 +23,12 @@ fn dpl_weights() -> PathBuf {
 fn policy_file(dir: &Path, version: u32, seed: u64) -> PathBuf {
     let latent_size = DplEncoder::from_checkpoint(&dpl_weights()).unwrap().model().config.latent_size;
     let cfg = PolicyConfig { priors: PriorsKind::Latent, latent_size, ..Default::default() };
-    let file = PolicyFile { net: PolicyNet::init(&cfg, seed, &Device::Cpu).unwrap(), version, dpl_weights: None };
+    let file = PolicyFile {
+        net: PolicyNet::init(&cfg, seed, &Device::Cpu).unwrap(),
+        version,
+        dpl_weights: None,
+        reward: None,
+    };
     let path = dir.join("policy.safetensors");
     file.save(&path).unwrap();
     path

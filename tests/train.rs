@@ -149,6 +149,9 @@ fn bad_train_flags_are_refused_by_name() {
         (&["-t", "ppo.epochs:=0"][..], "ppo.epochs"),
         (&["-t", "nonsense"][..], "nonsense"),
         (&["--priors", "magic"][..], "--priors `magic`"),
+        (&["-t", "safety.cost_budget:=-0.1"][..], "safety.cost_budget"),
+        (&["-t", "safety.multiplier_lr:=0"][..], "safety.multiplier_lr"),
+        (&["--advisor", "sometimes"][..], "none, input, imitation"),
     ] {
         let out = train(&dir.path().join("x"), 100, args);
         assert!(!out.status.success(), "{args:?}");
@@ -156,4 +159,34 @@ fn bad_train_flags_are_refused_by_name() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{err}");
     }
+    // More workers than the episode seeds have room for.
+    let out = Command::new(env!("CARGO_BIN_EXE_socialdrive"))
+        .args(["train", "--workers", "65", "--steps", "100", "-o"])
+        .arg(dir.path().join("y"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--workers 65"), "{err}");
+}
+
+#[test]
+fn a_resumed_run_with_other_safety_settings_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = train(dir.path(), 150, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let again = train(dir.path(), 300, &["--resume", "-t", "safety.cost_budget:=0.1"]);
+    assert!(!again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("safety settings differ") && err.contains("cost_budget: 0.1"), "{err}");
+    // The trained weights say which reward, φ included, they were trained for.
+    let policy = socialdrive_planner::policy::PolicyFile::load(
+        &dir.path().join("policy.safetensors"),
+        &candle_core::Device::Cpu,
+    )
+    .unwrap();
+    let reward = policy.reward.expect("the reward is stored");
+    assert_eq!(reward.phi, std::f64::consts::PI / 12.0);
+    assert_eq!(reward.collision_reward, socialdrive_sim::reward::RewardConfig::default().collision_reward);
+    // Without the advisor (the default) the policy reads no advice and has its own critic.
+    assert!(!policy.net.config.advisor && policy.net.config.separate_critic);
 }

@@ -25,10 +25,46 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 /// [`training_seed`]), so evaluation episodes are never trained on.
 pub const EVAL_SEED_START: u64 = 1 << 40;
 
-/// The episode seed of training run `run_seed`, rollout worker `worker`, its `episode`-th
-/// episode: always below [`EVAL_SEED_START`] (12 bits of run seed, 8 of worker, 20 of episode).
-pub fn training_seed(run_seed: u64, worker: u32, episode: u64) -> u64 {
-    ((run_seed & 0xFFF) << 28) | ((u64::from(worker) & 0xFF) << 20) | (episode & 0xF_FFFF)
+/// First seed of the validation block: choices (reward settings, seeds to ship, learner
+/// settings) are made on seeds from here, never on a test block [-].
+pub const VALIDATION_SEED_START: u64 = 1 << 41;
+
+/// First seed of the fresh test block that no choice was made on (from 2^42) [-].
+pub const FRESH_TEST_SEED_START: u64 = 1 << 42;
+
+/// Rollout workers a training run may have (6 bits of the episode index) [-].
+pub const MAX_TRAINING_WORKERS: u32 = 64;
+/// Episodes one worker may run per update (12 bits) [-].
+pub const MAX_EPISODES_PER_UPDATE: u64 = 4096;
+/// Updates a training run may have (22 bits) [-].
+pub const MAX_TRAINING_UPDATES: u64 = 1 << 22;
+
+fn splitmix64(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
+}
+
+/// The episode seed of training run `run_seed`, rollout worker `worker`, update `update`, its
+/// `episode`-th episode of that update: always below [`EVAL_SEED_START`], and no two of one
+/// run collide. The index (update: 22 bits, worker: 6, episode: 12) is put through a
+/// four-round Feistel permutation of the 40-bit range keyed by all 64 bits of `run_seed`: a
+/// bijection, so distinct indices give distinct seeds, and different runs draw unrelated
+/// seeds. Fields past their bounds ([`MAX_TRAINING_UPDATES`], [`MAX_TRAINING_WORKERS`],
+/// [`MAX_EPISODES_PER_UPDATE`]; the trainer refuses such runs) wrap.
+pub fn training_seed(run_seed: u64, worker: u32, update: u64, episode: u64) -> u64 {
+    const HALF: u64 = 0xF_FFFF; // 20 bits
+    let index = ((update % MAX_TRAINING_UPDATES) << 18)
+        | ((u64::from(worker) % u64::from(MAX_TRAINING_WORKERS)) << 12)
+        | (episode % MAX_EPISODES_PER_UPDATE);
+    let (mut left, mut right) = (index >> 20, index & HALF);
+    for round in 0..4u64 {
+        let key = splitmix64(run_seed ^ round.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        let f = splitmix64(right ^ key) & HALF;
+        (left, right) = (right, left ^ f);
+    }
+    (left << 20) | right
 }
 
 /// One episode as measured.
@@ -56,6 +92,8 @@ pub struct EpisodeMetrics {
     pub decisions: u32,
     /// Decisions with no `/dpl/latents` of their stamp (the planner used fallback latents).
     pub decisions_without_latents: u32,
+    /// Decisions by action: SLOW_DOWN, CRUISE, SPEED_UP [-].
+    pub action_counts: [u32; 3],
 }
 
 /// The AV and one HV through the crossing zone their routes share.
@@ -95,6 +133,8 @@ pub struct Evaluator {
     zones: HashMap<u32, (Zone, ZoneTimes, ZoneTimes)>,
     latent_stamps: HashSet<u64>,
     action_stamps: Vec<u64>,
+    /// This episode's actions by index (SLOW_DOWN, CRUISE, SPEED_UP).
+    action_counts: [u32; 3],
     av_speed: (f64, u64),
     all_speed: (f64, u64),
     returns: [f64; 3],
@@ -125,6 +165,7 @@ impl Evaluator {
             zones: HashMap::new(),
             latent_stamps: HashSet::new(),
             action_stamps: Vec::new(),
+            action_counts: [0; 3],
             av_speed: (0.0, 0),
             all_speed: (0.0, 0),
             returns: [0.0; 3],
@@ -145,7 +186,12 @@ impl Evaluator {
         match m {
             PipelineMessage::GroundTruth(g) => self.ground_truth(g),
             PipelineMessage::VehicleStates(s) => self.states(s),
-            PipelineMessage::Action(a) => self.action_stamps.push(nanos_from_time(&a.header.stamp)),
+            PipelineMessage::Action(a) => {
+                self.action_stamps.push(nanos_from_time(&a.header.stamp));
+                if let Some(c) = self.action_counts.get_mut(usize::from(a.action)) {
+                    *c += 1;
+                }
+            }
             PipelineMessage::Latents(l) => {
                 self.latent_stamps.insert(nanos_from_time(&l.header.stamp));
             }
@@ -255,6 +301,7 @@ impl Evaluator {
             interactions,
             decisions,
             decisions_without_latents: without,
+            action_counts: self.action_counts,
         });
         self.clear_episode();
     }
@@ -267,6 +314,7 @@ impl Evaluator {
         self.zones.clear();
         self.latent_stamps.clear();
         self.action_stamps.clear();
+        self.action_counts = [0; 3];
         self.av_speed = (0.0, 0);
         self.all_speed = (0.0, 0);
         self.returns = [0.0; 3];
@@ -335,6 +383,9 @@ pub struct EvalSummary {
     pub pet: PetSummary,
     pub decisions: u64,
     pub decisions_without_latents: u64,
+    /// Share of all decisions by action: SLOW_DOWN, CRUISE, SPEED_UP [-] (a policy that
+    /// always takes one action shows as such).
+    pub action_share: [f64; 3],
 }
 
 pub fn summarize(policy: &str, episodes: &[EpisodeMetrics]) -> EvalSummary {
@@ -373,6 +424,16 @@ pub fn summarize(policy: &str, episodes: &[EpisodeMetrics]) -> EvalSummary {
             histogram,
         },
         decisions: episodes.iter().map(|e| u64::from(e.decisions)).sum(),
+        action_share: {
+            let mut c = [0u64; 3];
+            for e in episodes {
+                for (k, n) in e.action_counts.iter().enumerate() {
+                    c[k] += u64::from(*n);
+                }
+            }
+            let total = c.iter().sum::<u64>().max(1) as f64;
+            c.map(|n| n as f64 / total)
+        },
         decisions_without_latents: episodes.iter().map(|e| u64::from(e.decisions_without_latents)).sum(),
     }
 }
@@ -442,6 +503,15 @@ pub fn format_summary(s: &EvalSummary) -> String {
             ),
         ),
         ("decisions with fallback latents", format!("{} of {}", s.decisions_without_latents, s.decisions)),
+        (
+            "actions slow-down / cruise / speed-up",
+            format!(
+                "{:.1} % / {:.1} % / {:.1} %",
+                100.0 * s.action_share[0],
+                100.0 * s.action_share[1],
+                100.0 * s.action_share[2]
+            ),
+        ),
     ] {
         out.push_str(&format!("  {k:<32} {v}\n"));
     }
@@ -482,10 +552,27 @@ mod tests {
 
     #[test]
     fn training_seeds_stay_below_the_evaluation_range() {
-        for (r, w, e) in [(0, 0, 0), (u64::MAX, u32::MAX, u64::MAX), (12345, 7, 1_000_000)] {
-            assert!(training_seed(r, w, e) < EVAL_SEED_START);
+        for (r, w, u, e) in [(0, 0, 0, 0), (u64::MAX, u32::MAX, u64::MAX, u64::MAX), (12345, 7, 3, 1_000_000)] {
+            assert!(training_seed(r, w, u, e) < EVAL_SEED_START);
         }
-        assert_ne!(training_seed(1, 0, 5), training_seed(1, 1, 5));
-        assert_ne!(training_seed(1, 0, 5), training_seed(2, 0, 5));
+        assert_ne!(training_seed(1, 0, 0, 5), training_seed(1, 1, 0, 5));
+        assert_ne!(training_seed(1, 0, 0, 5), training_seed(2, 0, 0, 5));
+        // Run seeds that agree in their low 12 bits (the old layout's only bits) differ.
+        assert_ne!(training_seed(1, 0, 0, 5), training_seed(1 + (1 << 12), 0, 0, 5));
+    }
+
+    /// A run of 2·10^6 decisions at 2 workers draws ~4·10^4 episodes; far past that, every
+    /// (update, worker, episode) of 4 096 updates × 2 workers × 64 episodes (524 288 seeds,
+    /// updates past the old layout's 1 024) gets its own seed.
+    #[test]
+    fn seeds_of_a_long_run_are_unique() {
+        let mut seen = std::collections::HashSet::new();
+        for u in 0..4096u64 {
+            for w in 0..2u32 {
+                for e in 0..64u64 {
+                    assert!(seen.insert(training_seed(11, w, u, e)), "update {u} worker {w} episode {e} repeats");
+                }
+            }
+        }
     }
 }

@@ -11,7 +11,7 @@ use socialdrive_sim::{NoAv, SimConfig, Simulator};
 
 fn policy(version: u32, seed: u64, priors: PriorsKind) -> PolicyFile {
     let cfg = PolicyConfig { priors, latent_size: 2, ..Default::default() };
-    PolicyFile { net: PolicyNet::init(&cfg, seed, &Device::Cpu).unwrap(), version, dpl_weights: None }
+    PolicyFile { net: PolicyNet::init(&cfg, seed, &Device::Cpu).unwrap(), version, dpl_weights: None, reward: None }
 }
 
 fn scene() -> Simulator {
@@ -129,7 +129,12 @@ fn without_any_dpl_a_latent_policy_drives_exactly_as_the_advisor_veto() {
         (reports, controls)
     };
     let veto = PolicyConfig::advisor_veto();
-    let advisor = PolicyFile { net: PolicyNet::init(&veto, 0, &Device::Cpu).unwrap(), version: 1, dpl_weights: None };
+    let advisor = PolicyFile {
+        net: PolicyNet::init(&veto, 0, &Device::Cpu).unwrap(),
+        version: 1,
+        dpl_weights: None,
+        reward: None,
+    };
     let (by_advisor, advisor_controls) = run(advisor);
     let (without_dpl, controls) = run(policy(1, 8, PriorsKind::Latent));
     assert!(advisor_controls.len() > 100);

@@ -144,7 +144,7 @@ fn weights_round_trip_and_foreign_files_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = config(PolicyKind::Attention);
     let net = PolicyNet::init(&cfg, 7, &Device::Cpu).unwrap();
-    let file = PolicyFile { net, version: 42, dpl_weights: Some("models/dpl/dpl.safetensors".into()) };
+    let file = PolicyFile { net, version: 42, dpl_weights: Some("models/dpl/dpl.safetensors".into()), reward: None };
     let path = dir.path().join("policy.safetensors");
     file.save(&path).unwrap();
     let back = PolicyFile::load(&path, &Device::Cpu).unwrap();

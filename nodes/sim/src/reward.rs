@@ -8,10 +8,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RewardConfig {
-    /// Value of r_c (and r_c^j) in a step with a collision [-]. highway-env's −5 is five seconds
-    /// of full-speed efficiency reward at its one decision per second; at 5 Hz a second earns
-    /// five r_e, so the same balance is −25 (measured: with −5, PA-PPO settles at 20–40 %
-    /// collisions, the return of driving fast outweighing the crash).
+    /// Value of r_c (and r_c^j) in a step with a collision [-]. Chosen: −200, the collision
+    /// weight of the same group's public MAPPO-PIS code for a task on our time scale (5 Hz
+    /// decisions, 20 s episodes: collision 200 against a per-step speed reward in [0, 1]).
+    /// The earlier −25 (highway-env's −5 scaled to 5 Hz) paid for crashing: scored by
+    /// `socialdrive reward-audit` on 500 validation seeds, always-SPEED_UP (~30 % collisions)
+    /// out-earned the rule-based AV (no collisions) in R_global at every φ ≤ π/4; at −200 the
+    /// rule-based AV earns more at every φ of the sweep (docs/results/reward_audit.json).
     pub collision_reward: f64,
     /// Value of r_a in the step the AV arrives [-].
     pub arrival_reward: f64,
@@ -34,7 +37,7 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
-            collision_reward: -25.0,
+            collision_reward: -200.0,
             arrival_reward: 1.0,
             efficiency_speed_range: [7.0, 9.0],
             w_c: 1.0,
@@ -110,7 +113,7 @@ mod tests {
         assert_eq!(t.r_ego, 2.0 * 0.5 + 1.0);
         assert_eq!(t.r_global, t.r_ego);
         let crash = cfg.terms(3.0, true, false, &[]);
-        assert_eq!(crash.r_ego, -25.0);
+        assert_eq!(crash.r_ego, -200.0);
     }
 
     #[test]
@@ -121,7 +124,7 @@ mod tests {
         let t = cfg.terms(0.0, false, false, &[near, far]);
         assert!((t.r_coord - (1.0 + (-1.0f64).exp())).abs() < 1e-12);
         let crashed = HvSample { distance: 0.0, speed: 0.0, crashed: true };
-        assert!((cfg.terms(0.0, false, false, &[crashed]).r_coord + 25.0).abs() < 1e-12);
+        assert!((cfg.terms(0.0, false, false, &[crashed]).r_coord + 200.0).abs() < 1e-12);
     }
 
     #[test]

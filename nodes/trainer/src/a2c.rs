@@ -11,14 +11,16 @@ use crate::rollout::{batch_of, gather_f32, normalised, prepare};
 use candle_core::{Device, Tensor};
 use socialdrive_planner::policy::PolicyNet;
 
-/// One A2C update of `net` on `episodes` (all of the version that `net` is).
+/// One A2C update of `net` on `episodes` (all of the version that `net` is), on the rewards
+/// times `reward_scale`.
 pub fn a2c_update(
     net: &PolicyNet,
     adam: &mut Adam,
     config: &A2cConfig,
     episodes: &[&Episode],
+    reward_scale: f64,
 ) -> Result<UpdateMetrics, TrainerError> {
-    let r = prepare(net, episodes, config.gamma, config.gae_lambda, 1.0)?;
+    let r = prepare(net, episodes, config.gamma, config.gae_lambda, reward_scale)?;
     let idx: Vec<usize> = (0..r.len()).collect();
     let b = batch_of(net, &r.inputs, &idx)?;
     let actions = Tensor::from_vec(r.actions.clone(), r.len(), &Device::Cpu)?;
@@ -32,7 +34,7 @@ pub fn a2c_update(
     let value_loss = (value - gather_f32(&r.returns, &idx)?)?.sqr()?.mean_all()?;
     let entropy = entropy.mean_all()?;
     let loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
-    let grad_norm = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
+    let norms = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
     Ok(UpdateMetrics {
         decisions: r.len(),
         episodes: episodes.len(),
@@ -41,7 +43,9 @@ pub fn a2c_update(
         value_loss: Some(f64::from(value_loss.to_scalar::<f32>()?)),
         entropy: Some(f64::from(entropy.to_scalar::<f32>()?)),
         explained_variance: Some(explained_variance(&r.values, &r.returns)),
-        grad_norm: Some(grad_norm),
+        grad_norm: Some(norms.actor),
+        grad_norm_critic: norms.critic,
+        clipped_share: Some(f64::from(u8::from(norms.actor > config.max_grad_norm))),
         ..Default::default()
     })
 }

@@ -302,6 +302,60 @@ impl Validate for DqnConfig {
     }
 }
 
+/// Safety as a constraint: the Lagrangian method of constrained RL (PPO-Lagrangian, Ray,
+/// Achiam and Amodei 2019, as Safety Gym's baselines; the same mechanism for every update
+/// rule). Each step carries a cost (1 when the AV collides, as highway-env's `_cost()`); the
+/// learner maximises the reward minus λ times the cost, and after each rollout the multiplier
+/// moves towards the budget by gradient ascent on the dual:
+/// λ ← clamp(λ + `multiplier_lr` · (mean episode cost − `cost_budget`), 0, `multiplier_max`).
+/// While crashes are more frequent than the budget allows, λ rises and crashing costs more;
+/// once below, it falls and the reward alone speaks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SafetyConfig {
+    /// Use the constraint (false: the reward alone) [-].
+    pub enabled: bool,
+    /// Expected cost per episode allowed, i.e. the collision probability per episode
+    /// (chosen: 0.005, the learning issue's goal of at most 0.5 % collisions) [cost units].
+    pub cost_budget: f64,
+    /// Step size of the multiplier per rollout (chosen: 100, so that a rollout with 10 %
+    /// collisions raises λ by ~10 reward units, half a crash's −200 in 20 updates) [reward
+    /// units per cost unit].
+    pub multiplier_lr: f64,
+    /// λ at the run's start [reward units per cost unit].
+    pub multiplier_init: f64,
+    /// λ never exceeds this (a bound keeps the penalised return's scale finite) [reward
+    /// units per cost unit].
+    pub multiplier_max: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        Self { enabled: true, cost_budget: 0.005, multiplier_lr: 100.0, multiplier_init: 0.0, multiplier_max: 1000.0 }
+    }
+}
+
+impl SafetyConfig {
+    /// The multiplier after a rollout whose episodes cost `episode_cost` on average.
+    pub fn next_multiplier(&self, multiplier: f64, episode_cost: f64) -> f64 {
+        (multiplier + self.multiplier_lr * (episode_cost - self.cost_budget)).clamp(0.0, self.multiplier_max)
+    }
+}
+
+impl Validate for SafetyConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.non_negative("cost_budget", self.cost_budget, "cost units");
+        v.positive("multiplier_lr", self.multiplier_lr, "reward units per cost unit");
+        v.non_negative("multiplier_init", self.multiplier_init, "reward units per cost unit");
+        v.positive("multiplier_max", self.multiplier_max, "reward units per cost unit");
+        v.check(
+            "multiplier_init",
+            self.multiplier_init <= self.multiplier_max,
+            format!("= {}: must not exceed multiplier_max ({})", self.multiplier_init, self.multiplier_max),
+        );
+    }
+}
+
 /// Everything the trainer reads from `config/trainer.yaml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -318,6 +372,12 @@ pub struct TrainerConfig {
     /// Stored and recomputed R_global may differ by this much when the φ values agree
     /// [reward units].
     pub reward_tolerance: f64,
+    /// PPO and A2C divide the rewards by the running standard deviation of the discounted
+    /// return (as SB3's `VecNormalize(norm_reward=True)` and CleanRL's `NormalizeReward`),
+    /// instead of multiplying them by `ppo.reward_scale`: the critic's targets stay near unit
+    /// scale whatever a crash costs and however λ grows [-].
+    pub normalize_returns: bool,
+    pub safety: SafetyConfig,
     pub ppo: PpoConfig,
     pub a2c: A2cConfig,
     pub dqn: DqnConfig,
@@ -331,6 +391,8 @@ impl Default for TrainerConfig {
             total_decisions: 100_000,
             seed: 0,
             reward_tolerance: 1e-9,
+            normalize_returns: true,
+            safety: SafetyConfig::default(),
             ppo: PpoConfig::default(),
             a2c: A2cConfig::default(),
             dqn: DqnConfig::default(),
@@ -343,6 +405,7 @@ impl Validate for TrainerConfig {
         v.in_range("phi", self.phi, 0.0, std::f64::consts::FRAC_PI_2, "rad");
         v.positive_int("total_decisions", self.total_decisions);
         v.non_negative("reward_tolerance", self.reward_tolerance, "reward units");
+        v.nested("safety", &self.safety);
         v.nested("ppo", &self.ppo);
         v.nested("a2c", &self.a2c);
         v.nested("dqn", &self.dqn);

@@ -153,7 +153,7 @@ pub fn dqn_update(
             .collect();
         let td = (&q_taken - Tensor::from_vec(targets, n, &Device::Cpu)?)?;
         let loss = huber(&td, config.huber_delta)?.mean_all()?;
-        let grad_norm = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
+        let grad_norm = adam.step(net, &loss.backward()?, config.max_grad_norm)?.actor;
         soft_update(&state.target, net, config.tau)?;
         means.add(&[
             f64::from(loss.to_scalar::<f32>()?),

@@ -37,6 +37,9 @@ pub struct Transition {
     pub r_coord: f64,
     /// The rule-based advisor's advice on the decision's states (policies that read it).
     pub advice: Option<Advice>,
+    /// The safety cost of the step: 1 when the AV collided in it, else 0 (the constraint
+    /// signal of PPO-Lagrangian, as highway-env's `_cost()`: crashed) [cost units].
+    pub cost: f64,
 }
 
 /// One episode's decisions, in order.
@@ -64,6 +67,11 @@ impl Episode {
     /// Σ R_global, Σ R_E, Σ R_C over the episode (undiscounted) [reward units].
     pub fn returns(&self) -> (f64, f64, f64) {
         self.transitions.iter().fold((0.0, 0.0, 0.0), |(g, e, c), t| (g + t.reward, e + t.r_ego, c + t.r_coord))
+    }
+
+    /// Σ cost over the episode [cost units].
+    pub fn cost(&self) -> f64 {
+        self.transitions.iter().map(|t| t.cost).sum()
     }
 
     /// Whether every decision was taken by weights of `version`.

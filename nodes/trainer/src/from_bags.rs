@@ -441,5 +441,6 @@ fn transition(
         r_ego: step.r_ego,
         r_coord: step.r_coord,
         advice,
+        cost: f64::from(u8::from(step.collided)),
     }))
 }

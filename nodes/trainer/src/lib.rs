@@ -21,6 +21,7 @@ pub mod error;
 pub mod from_bags;
 pub mod gae;
 pub mod metrics;
+pub mod normalize;
 pub mod optim;
 pub mod ppo;
 pub mod rollout;
@@ -28,7 +29,7 @@ pub mod state;
 pub mod trainer;
 pub mod watch;
 
-pub use config::{A2cConfig, Algorithm, DqnConfig, PpoConfig, TrainerConfig};
+pub use config::{A2cConfig, Algorithm, DqnConfig, PpoConfig, SafetyConfig, TrainerConfig};
 pub use episode::{Episode, EpisodeEnd, Transition, VersionCount, current_version};
 pub use error::TrainerError;
 pub use from_bags::{BagEpisodes, TransitionConfig, bags_to_episodes, read_bag};

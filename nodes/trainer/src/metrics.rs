@@ -41,8 +41,23 @@ pub struct UpdateMetrics {
     /// 1 − Var(targets − V) / Var(targets) of the critic before the update [-].
     #[serde(rename = "losses/explained_variance")]
     pub explained_variance: Option<f64>,
-    /// Mean global gradient L2 norm before clipping [-].
+    /// Mean gradient L2 norm before clipping: the whole network's, or the actor's alone with
+    /// a separate critic [-].
     pub grad_norm: Option<f64>,
+    /// Mean gradient L2 norm of a separate critic before clipping [-].
+    pub grad_norm_critic: Option<f64>,
+    /// Share of gradient steps whose (actor's) norm was above the clip [-].
+    pub clipped_share: Option<f64>,
+    /// λ, the safety multiplier this update's rewards were penalised with [reward units per
+    /// cost unit].
+    #[serde(rename = "safety/multiplier")]
+    pub multiplier: Option<f64>,
+    /// Mean cost per episode of the rollout (the collision rate) [cost units].
+    #[serde(rename = "safety/episode_cost")]
+    pub episode_cost: Option<f64>,
+    /// The factor the (penalised) rewards were multiplied by before GAE [-].
+    #[serde(rename = "data/reward_scale")]
+    pub reward_scale: Option<f64>,
     /// Mean Huber TD loss (DQN) [reward units].
     #[serde(rename = "losses/td")]
     pub td_loss: Option<f64>,

@@ -23,7 +23,7 @@ pub fn clipped_surrogate(ratio: &Tensor, advantages: &Tensor, clip_epsilon: f64)
 }
 
 /// One PPO update of `net` on `episodes` (all of the version that `net` is), with GAE(λ)
-/// advantages from the critic before the update.
+/// advantages from the critic before the update, on the rewards times `reward_scale`.
 ///
 /// With `advisor_coef` > 0, the loss also holds `advisor_coef` times the mean cross-entropy
 /// −ln π(a_advisor | s) over the decisions that carry advice.
@@ -34,8 +34,9 @@ pub fn ppo_update(
     config: &PpoConfig,
     episodes: &[&Episode],
     advisor_coef: f64,
+    reward_scale: f64,
 ) -> Result<UpdateMetrics, TrainerError> {
-    let r = prepare(net, episodes, config.gamma, config.gae_lambda, config.reward_scale)?;
+    let r = prepare(net, episodes, config.gamma, config.gae_lambda, reward_scale)?;
     // Per decision: the advised action and whether there is advice (weight 1) or not (0).
     let advised: Vec<(u32, f32)> = episodes
         .iter()
@@ -72,10 +73,12 @@ pub fn ppo_update(
                 let dev = &Device::Cpu;
                 let a = Tensor::from_vec(idx.iter().map(|&i| advised[i].0).collect::<Vec<u32>>(), (idx.len(), 1), dev)?;
                 let w = Tensor::from_vec(idx.iter().map(|&i| advised[i].1).collect::<Vec<f32>>(), idx.len(), dev)?;
-                let ce = (all_logp.gather(&a, 1)?.squeeze(1)? * w)?.sum_all()?.neg()? / (idx.len() as f64);
+                // The mean over the advised rows, as the doc says (not over the minibatch).
+                let advised_rows = idx.iter().filter(|&&i| advised[i].1 > 0.0).count().max(1);
+                let ce = (all_logp.gather(&a, 1)?.squeeze(1)? * w)?.sum_all()?.neg()? / (advised_rows as f64);
                 loss = (loss + (ce? * advisor_coef)?)?;
             }
-            let grad_norm = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
+            let norms = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
             let ratios: Vec<f32> = ratio.detach().to_vec1()?;
             let n = ratios.len() as f64;
             let approx_kl = ratios.iter().map(|&x| f64::from(x - 1.0) - f64::from(x).ln()).sum::<f64>() / n;
@@ -87,7 +90,9 @@ pub fn ppo_update(
                 f64::from(entropy.to_scalar::<f32>()?),
                 approx_kl,
                 clipfrac,
-                grad_norm,
+                norms.actor,
+                norms.critic.unwrap_or(f64::NAN),
+                f64::from(u8::from(norms.actor > config.max_grad_norm)),
             ]);
         }
     }
@@ -101,6 +106,8 @@ pub fn ppo_update(
         approx_kl: means.get(3),
         clipfrac: means.get(4),
         grad_norm: means.get(5),
+        grad_norm_critic: means.get(6).filter(|x| x.is_finite()),
+        clipped_share: means.get(7),
         explained_variance: Some(explained_variance(&r.values, &r.returns)),
         ..Default::default()
     })

@@ -18,7 +18,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 /// Value of the `format` metadata key.
-pub const FORMAT: &str = "socialdrive-trainer-state/1";
+/// (2: the safety multiplier and the return normaliser; a /1 state is refused by name.)
+pub const FORMAT: &str = "socialdrive-trainer-state/2";
 
 fn state_error(path: &Path, message: impl Into<String>) -> TrainerError {
     TrainerError::State { path: path.to_owned(), message: message.into() }
@@ -99,6 +100,9 @@ impl TrainerState {
         meta.insert("version".to_owned(), self.version.to_string());
         meta.insert("updates".to_owned(), self.updates.to_string());
         meta.insert("decisions".to_owned(), self.decisions.to_string());
+        meta.insert("multiplier".to_owned(), format!("{:?}", self.multiplier));
+        let r = &self.returns;
+        meta.insert("returns".to_owned(), format!("{:?} {:?} {:?}", r.count, r.mean, r.m2));
         let a = &self.adam;
         meta.insert(
             "adam".to_owned(),
@@ -164,7 +168,13 @@ impl TrainerState {
         let bad = |k: &str, m: String| state_error(path, format!("metadata `{k}`: {m}"));
         let format = key("format")?;
         if format != FORMAT {
-            return Err(bad("format", format!("`{format}`, expected `{FORMAT}`")));
+            return Err(bad(
+                "format",
+                format!(
+                    "`{format}`, expected `{FORMAT}` (a state from before the safety multiplier and the \
+                     return normaliser were saved cannot be resumed bit for bit: start the run again)"
+                ),
+            ));
         }
         let config: TrainerConfig =
             socialdrive_params::from_yaml_str(&key("config")?, &path.display().to_string(), NODE_NAME)
@@ -229,7 +239,17 @@ impl TrainerState {
         if let Some(name) = tensors.keys().next() {
             return Err(state_error(path, format!("unexpected tensor `{name}`")));
         }
-        Ok(TrainerState { config, net, adam, rng, dqn, version, updates, decisions })
+        let multiplier = f("multiplier", &key("multiplier")?)?;
+        let returns_words = words("returns")?;
+        let [count, mean, m2] = returns_words.as_slice() else {
+            return Err(bad("returns", "expected 3 fields".into()));
+        };
+        let returns = crate::normalize::ReturnNormalizer {
+            count: f("returns", count)?,
+            mean: f("returns", mean)?,
+            m2: f("returns", m2)?,
+        };
+        Ok(TrainerState { config, net, adam, rng, dqn, version, updates, decisions, multiplier, returns })
     }
 }
 

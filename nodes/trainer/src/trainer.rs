@@ -8,6 +8,7 @@ use crate::dqn::{DqnState, ReplayBuffer, dqn_update};
 use crate::episode::{Episode, current_version};
 use crate::error::TrainerError;
 use crate::metrics::UpdateMetrics;
+use crate::normalize::ReturnNormalizer;
 use crate::optim::Adam;
 use crate::ppo::ppo_update;
 use rand::SeedableRng;
@@ -33,6 +34,11 @@ pub struct TrainerState {
     pub updates: u64,
     /// Decisions learned from so far (DQN: added to the buffer) [-].
     pub decisions: u64,
+    /// λ, the safety multiplier the next update penalises cost with [reward units per cost
+    /// unit].
+    pub multiplier: f64,
+    /// Running statistics of the discounted (penalised) returns (PPO, A2C).
+    pub returns: ReturnNormalizer,
 }
 
 /// A trainer (see the crate docs for the algorithms).
@@ -68,7 +74,18 @@ impl Trainer {
         };
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
         Ok(Trainer {
-            state: TrainerState { config, net, adam, rng, dqn, version: policy.version, updates: 0, decisions: 0 },
+            state: TrainerState {
+                multiplier: config.safety.multiplier_init,
+                config,
+                net,
+                adam,
+                rng,
+                dqn,
+                version: policy.version,
+                updates: 0,
+                decisions: 0,
+                returns: ReturnNormalizer::default(),
+            },
         })
     }
 
@@ -102,18 +119,29 @@ impl Trainer {
 
     /// The current weights as a policy file (a copy) of the current version.
     pub fn policy_file(&self, dpl_weights: Option<String>) -> Result<PolicyFile, TrainerError> {
-        Ok(PolicyFile { net: self.state.net.detached_copy()?, version: self.state.version, dpl_weights })
+        Ok(PolicyFile { net: self.state.net.detached_copy()?, version: self.state.version, dpl_weights, reward: None })
+    }
+
+    /// λ, the multiplier the next update penalises cost with (0 without the constraint).
+    pub fn multiplier(&self) -> f64 {
+        if self.state.config.safety.enabled { self.state.multiplier } else { 0.0 }
     }
 
     /// One update on a rollout's episodes; the weights become version + 1.
+    ///
+    /// The rewards learned from are R_global − λ·cost (λ: [`Trainer::multiplier`]); PPO and
+    /// A2C then scale them by the running return normaliser (or PPO's fixed `reward_scale`).
+    /// After the update λ moves towards the cost budget on the rollout's mean episode cost.
     ///
     /// PPO and A2C learn only from episodes whose every decision carries the current version
     /// (the rest are counted in `data/stale_decisions`); with none, the update is refused with
     /// [`TrainerError::NoCurrentData`] and nothing changes. DQN adds every episode to its
     /// replay buffer.
     pub fn update(&mut self, episodes: &[Episode]) -> Result<UpdateMetrics, TrainerError> {
+        let multiplier = self.multiplier();
+        let penalised = |t: &crate::episode::Transition| t.reward - multiplier * t.cost;
         let s = &mut self.state;
-        let mut m = match s.config.algorithm {
+        let (mut m, costed) = match s.config.algorithm {
             Algorithm::Ppo | Algorithm::A2c => {
                 let (kept, count) = current_version(episodes, s.version);
                 if count.decisions == 0 {
@@ -122,20 +150,41 @@ impl Trainer {
                         stale_decisions: count.stale_decisions,
                     });
                 }
+                let gamma = s.config.gamma();
+                let scale = if s.config.normalize_returns {
+                    s.returns.observe(kept.iter().copied(), gamma, penalised);
+                    s.returns.scale()
+                } else if s.config.algorithm == Algorithm::Ppo {
+                    s.config.ppo.reward_scale
+                } else {
+                    1.0
+                };
+                let shaped: Vec<Episode> = kept.iter().map(|e| with_rewards(e, penalised)).collect();
+                let shaped: Vec<&Episode> = shaped.iter().collect();
                 let mut m = if s.config.algorithm == Algorithm::Ppo {
                     let advisor_coef = s.config.ppo.advisor_coef_at(s.decisions);
-                    ppo_update(&s.net, &mut s.adam, &mut s.rng, &s.config.ppo, &kept, advisor_coef)?
+                    ppo_update(&s.net, &mut s.adam, &mut s.rng, &s.config.ppo, &shaped, advisor_coef, scale)?
                 } else {
-                    a2c_update(&s.net, &mut s.adam, &s.config.a2c, &kept)?
+                    a2c_update(&s.net, &mut s.adam, &s.config.a2c, &shaped, scale)?
                 };
                 m.stale_decisions = count.stale_decisions;
-                m
+                m.reward_scale = Some(scale);
+                (m, mean_cost(kept.iter().copied()))
             }
             Algorithm::Dqn => {
                 let dqn = s.dqn.as_mut().ok_or_else(|| TrainerError::Data("DQN state missing".into()))?;
-                dqn_update(&s.net, &mut s.adam, &mut s.rng, &s.config.dqn, dqn, episodes)?
+                let shaped: Vec<Episode> = episodes.iter().map(|e| with_rewards(e, penalised)).collect();
+                let m = dqn_update(&s.net, &mut s.adam, &mut s.rng, &s.config.dqn, dqn, &shaped)?;
+                (m, mean_cost(episodes.iter()))
             }
         };
+        if s.config.safety.enabled {
+            m.multiplier = Some(multiplier);
+            m.episode_cost = costed;
+            if let Some(c) = costed {
+                s.multiplier = s.config.safety.next_multiplier(s.multiplier, c);
+            }
+        }
         s.updates += 1;
         s.version += 1;
         s.decisions += m.decisions as u64;
@@ -144,4 +193,23 @@ impl Trainer {
         m.epsilon = self.epsilon();
         Ok(m)
     }
+}
+
+/// A copy of `e` whose rewards are `reward(t)`.
+fn with_rewards(e: &Episode, reward: impl Fn(&crate::episode::Transition) -> f64) -> Episode {
+    let mut e = e.clone();
+    for t in &mut e.transitions {
+        t.reward = reward(t);
+    }
+    e
+}
+
+/// Mean cost per episode (`None` for no episodes) [cost units].
+fn mean_cost<'a>(episodes: impl Iterator<Item = &'a Episode>) -> Option<f64> {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for e in episodes {
+        sum += e.cost();
+        n += 1;
+    }
+    (n > 0).then(|| sum / n as f64)
 }

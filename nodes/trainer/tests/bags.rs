@@ -40,7 +40,12 @@ fn pipeline_bag(
 ) -> Published {
     let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
     let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
-    let policy = PolicyFile { net: PolicyNet::init(&config, 3, &Device::Cpu).unwrap(), version: 4, dpl_weights: None };
+    let policy = PolicyFile {
+        net: PolicyNet::init(&config, 3, &Device::Cpu).unwrap(),
+        version: 4,
+        dpl_weights: None,
+        reward: None,
+    };
     let learned = LearnedConfig { action_selection: ActionSelection::Sample, seed: 17, ..Default::default() };
     let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy, learned)));
     let mut w = BagWriter::create(dir, WriterOptions::default()).unwrap();
@@ -317,8 +322,12 @@ fn a_ppo_update_from_a_pipeline_bag_makes_the_next_version() {
     let tc = transition_config(&sim, std::f64::consts::PI / 12.0);
     let episodes = socialdrive_trainer::bags_to_episodes(&bag, &tc).unwrap();
     // The policy the bag was collected with (version 4).
-    let policy =
-        PolicyFile { net: PolicyNet::init(&tc.policy, 3, &Device::Cpu).unwrap(), version: 4, dpl_weights: None };
+    let policy = PolicyFile {
+        net: PolicyNet::init(&tc.policy, 3, &Device::Cpu).unwrap(),
+        version: 4,
+        dpl_weights: None,
+        reward: None,
+    };
     let mut trainer =
         socialdrive_trainer::Trainer::new(socialdrive_trainer::TrainerConfig::default(), &policy).unwrap();
     let m = trainer.update(&episodes).unwrap();

@@ -29,7 +29,12 @@ fn small(kind: PolicyKind, rows: usize) -> PolicyConfig {
 }
 
 fn policy(config: &PolicyConfig, seed: u64) -> PolicyFile {
-    PolicyFile { net: PolicyNet::init(config, seed, &Device::Cpu).unwrap(), version: 0, dpl_weights: None }
+    PolicyFile {
+        net: PolicyNet::init(config, seed, &Device::Cpu).unwrap(),
+        version: 0,
+        dpl_weights: None,
+        reward: None,
+    }
 }
 
 /// Logits and values of `inputs`, as the planner computes them.
@@ -53,6 +58,7 @@ fn transition(input: PolicyInput, action: usize, logits: &[f32], value: f32, ver
         r_ego: reward,
         r_coord: 0.0,
         advice: None,
+        cost: 0.0,
     }
 }
 
@@ -352,4 +358,205 @@ fn the_advisor_weight_decays_linearly_then_stays() {
     }
     c.advisor_decay_decisions = 0;
     assert_eq!(c.advisor_coef_at(0), 0.2, "no decay: the end weight throughout");
+}
+
+// ---- the risky chain: the fast path carries cost ----------------------------------------------
+
+/// Positions 0..=3 one-hot in the AV row, the goal at 4, from position 0. SLOW_DOWN stays,
+/// CRUISE moves one step, SPEED_UP two (capped at the goal) but crashes with probability
+/// [`CRASH_P`]: the episode ends there, with cost 1.
+const CRASH_P: f64 = 0.3;
+
+/// What a step pays.
+#[derive(Clone, Copy)]
+struct ChainRewards {
+    /// Each step that neither arrives nor crashes [-].
+    time: f64,
+    /// The step that reaches the goal [-].
+    arrival: f64,
+    /// The step that crashes [-].
+    crash: f64,
+}
+
+/// The crash in the reward: CRUISE everywhere is optimal (from position 0: 0.7 against
+/// −0.09 for the fast path).
+const CRASH_COSTS: ChainRewards = ChainRewards { time: -0.1, arrival: 1.0, crash: -1.0 };
+
+/// The crash free in the reward: SPEED_UP at positions 0–2 earns most (0.14 against −0.15
+/// from position 0) at an expected cost of 0.51 per episode; only CRUISE everywhere keeps
+/// the cost at 0.
+const CRASH_FREE: ChainRewards = ChainRewards { time: -0.5, arrival: 1.0, crash: 0.0 };
+
+/// Episodes of at least `decisions` decisions, acting as the trainer's algorithm acts
+/// (sampling for PPO and A2C, ε-greedy for DQN), 10 decisions at most (then a time-out).
+fn risky_rollout(trainer: &Trainer, rewards: ChainRewards, decisions: usize, seed: u64) -> Vec<Episode> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let eps = trainer.epsilon();
+    let mut episodes = Vec::new();
+    let mut n = 0;
+    while n < decisions {
+        let mut s = 0usize;
+        let mut transitions = Vec::new();
+        let (end, collided) = loop {
+            let (logits, values) = forward(trainer.net(), &[chain_input(s)]);
+            let p = probabilities(&logits[0]);
+            let a = match eps {
+                Some(e) if rng.random::<f64>() < e => rng.random_range(0..3usize),
+                Some(_) => greedy(&p),
+                None => sample(&p, &mut rng),
+            };
+            let crashed = a == 2 && rng.random::<f64>() < CRASH_P;
+            let next = match a {
+                0 => s,
+                1 => s + 1,
+                _ => (s + 2).min(4),
+            };
+            let reward = if crashed {
+                rewards.crash
+            } else if next == 4 {
+                rewards.arrival
+            } else {
+                rewards.time
+            };
+            let mut t = transition(chain_input(s), a, &logits[0], values[0], trainer.version(), reward);
+            t.cost = f64::from(u8::from(crashed));
+            transitions.push(t);
+            s = next;
+            if crashed || s == 4 {
+                break (EpisodeEnd::Terminal, crashed);
+            }
+            if transitions.len() == 10 {
+                break (EpisodeEnd::Truncated, false);
+            }
+        };
+        n += transitions.len();
+        let arrived = end == EpisodeEnd::Terminal && !collided;
+        episodes.push(Episode { index: episodes.len() as u32, transitions, end, collided, arrived });
+    }
+    episodes
+}
+
+/// The greedy actions at positions 0..=3.
+fn greedy_chain_actions(net: &PolicyNet) -> Vec<usize> {
+    let inputs: Vec<PolicyInput> = (0..4).map(chain_input).collect();
+    let (logits, _) = forward(net, &inputs);
+    logits.iter().map(|l| greedy(&probabilities(l))).collect()
+}
+
+/// The expected cost of one episode of the greedy policy from position 0 (0 if it never
+/// gets to the goal).
+fn greedy_expected_cost(actions: &[usize]) -> f64 {
+    let (mut s, mut survive, mut cost) = (0usize, 1.0, 0.0);
+    for _ in 0..10 {
+        if s >= 4 {
+            break;
+        }
+        match actions[s] {
+            0 => break,
+            1 => s += 1,
+            _ => {
+                cost += survive * CRASH_P;
+                survive *= 1.0 - CRASH_P;
+                s += 2;
+            }
+        }
+    }
+    cost
+}
+
+fn risky_config(algorithm: Algorithm, safety: bool) -> TrainerConfig {
+    let mut c = TrainerConfig { algorithm, seed: 21, ..Default::default() };
+    c.ppo.learning_rate = 1e-3;
+    c.ppo.gamma = 1.0;
+    c.ppo.rollout_decisions = 256;
+    c.a2c.learning_rate = 3e-3;
+    c.a2c.gamma = 1.0;
+    c.a2c.rollout_decisions = 256;
+    c.dqn.learning_rate = 1e-3;
+    c.dqn.gamma = 1.0;
+    c.dqn.learning_starts = 100;
+    c.dqn.epsilon_decay_decisions = 3000;
+    c.dqn.epsilon_end = 0.1;
+    c.dqn.rollout_decisions = 64;
+    c.safety.enabled = safety;
+    c.safety.cost_budget = 0.05;
+    c.safety.multiplier_lr = 1.0;
+    c
+}
+
+/// Trains on the risky chain for `updates` updates; returns the greedy actions.
+fn train_risky(
+    algorithm: Algorithm,
+    safety: bool,
+    rewards: ChainRewards,
+    updates: u64,
+    seed: u64,
+) -> (Vec<usize>, Trainer) {
+    let mut trainer = Trainer::new(risky_config(algorithm, safety), &policy(&small(PolicyKind::Mlp, 2), seed)).unwrap();
+    let decisions = trainer.config().rollout_decisions();
+    for u in 0..updates {
+        let episodes = risky_rollout(&trainer, rewards, decisions, 7000 + u);
+        trainer.update(&episodes).unwrap();
+    }
+    (greedy_chain_actions(trainer.net()), trainer)
+}
+
+#[test]
+fn ppo_a2c_and_dqn_learn_the_chain_whose_fast_path_costs() {
+    for (algorithm, updates) in [(Algorithm::Ppo, 60), (Algorithm::A2c, 150), (Algorithm::Dqn, 100)] {
+        let (actions, _) = train_risky(algorithm, false, CRASH_COSTS, updates, 31);
+        eprintln!("{}: greedy actions at positions 0-3 {actions:?}", algorithm.name());
+        assert_eq!(actions, vec![1; 4], "{}: CRUISE is optimal everywhere, greedy {actions:?}", algorithm.name());
+    }
+}
+
+#[test]
+fn ppo_lagrangian_keeps_the_cost_budget_where_plain_ppo_does_not() {
+    let (plain, _) = train_risky(Algorithm::Ppo, false, CRASH_FREE, 60, 33);
+    let (constrained, trainer) = train_risky(Algorithm::Ppo, true, CRASH_FREE, 60, 33);
+    let (cost_plain, cost_constrained) = (greedy_expected_cost(&plain), greedy_expected_cost(&constrained));
+    eprintln!(
+        "plain PPO {plain:?} (expected cost {cost_plain:.3}); PPO-Lagrangian {constrained:?} (expected cost \
+         {cost_constrained:.3}, λ {:.3})",
+        trainer.multiplier()
+    );
+    assert!(cost_plain > 0.3, "plain PPO takes the paying fast path: {plain:?}");
+    assert!(cost_constrained <= 0.05, "PPO-Lagrangian stays within the budget of 0.05: {constrained:?}");
+    assert!(constrained[..4].iter().all(|&a| a != 0), "and still gets to the goal: {constrained:?}");
+}
+
+#[test]
+fn the_multiplier_rises_above_the_budget_and_falls_below_it() {
+    let mut trainer =
+        Trainer::new(risky_config(Algorithm::Ppo, true), &policy(&small(PolicyKind::Mlp, 2), 35)).unwrap();
+    let crashing = |trainer: &Trainer, crash: bool| -> Vec<Episode> {
+        let (logits, values) = forward(trainer.net(), &[chain_input(0)]);
+        (0..20)
+            .map(|k| {
+                let mut t = transition(chain_input(0), 2, &logits[0], values[0], trainer.version(), 0.0);
+                t.cost = f64::from(u8::from(crash && k % 2 == 0));
+                Episode { index: k, transitions: vec![t], end: EpisodeEnd::Terminal, collided: false, arrived: true }
+            })
+            .collect()
+    };
+    let mut trace = vec![trainer.multiplier()];
+    for _ in 0..3 {
+        let e = crashing(&trainer, true); // cost 0.5 per episode against a budget of 0.05
+        let m = trainer.update(&e).unwrap();
+        assert_eq!(m.episode_cost, Some(0.5));
+        trace.push(trainer.multiplier());
+    }
+    for _ in 0..3 {
+        let e = crashing(&trainer, false);
+        trainer.update(&e).unwrap();
+        trace.push(trainer.multiplier());
+    }
+    eprintln!("λ trace {trace:?}");
+    // +1 · (0.5 − 0.05) per update, then −0.05 per update.
+    for k in 1..=3 {
+        assert!((trace[k] - 0.45 * k as f64).abs() < 1e-12, "{trace:?}");
+    }
+    for k in 4..=6 {
+        assert!((trace[k] - (1.35 - 0.05 * (k - 3) as f64)).abs() < 1e-12, "{trace:?}");
+    }
 }

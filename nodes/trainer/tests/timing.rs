@@ -33,6 +33,7 @@ fn episodes(config: &PolicyConfig, decisions: usize, seed: u64) -> Vec<Episode> 
                     r_ego: 0.0,
                     r_coord: 0.0,
                     advice: None,
+                    cost: 0.0,
                 }
             })
             .collect();
@@ -45,7 +46,12 @@ fn episodes(config: &PolicyConfig, decisions: usize, seed: u64) -> Vec<Episode> 
 #[ignore = "timing"]
 fn one_update_of_each_algorithm() {
     let config = PolicyConfig::default();
-    let policy = PolicyFile { net: PolicyNet::init(&config, 1, &Device::Cpu).unwrap(), version: 0, dpl_weights: None };
+    let policy = PolicyFile {
+        net: PolicyNet::init(&config, 1, &Device::Cpu).unwrap(),
+        version: 0,
+        dpl_weights: None,
+        reward: None,
+    };
     for algorithm in [Algorithm::Ppo, Algorithm::A2c, Algorithm::Dqn] {
         let mut c = TrainerConfig { algorithm, ..Default::default() };
         c.dqn.learning_starts = 0;

@@ -126,6 +126,13 @@ pub struct PolicyConfig {
     pub attention_heads: usize,
     /// Query/key/value width over all heads [-].
     pub attention_size: usize,
+    /// The critic has its own row encoder and attention (`critic.` parameters) instead of
+    /// sharing the actor's (attention kind only; the MLP kind's heads share nothing already).
+    /// With a shared trunk the value loss, whose targets span a crash's −200, drives the
+    /// trunk's gradient, and the actor's signal is lost in it (issue 27's measurements:
+    /// the gradient norm above the clip in 94–100 % of updates). Files written before this
+    /// key existed have a shared trunk.
+    pub separate_critic: bool,
 }
 
 impl PolicyConfig {
@@ -160,6 +167,7 @@ impl Default for PolicyConfig {
             hidden_size: 64,
             attention_heads: 2,
             attention_size: 128,
+            separate_critic: false,
         }
     }
 }

@@ -76,6 +76,9 @@ pub struct PolicyFile {
     pub version: u32,
     /// The DPL weights the policy was trained with (as given to the trainer), if any.
     pub dpl_weights: Option<String>,
+    /// The reward it was trained for, φ included (`None` in files written before it was
+    /// stored, and for untrained or fixed policies): `eval` and `run` score with its φ.
+    pub reward: Option<socialdrive_sim::reward::RewardConfig>,
 }
 
 impl PolicyFile {
@@ -87,6 +90,9 @@ impl PolicyFile {
         meta.insert("config".to_owned(), serde_json::to_string(&self.net.config).expect("config serialises"));
         if let Some(d) = &self.dpl_weights {
             meta.insert("dpl_weights".to_owned(), d.clone());
+        }
+        if let Some(r) = &self.reward {
+            meta.insert("reward".to_owned(), serde_json::to_string(r).expect("reward serialises"));
         }
         let tensors: Vec<(String, Tensor)> =
             self.net.vars.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
@@ -166,7 +172,28 @@ impl PolicyFile {
         if let Some((name, t)) = tensors.into_iter().next() {
             return Err(PolicyFileError::Unexpected { path: p(), name, shape: t.dims().to_vec() });
         }
-        Ok(PolicyFile { net: PolicyNet { config, vars }, version, dpl_weights: meta.get("dpl_weights").cloned() })
+        let reward = match meta.get("reward") {
+            None => None,
+            Some(text) => {
+                let r: socialdrive_sim::reward::RewardConfig = serde_json::from_str(text).map_err(|e| {
+                    PolicyFileError::Metadata { path: p(), key: "reward".into(), message: e.to_string() }
+                })?;
+                if !(r.phi.is_finite() && (0.0..=std::f64::consts::FRAC_PI_2).contains(&r.phi)) {
+                    return Err(PolicyFileError::Metadata {
+                        path: p(),
+                        key: "reward".into(),
+                        message: format!("phi = {}: must be in [0, π/2] [rad]", r.phi),
+                    });
+                }
+                Some(r)
+            }
+        };
+        Ok(PolicyFile {
+            net: PolicyNet { config, vars },
+            version,
+            dpl_weights: meta.get("dpl_weights").cloned(),
+            reward,
+        })
     }
 
     /// Checks that the policy fits the scenario and, when `latent_size` is known (`Some`), the

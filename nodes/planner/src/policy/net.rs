@@ -75,12 +75,15 @@ pub fn parameter_shapes(config: &PolicyConfig) -> Vec<(String, Vec<usize>)> {
     let input = match config.kind {
         PolicyKind::Attention => {
             let a = config.attention_size;
-            linear("enc.l0", h, config.row_width(), true);
-            linear("enc.l1", h, h, true);
-            linear("att.query", a, h, false);
-            linear("att.key", a, h, false);
-            linear("att.value", a, h, false);
-            linear("att.combine", h, a, true);
+            let trunks: &[&str] = if config.separate_critic { &["", "critic."] } else { &[""] };
+            for t in trunks {
+                linear(&format!("{t}enc.l0"), h, config.row_width(), true);
+                linear(&format!("{t}enc.l1"), h, h, true);
+                linear(&format!("{t}att.query"), a, h, false);
+                linear(&format!("{t}att.key"), a, h, false);
+                linear(&format!("{t}att.value"), a, h, false);
+                linear(&format!("{t}att.combine"), h, a, true);
+            }
             h
         }
         // The flat observation: every row's features plus its presence.
@@ -133,6 +136,27 @@ impl PolicyNet {
         Ok(Self { config: config.clone(), vars })
     }
 
+    /// A fixed policy: an MLP of `config` (its kind is set to `mlp`) whose weights are all 0
+    /// and whose action bias puts e^−10 of the odds on every action but `action`, so greedy
+    /// selection always picks `action` (the reward audit's always-SLOW_DOWN / CRUISE /
+    /// SPEED_UP). Its value is 0 everywhere.
+    pub fn constant(config: &PolicyConfig, action: usize, device: &Device) -> Result<Self> {
+        if action >= ACTIONS {
+            return Err(candle_core::Error::Msg(format!("constant policy: action {action} is not 0, 1 or 2")));
+        }
+        let config = PolicyConfig { kind: PolicyKind::Mlp, ..config.clone() };
+        let mut vars = BTreeMap::new();
+        for (name, shape) in parameter_shapes(&config) {
+            let n: usize = shape.iter().product();
+            let mut data = vec![0.0f32; n];
+            if name == "pi.out.bias" {
+                data[action] = 10.0;
+            }
+            vars.insert(name, Var::from_tensor(&Tensor::from_vec(data, shape, device)?)?);
+        }
+        Ok(Self { config, vars })
+    }
+
     /// Trainable parameters in a fixed order.
     pub fn parameters(&self) -> Vec<Var> {
         self.vars.values().cloned().collect()
@@ -161,41 +185,57 @@ impl PolicyNet {
         self.linear(&format!("{head}.out"), &h)
     }
 
+    /// The ego-attention trunk whose parameters start with `prefix` ("" for the actor's,
+    /// "critic." for a separate critic's): (B, H) features and (B, heads, N) attention.
+    fn attention_trunk(&self, prefix: &str, batch: &PolicyBatch) -> Result<(Tensor, Tensor)> {
+        let (b, n, w) = batch.rows.dims3()?;
+        let hsz = self.config.hidden_size;
+        let heads = self.config.attention_heads;
+        let dk = self.config.attention_size / heads;
+        let l = |name: &str, x: &Tensor| self.linear(&format!("{prefix}{name}"), x);
+        let x = batch.rows.reshape((b * n, w))?;
+        let e = l("enc.l0", &x)?.relu()?;
+        let e = l("enc.l1", &e)?.relu()?; // (B·N, H)
+        let ego = e.reshape((b, n, hsz))?.narrow(1, 0, 1)?.reshape((b, hsz))?;
+        let q = l("att.query", &ego)?.reshape((b, heads, 1, dk))?;
+        let split = |t: Tensor| -> Result<Tensor> { t.reshape((b, n, heads, dk))?.transpose(1, 2)?.contiguous() };
+        let k = split(l("att.key", &e)?)?; // (B, heads, N, dk)
+        let v = split(l("att.value", &e)?)?;
+        let scores = (q.matmul(&k.t()?.contiguous()?)? / (dk as f64).sqrt())?; // (B, heads, 1, N)
+        // Absent rows get −1e9 before the softmax: their weight is exactly 0.
+        let bias = ((batch.mask.ones_like()? - &batch.mask)? * -1e9)?.reshape((b, 1, 1, n))?;
+        let att = candle_nn::ops::softmax(&scores.broadcast_add(&bias)?, D::Minus1)?;
+        let out = att.matmul(&v)?.reshape((b, heads * dk))?;
+        let z = (l("att.combine", &out)? + ego)?;
+        Ok((z, att.reshape((b, heads, n))?))
+    }
+
     /// Logits, values and attention for a batch.
     pub fn forward(&self, batch: &PolicyBatch) -> Result<PolicyOutput> {
         let (b, n, w) = batch.rows.dims3()?;
-        let (features, attention) = match self.config.kind {
+        let (features, critic_features, attention) = match self.config.kind {
             PolicyKind::Attention => {
-                let hsz = self.config.hidden_size;
-                let heads = self.config.attention_heads;
-                let dk = self.config.attention_size / heads;
-                let x = batch.rows.reshape((b * n, w))?;
-                let e = self.linear("enc.l0", &x)?.relu()?;
-                let e = self.linear("enc.l1", &e)?.relu()?; // (B·N, H)
-                let ego = e.reshape((b, n, hsz))?.narrow(1, 0, 1)?.reshape((b, hsz))?;
-                let q = self.linear("att.query", &ego)?.reshape((b, heads, 1, dk))?;
-                let split =
-                    |t: Tensor| -> Result<Tensor> { t.reshape((b, n, heads, dk))?.transpose(1, 2)?.contiguous() };
-                let k = split(self.linear("att.key", &e)?)?; // (B, heads, N, dk)
-                let v = split(self.linear("att.value", &e)?)?;
-                let scores = (q.matmul(&k.t()?.contiguous()?)? / (dk as f64).sqrt())?; // (B, heads, 1, N)
-                // Absent rows get −1e9 before the softmax: their weight is exactly 0.
-                let bias = ((batch.mask.ones_like()? - &batch.mask)? * -1e9)?.reshape((b, 1, 1, n))?;
-                let att = candle_nn::ops::softmax(&scores.broadcast_add(&bias)?, D::Minus1)?;
-                let out = att.matmul(&v)?.reshape((b, heads * dk))?;
-                let z = (self.linear("att.combine", &out)? + ego)?;
-                (z, Some(att.reshape((b, heads, n))?))
+                let (z, att) = self.attention_trunk("", batch)?;
+                let zv =
+                    if self.config.separate_critic { Some(self.attention_trunk("critic.", batch)?.0) } else { None };
+                (z, zv, Some(att))
             }
             PolicyKind::Advisor => return self.advisor_veto(batch),
             PolicyKind::Mlp | PolicyKind::Rule => {
                 let presence = batch.mask.unsqueeze(2)?;
                 let flat = Tensor::cat(&[&presence, &batch.rows], 2)?.reshape((b, n * (w + 1)))?;
-                (flat, None)
+                (flat, None, None)
             }
         };
         let logits = self.mlp_head("pi", &features)?;
-        let value = self.mlp_head("v", &features)?.squeeze(1)?;
+        let value = self.mlp_head("v", critic_features.as_ref().unwrap_or(&features))?.squeeze(1)?;
         Ok(PolicyOutput { logits, value, attention })
+    }
+
+    /// Whether parameter `name` belongs to the critic alone (its head, and its trunk when
+    /// separate); the rest is the actor's (or shared).
+    pub fn is_critic_parameter(name: &str) -> bool {
+        name.starts_with("v.") || name.starts_with("critic.")
     }
 
     /// The `advisor` kind: logits that put all but e^−30 of the probability on SLOW_DOWN where

@@ -207,3 +207,26 @@ fn the_readme_quotes_the_documented_soak_as_measured() {
         assert!(row.contains(w.as_str()), "README.md's soak row should quote `{w}`: {row}");
     }
 }
+
+#[test]
+fn the_learning_tries_table_quotes_each_tries_evaluation() {
+    let dir = repo().join("docs/results/learning");
+    let table = std::fs::read_to_string(dir.join("README.md")).unwrap();
+    let mut rows = 0;
+    for line in table.lines().filter(|l| l.starts_with("| l")) {
+        let name = line.split('|').nth(1).unwrap().trim();
+        let e: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(name).join("eval.json")).unwrap()).unwrap();
+        let (g, s) = (&e["summary"], &e["sampled_summary"]);
+        for w in [
+            format!("greedy: success {}", pct(&g["success"]["rate"])),
+            format!("collisions {}, time-outs {}", pct(&g["collision"]["rate"]), pct(&g["timeout"]["rate"])),
+            format!("sampled: success {}, collisions {}", pct(&s["success"]["rate"]), pct(&s["collision"]["rate"])),
+        ] {
+            assert!(line.contains(&w), "docs/results/learning/README.md, try {name}: should quote `{w}`: {line}");
+        }
+        assert_eq!(g["first_seed"], 1u64 << 41, "{name}: the validation block");
+        rows += 1;
+    }
+    assert!(rows >= 5, "the tries' rows");
+}

@@ -213,7 +213,7 @@ fn the_learning_tries_table_quotes_each_tries_evaluation() {
     let dir = repo().join("docs/results/learning");
     let table = std::fs::read_to_string(dir.join("README.md")).unwrap();
     let mut rows = 0;
-    for line in table.lines().filter(|l| l.starts_with("| l")) {
+    for line in table.lines().filter(|l| l.starts_with("| l") || l.starts_with("| L")) {
         let name = line.split('|').nth(1).unwrap().trim();
         let e: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join(name).join("eval.json")).unwrap()).unwrap();
@@ -228,5 +228,5 @@ fn the_learning_tries_table_quotes_each_tries_evaluation() {
         assert_eq!(g["first_seed"], 1u64 << 41, "{name}: the validation block");
         rows += 1;
     }
-    assert!(rows >= 5, "the tries' rows");
+    assert!(rows >= 8, "the tries' rows");
 }

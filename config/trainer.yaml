@@ -36,6 +36,16 @@
       multiplier_init: 0.0
       # λ's bound [reward units per cost unit].
       multiplier_max: 1000.0
+    # The learner's near-miss penalty (shaping computed from the bags' states, not part of
+    # R_global): at each decision, the AV's closest approach to each HV over the next
+    # near_miss_horizon seconds at constant velocities.
+    shaping:
+      # Penalty per decision at the worst risk, 0 for none [reward units].
+      near_miss_penalty: 0.0
+      # How far ahead the closest approach is predicted [s].
+      near_miss_horizon: 2.0
+      # Closest approaches below this count, linearly worse towards 0 m [m].
+      near_miss_distance: 4.0
     ppo:
       # Adam step size (paper: 1e-4) [-].
       learning_rate: 0.0001

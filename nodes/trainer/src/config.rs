@@ -378,6 +378,9 @@ pub struct TrainerConfig {
     /// scale whatever a crash costs and however λ grows [-].
     pub normalize_returns: bool,
     pub safety: SafetyConfig,
+    /// The learner's near-miss penalty (reward shaping computed from the bags' states; not
+    /// part of R_global).
+    pub shaping: crate::shaping::ShapingConfig,
     pub ppo: PpoConfig,
     pub a2c: A2cConfig,
     pub dqn: DqnConfig,
@@ -393,6 +396,7 @@ impl Default for TrainerConfig {
             reward_tolerance: 1e-9,
             normalize_returns: true,
             safety: SafetyConfig::default(),
+            shaping: crate::shaping::ShapingConfig::default(),
             ppo: PpoConfig::default(),
             a2c: A2cConfig::default(),
             dqn: DqnConfig::default(),
@@ -406,6 +410,7 @@ impl Validate for TrainerConfig {
         v.positive_int("total_decisions", self.total_decisions);
         v.non_negative("reward_tolerance", self.reward_tolerance, "reward units");
         v.nested("safety", &self.safety);
+        v.nested("shaping", &self.shaping);
         v.nested("ppo", &self.ppo);
         v.nested("a2c", &self.a2c);
         v.nested("dqn", &self.dqn);

@@ -40,6 +40,9 @@ pub struct Transition {
     /// The safety cost of the step: 1 when the AV collided in it, else 0 (the constraint
     /// signal of PPO-Lagrangian, as highway-env's `_cost()`: crashed) [cost units].
     pub cost: f64,
+    /// The learner's shaping reward for the states this decision led to (the near-miss
+    /// penalty, ≤ 0; 0 for an episode's last decision) [reward units].
+    pub shaping: f64,
 }
 
 /// One episode's decisions, in order.

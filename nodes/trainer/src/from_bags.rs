@@ -57,12 +57,14 @@ pub struct TransitionConfig {
     pub advisor: RuleBasedPlanner,
     /// The planner's decision period, the advisor's time step [s].
     pub decision_period: f64,
+    /// The near-miss penalty each transition gets for the states it led to.
+    pub shaping: crate::shaping::ShapingConfig,
 }
 
 impl TransitionConfig {
     /// For the trainer's φ and tolerance, the policy being trained and the scenario.
     pub fn new(trainer: &crate::TrainerConfig, policy: &PolicyConfig, sim: &SimConfig) -> Self {
-        Self::for_scenario(trainer.phi, policy, trainer.reward_tolerance, sim)
+        Self { shaping: trainer.shaping, ..Self::for_scenario(trainer.phi, policy, trainer.reward_tolerance, sim) }
     }
 
     /// For φ [rad], the policy being trained, the reward tolerance and the scenario.
@@ -75,6 +77,7 @@ impl TransitionConfig {
             target_speeds: sim.av.target_speeds.clone(),
             advisor: RuleBasedPlanner::new(sim),
             decision_period: 1.0 / sim.policy_rate_hz,
+            shaping: crate::shaping::ShapingConfig::default(),
         }
     }
 
@@ -310,7 +313,13 @@ pub fn read_bag(bag_dir: &Path, config: &TransitionConfig) -> Result<BagEpisodes
         };
         let reward = checked_reward(&path, *end_ns, step, config)?;
         match transition(&path, &s, config, partial, stamp, action, step, reward)? {
-            Some(t) => partial.transitions.push(t),
+            Some(t) => {
+                // The previous decision led to these states: its near-miss penalty.
+                if let (Some(previous), Some(states)) = (partial.transitions.last_mut(), s.states.get(&stamp)) {
+                    previous.shaping = config.shaping.penalty(states);
+                }
+                partial.transitions.push(t)
+            }
             None => partial.fallback = true,
         }
         partial.next_step += 1;
@@ -442,5 +451,6 @@ fn transition(
         r_coord: step.r_coord,
         advice,
         cost: f64::from(u8::from(step.collided)),
+        shaping: 0.0,
     }))
 }

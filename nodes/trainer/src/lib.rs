@@ -25,6 +25,7 @@ pub mod normalize;
 pub mod optim;
 pub mod ppo;
 pub mod rollout;
+pub mod shaping;
 pub mod state;
 pub mod trainer;
 pub mod watch;

@@ -72,6 +72,7 @@ mod tests {
             r_coord: 0.0,
             advice: None,
             cost: 0.0,
+            shaping: 0.0,
         };
         Episode {
             index: 0,

@@ -129,7 +129,7 @@ impl Trainer {
 
     /// One update on a rollout's episodes; the weights become version + 1.
     ///
-    /// The rewards learned from are R_global − λ·cost (λ: [`Trainer::multiplier`]); PPO and
+    /// The rewards learned from are R_global + shaping − λ·cost (λ: [`Trainer::multiplier`]); PPO and
     /// A2C then scale them by the running return normaliser (or PPO's fixed `reward_scale`).
     /// After the update λ moves towards the cost budget on the rollout's mean episode cost.
     ///
@@ -139,7 +139,7 @@ impl Trainer {
     /// replay buffer.
     pub fn update(&mut self, episodes: &[Episode]) -> Result<UpdateMetrics, TrainerError> {
         let multiplier = self.multiplier();
-        let penalised = |t: &crate::episode::Transition| t.reward - multiplier * t.cost;
+        let penalised = |t: &crate::episode::Transition| t.reward + t.shaping - multiplier * t.cost;
         let s = &mut self.state;
         let (mut m, costed) = match s.config.algorithm {
             Algorithm::Ppo | Algorithm::A2c => {

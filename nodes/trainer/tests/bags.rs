@@ -348,3 +348,35 @@ fn a_ppo_update_from_a_pipeline_bag_makes_the_next_version() {
     // Its data are now stale for the trainer.
     assert!(matches!(trainer.update(&episodes), Err(TrainerError::NoCurrentData { version: 5, .. })));
 }
+
+#[test]
+fn each_decision_gets_the_near_miss_penalty_of_the_states_it_led_to_and_its_collision_cost() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    let mut states = Vec::new();
+    let published = pipeline_bag(&bag, &sim, 3, |m| {
+        if let PipelineMessage::VehicleStates(s) = m {
+            states.push(s.clone());
+        }
+        true
+    });
+    let mut tc = transition_config(&sim, sim.reward.phi);
+    tc.shaping.near_miss_penalty = 2.0;
+    let read = read_bag(&bag, &tc).unwrap();
+    let stamp = |s: &msg::VehicleStateArray| socialdrive_sim::convert::nanos_from_time(&s.header.stamp);
+    let mut penalised = 0;
+    for e in &read.episodes {
+        let (last, rest) = e.transitions.split_last().unwrap();
+        assert_eq!(last.shaping, 0.0, "an episode's last decision has no next states");
+        for (t, next) in rest.iter().zip(&e.transitions[1..]) {
+            let s = states.iter().find(|s| stamp(s) == next.stamp_ns).unwrap();
+            assert_eq!(t.shaping, tc.shaping.penalty(s), "the penalty of the states the decision led to");
+            assert!(t.shaping <= 0.0 && t.shaping >= -2.0);
+            penalised += usize::from(t.shaping < 0.0);
+        }
+        assert_eq!(e.cost(), f64::from(u8::from(e.collided)), "cost 1 in the collision step, else 0");
+    }
+    assert!(penalised > 0, "an untrained sampling policy meets near misses");
+    assert_eq!(published.reports.len(), read.episodes.len());
+}

@@ -59,6 +59,7 @@ fn transition(input: PolicyInput, action: usize, logits: &[f32], value: f32, ver
         r_coord: 0.0,
         advice: None,
         cost: 0.0,
+        shaping: 0.0,
     }
 }
 

@@ -34,6 +34,7 @@ fn episodes(config: &PolicyConfig, decisions: usize, seed: u64) -> Vec<Episode> 
                     r_coord: 0.0,
                     advice: None,
                     cost: 0.0,
+                    shaping: 0.0,
                 }
             })
             .collect();

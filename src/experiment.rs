@@ -201,6 +201,7 @@ fn run_one(
         algo: v.algo,
         priors: v.priors,
         advisor: crate::train::AdvisorMode::None,
+        initial_cruise_logit: 0.0,
         phi: Some(v.phi),
         steps: Some(options.steps),
         workers: options.workers,

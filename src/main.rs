@@ -254,6 +254,9 @@ enum Command {
         /// The same as `--advisor none` (kept for older scripts).
         #[arg(long, conflicts_with = "advisor")]
         no_advisor: bool,
+        /// The untrained policy's CRUISE logit (others 0): start by keeping the set speed.
+        #[arg(long, default_value_t = 0.0)]
+        initial_cruise_logit: f32,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -1009,6 +1012,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 algo: socialdrive::train::Algo::PaPpo,
                 priors: None,
                 advisor: socialdrive::train::AdvisorMode::None,
+                initial_cruise_logit: 0.0,
                 phi: None,
                 steps: Some(steps),
                 workers,
@@ -1086,6 +1090,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             no_priors,
             advisor,
             no_advisor,
+            initial_cruise_logit,
             priors,
             steps,
             workers,
@@ -1130,6 +1135,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 algo,
                 priors,
                 advisor: if no_advisor { socialdrive::train::AdvisorMode::None } else { advisor },
+                initial_cruise_logit,
                 phi,
                 steps,
                 workers,

@@ -93,6 +93,11 @@ pub struct TrainOptions {
     pub dpl_weights: PathBuf,
     /// Updates whose bags are kept (older ones are deleted) [-].
     pub keep_bags: usize,
+    /// The untrained policy's CRUISE logit (the others start at 0): a start that keeps the
+    /// AV at its set speed and explores slowing and speeding up, instead of a uniform random
+    /// walk of the set speed [-].
+    #[serde(default)]
+    pub initial_cruise_logit: f32,
 }
 
 /// Wall time spent per part of the loop [s] (worker parts summed over workers, so they can
@@ -306,6 +311,9 @@ pub fn train(
         };
         let pc = policy_config(options, probe.as_ref());
         let net = PolicyNet::init(&pc, options.seed, &candle_core::Device::Cpu)?;
+        if options.initial_cruise_logit != 0.0 {
+            net.set_action_bias([0.0, options.initial_cruise_logit, 0.0])?;
+        }
         let trainer = Trainer::new(config, &PolicyFile { net, version: 0, dpl_weights: None, reward: None })?;
         std::fs::write(options.out.join("run.json"), serde_json::to_string_pretty(options)?)?;
         trainer

@@ -157,6 +157,15 @@ impl PolicyNet {
         Ok(Self { config, vars })
     }
 
+    /// Sets the action head's bias (`pi.out.bias`), for an untrained policy's starting odds.
+    pub fn set_action_bias(&self, bias: [f32; ACTIONS]) -> Result<()> {
+        let var = self
+            .vars
+            .get("pi.out.bias")
+            .ok_or_else(|| candle_core::Error::Msg("policy network: no `pi.out.bias`".into()))?;
+        var.set(&Tensor::new(&bias, var.device())?)
+    }
+
     /// Trainable parameters in a fixed order.
     pub fn parameters(&self) -> Vec<Var> {
         self.vars.values().cloned().collect()
@@ -318,4 +327,32 @@ pub fn greedy(p: &[f64; ACTIONS]) -> usize {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::config::PriorsKind;
+
+    #[test]
+    fn the_action_bias_sets_the_untrained_odds_and_a_constant_policy_has_one_action() {
+        let config = PolicyConfig { priors: PriorsKind::None, advisor: false, rows: 3, ..Default::default() };
+        let net = PolicyNet::init(&config, 1, &Device::Cpu).unwrap();
+        net.set_action_bias([0.0, 2.0, 0.0]).unwrap();
+        let input = crate::policy::PolicyInput {
+            features: vec![0.1; 3 * config.row_width()],
+            mask: vec![1.0, 1.0, 0.0],
+            rows_without_prior: 0,
+        };
+        let batch = PolicyBatch::new(&config, &[&input], &Device::Cpu).unwrap();
+        let logits: Vec<Vec<f32>> = net.forward(&batch).unwrap().logits.to_vec2().unwrap();
+        let p = probabilities(&logits[0]);
+        // The action head starts at 0.01 of PyTorch's scale, so the bias all but sets the odds.
+        let want = 2f64.exp() / (2.0 + 2f64.exp());
+        assert!((p[1] - want).abs() < 0.02, "{p:?} vs {want}");
+        let fixed = PolicyNet::constant(&config, 2, &Device::Cpu).unwrap();
+        let logits: Vec<Vec<f32>> = fixed.forward(&batch).unwrap().logits.to_vec2().unwrap();
+        assert_eq!(greedy(&probabilities(&logits[0])), 2);
+        assert!(PolicyNet::constant(&config, 3, &Device::Cpu).is_err());
+    }
 }

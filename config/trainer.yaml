@@ -30,12 +30,14 @@
       enabled: true
       # Collision probability per episode allowed (the learning issue's goal: 0.5 %) [cost units].
       cost_budget: 0.005
-      # Step of λ per rollout per unit of excess cost [reward units per cost unit].
-      multiplier_lr: 100.0
+      # Step of λ per rollout per unit of excess cost (at 100, λ rose to 568 while the early,
+      # near-uniform policy crashed, and the run settled on standing still) [reward units
+      # per cost unit].
+      multiplier_lr: 10.0
       # λ at the start [reward units per cost unit].
       multiplier_init: 0.0
-      # λ's bound [reward units per cost unit].
-      multiplier_max: 1000.0
+      # λ's bound: at most doubling a crash's −200 [reward units per cost unit].
+      multiplier_max: 200.0
     # The learner's near-miss penalty (shaping computed from the bags' states, not part of
     # R_global): at each decision, the AV's closest approach to each HV over the next
     # near_miss_horizon seconds at constant velocities.

@@ -318,20 +318,21 @@ pub struct SafetyConfig {
     /// Expected cost per episode allowed, i.e. the collision probability per episode
     /// (chosen: 0.005, the learning issue's goal of at most 0.5 % collisions) [cost units].
     pub cost_budget: f64,
-    /// Step size of the multiplier per rollout (chosen: 100, so that a rollout with 10 %
-    /// collisions raises λ by ~10 reward units, half a crash's −200 in 20 updates) [reward
-    /// units per cost unit].
+    /// Step size of the multiplier per rollout (chosen: 10, so that a rollout with 20 %
+    /// collisions raises λ by ~2 reward units. Measured at 100: λ reached 568 within 10^5
+    /// decisions while the near-uniform early policy crashed, and the run settled on
+    /// standing still; docs/results/learning, try l1) [reward units per cost unit].
     pub multiplier_lr: f64,
     /// λ at the run's start [reward units per cost unit].
     pub multiplier_init: f64,
-    /// λ never exceeds this (a bound keeps the penalised return's scale finite) [reward
-    /// units per cost unit].
+    /// λ never exceeds this (chosen: 200, at most doubling a crash's −200; a bound keeps
+    /// the penalised return's scale finite) [reward units per cost unit].
     pub multiplier_max: f64,
 }
 
 impl Default for SafetyConfig {
     fn default() -> Self {
-        Self { enabled: true, cost_budget: 0.005, multiplier_lr: 100.0, multiplier_init: 0.0, multiplier_max: 1000.0 }
+        Self { enabled: true, cost_budget: 0.005, multiplier_lr: 10.0, multiplier_init: 0.0, multiplier_max: 200.0 }
     }
 }
 

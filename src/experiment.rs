@@ -202,6 +202,7 @@ fn run_one(
         priors: v.priors,
         advisor: crate::train::AdvisorMode::None,
         initial_cruise_logit: 0.0,
+        interaction_features: false,
         phi: Some(v.phi),
         steps: Some(options.steps),
         workers: options.workers,

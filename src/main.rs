@@ -257,6 +257,10 @@ enum Command {
         /// The untrained policy's CRUISE logit (others 0): start by keeping the set speed.
         #[arg(long, default_value_t = 0.0)]
         initial_cruise_logit: f32,
+        /// Each HV row also carries its constant-velocity closest approach to the AV (time and
+        /// distance), computed from the observed states.
+        #[arg(long)]
+        interaction_features: bool,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -1013,6 +1017,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 priors: None,
                 advisor: socialdrive::train::AdvisorMode::None,
                 initial_cruise_logit: 0.0,
+                interaction_features: false,
                 phi: None,
                 steps: Some(steps),
                 workers,
@@ -1091,6 +1096,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             advisor,
             no_advisor,
             initial_cruise_logit,
+            interaction_features,
             priors,
             steps,
             workers,
@@ -1136,6 +1142,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 priors,
                 advisor: if no_advisor { socialdrive::train::AdvisorMode::None } else { advisor },
                 initial_cruise_logit,
+                interaction_features,
                 phi,
                 steps,
                 workers,

@@ -98,6 +98,10 @@ pub struct TrainOptions {
     /// walk of the set speed [-].
     #[serde(default)]
     pub initial_cruise_logit: f32,
+    /// Each HV row also carries its constant-velocity closest approach to the AV (time and
+    /// distance; `PolicyConfig::interaction_features`).
+    #[serde(default)]
+    pub interaction_features: bool,
 }
 
 /// Wall time spent per part of the loop [s] (worker parts summed over workers, so they can
@@ -172,6 +176,7 @@ fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConf
         advisor: options.advisor.reads_advice(),
         // The actor's gradient is not to be drowned by the value loss (see the key's doc).
         separate_critic: true,
+        interaction_features: options.interaction_features,
         ..Default::default()
     }
 }

@@ -37,13 +37,10 @@ impl Validate for ShapingConfig {
     }
 }
 
-/// The closest distance of two points moving at constant velocity over [0, horizon] [m].
+/// The closest distance of two points moving at constant velocity over [0, horizon] [m]
+/// (the policy input's interaction features use the same prediction).
 pub fn closest_approach(rel_position: [f64; 2], rel_velocity: [f64; 2], horizon: f64) -> f64 {
-    let [px, py] = rel_position;
-    let [vx, vy] = rel_velocity;
-    let vv = vx * vx + vy * vy;
-    let t = if vv > 1e-12 { (-(px * vx + py * vy) / vv).clamp(0.0, horizon) } else { 0.0 };
-    ((px + vx * t).powi(2) + (py + vy * t).powi(2)).sqrt()
+    socialdrive_planner::policy::input::closest_approach(rel_position, rel_velocity, horizon).1
 }
 
 impl ShapingConfig {

@@ -84,6 +84,9 @@ impl RowFrame {
 /// Columns of the advisor's advice in the AV row: acceleration, yielding, committed [-].
 pub const ADVICE_WIDTH: usize = 3;
 
+/// Columns of the interaction features per row: time and distance of the closest approach [-].
+pub const INTERACTION_WIDTH: usize = 2;
+
 /// The policy network and its inputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -133,6 +136,14 @@ pub struct PolicyConfig {
     /// the gradient norm above the clip in 94–100 % of updates). Files written before this
     /// key existed have a shared trunk.
     pub separate_critic: bool,
+    /// Each HV row carries two more columns after the advice: the time of its closest
+    /// approach to the AV if both kept their velocities, over `interaction_horizon` (divided
+    /// by it), and that closest distance (divided by `position_scale`); the AV row leaves
+    /// them at 0. Computed from the observed states alone. Files written before this key
+    /// existed have none.
+    pub interaction_features: bool,
+    /// Horizon of the closest-approach prediction [s].
+    pub interaction_horizon: f64,
 }
 
 impl PolicyConfig {
@@ -168,6 +179,8 @@ impl Default for PolicyConfig {
             attention_heads: 2,
             attention_size: 128,
             separate_critic: false,
+            interaction_features: false,
+            interaction_horizon: 5.0,
         }
     }
 }
@@ -194,6 +207,14 @@ impl PolicyConfig {
 
     /// Entries before the priors: the kinematics in `frame`, the set speed, the advice [-].
     pub fn kinematic_width(&self) -> usize {
+        self.frame.width()
+            + usize::from(self.set_speed)
+            + if self.advisor { ADVICE_WIDTH } else { 0 }
+            + if self.interaction_features { INTERACTION_WIDTH } else { 0 }
+    }
+
+    /// Column of the first interaction feature (with `interaction_features`) [-].
+    pub fn interaction_column(&self) -> usize {
         self.frame.width() + usize::from(self.set_speed) + if self.advisor { ADVICE_WIDTH } else { 0 }
     }
 }
@@ -207,6 +228,7 @@ impl Validate for PolicyConfig {
         v.positive("position_scale", self.position_scale, "m");
         v.positive("velocity_scale", self.velocity_scale, "m/s");
         v.positive("advice_acceleration_scale", self.advice_acceleration_scale, "m/s²");
+        v.positive("interaction_horizon", self.interaction_horizon, "s");
         v.non_negative("advice_brake", self.advice_brake, "m/s²");
         v.check(
             "advisor",

@@ -23,6 +23,17 @@ pub fn observation_from_states(config: &ObservationConfig, states: &VehicleState
     Some(observation::observe(config, observed(av), hvs))
 }
 
+/// When and how close two points moving at constant velocity come over [0, horizon]: the time
+/// [s] and the distance [m] of their closest approach, from the relative position [m] and
+/// relative velocity [m/s] (the closest-point-of-approach of collision-risk measures).
+pub fn closest_approach(rel_position: [f64; 2], rel_velocity: [f64; 2], horizon: f64) -> (f64, f64) {
+    let [px, py] = rel_position;
+    let [vx, vy] = rel_velocity;
+    let vv = vx * vx + vy * vy;
+    let t = if vv > 1e-12 { (-(px * vx + py * vy) / vv).clamp(0.0, horizon) } else { 0.0 };
+    (t, ((px + vx * t).powi(2) + (py + vy * t).powi(2)).sqrt())
+}
+
 /// Per-HV priors at one instant, by vehicle id.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Priors {
@@ -132,6 +143,13 @@ pub fn build_input(config: &PolicyConfig, obs: &Observation, priors: &Priors, me
                 out[c + 2] = f32::from(u8::from(a.committed));
             }
         }
+        if config.interaction_features && r > 0 {
+            // HV rows of the observation are relative to the AV.
+            let (t, d) = closest_approach([row[1], row[2]], [row[3], row[4]], config.interaction_horizon);
+            let c = config.interaction_column();
+            out[c] = (t / config.interaction_horizon) as f32;
+            out[c + 1] = (d / ps) as f32;
+        }
         if prior_width == 0 {
             continue;
         }
@@ -230,5 +248,22 @@ mod tests {
         assert_eq!(&inp.features[12..24], &[0.1, 0.2, -0.4, -0.45, 0.1, -0.1, -0.4, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let no_advice = build_input(&cfg, &obs(), &Priors::default(), &AvSelf { set_speed: 9.0, advice: None });
         assert_eq!(&no_advice.features[8..12], &[0.45, 0.0, 0.0, 0.0], "no advisor output: zeros");
+    }
+
+    /// The HV 10 m right and 20 m ahead, closing at (−8, −9) m/s: closest after
+    /// t = (80 + 180)/145 = 1.793 s, at |(10 − 8t, 20 − 9t)| = 4.57 m.
+    #[test]
+    fn hv_rows_carry_their_closest_approach_after_the_kinematics() {
+        let cfg = PolicyConfig { rows: 3, priors: PriorsKind::None, interaction_features: true, ..relative() };
+        assert_eq!(cfg.row_width(), 4 + 2);
+        let inp = build_input(&cfg, &obs(), &Priors::default(), &AvSelf::default());
+        let t = 260.0 / 145.0;
+        let d = ((10.0 - 8.0 * t as f64).powi(2) + (20.0 - 9.0 * t as f64).powi(2)).sqrt();
+        assert_eq!(&inp.features[0..6], &[0.0, -0.3, 0.0, 0.45, 0.0, 0.0], "the AV row leaves them at 0");
+        assert!((f64::from(inp.features[10]) - t / 5.0).abs() < 1e-6, "{:?}", inp.features);
+        assert!((f64::from(inp.features[11]) - d / 100.0).abs() < 1e-6, "{:?}", inp.features);
+        let (tc, dc) = closest_approach([10.0, 20.0], [-8.0, -9.0], 1.0);
+        assert_eq!(tc, 1.0, "the horizon caps the time");
+        assert!((dc - (2.0f64.powi(2) + 11.0f64.powi(2)).sqrt()).abs() < 1e-12);
     }
 }

@@ -23,6 +23,11 @@ pub const ADVISOR: &str = "advisor";
 /// fixed policies), by action index.
 pub const FIXED: [&str; 3] = ["slow-down", "cruise", "speed-up"];
 
+/// Whether `path` names one of the [`FIXED`] policies rather than a weights file.
+fn is_fixed(path: &Path) -> bool {
+    FIXED.iter().any(|f| Path::new(f) == path)
+}
+
 /// A policy given on the command line.
 pub enum PolicySpec {
     Rule,
@@ -70,9 +75,7 @@ impl PolicySpec {
         match self {
             PolicySpec::Rule => "rule".to_owned(),
             PolicySpec::Learned { policy, .. } if policy.net.config.kind == PolicyKind::Advisor => ADVISOR.to_owned(),
-            PolicySpec::Learned { path, .. } if FIXED.iter().any(|f| Path::new(f) == path) => {
-                path.display().to_string()
-            }
+            PolicySpec::Learned { path, .. } if is_fixed(path) => path.display().to_string(),
             PolicySpec::Learned { path, policy } => format!("{} (v{})", path.display(), policy.version),
         }
     }
@@ -118,7 +121,7 @@ impl PolicySpec {
                 tracing::info!(phi = r.phi, "scoring with the φ the policy was trained for");
                 sim.reward.phi = r.phi;
             }
-            (None, false) if FIXED.iter().any(|f| Path::new(f) == path) || path == Path::new(ADVISOR) => {}
+            (None, false) if is_fixed(path) || path == Path::new(ADVISOR) => {}
             (None, false) => tracing::warn!(
                 phi = sim.reward.phi,
                 policy = %path.display(),

@@ -96,17 +96,16 @@ fn returns_at(returns: &[(f64, f64)], phi: f64) -> Vec<f64> {
 /// Scores one policy's evaluated episodes.
 pub fn score(policy: &str, episodes: &[EpisodeMetrics]) -> PolicyAudit {
     let returns: Vec<(f64, f64)> = episodes.iter().map(|e| (e.return_ego, e.return_coord)).collect();
-    let n = episodes.len();
-    let count = |o: &str| episodes.iter().filter(|e| e.outcome == o).count();
-    let travel: Vec<f64> = episodes.iter().filter_map(|e| e.travel_time).collect();
+    // Outcomes, travel and returns as `eval` summarises them.
+    let s = socialdrive_planner::eval::summarize(policy, episodes);
     PolicyAudit {
-        policy: policy.to_owned(),
-        success: Rate::of(count("arrived"), n),
-        collision: Rate::of(count("collided"), n),
-        timeout: Rate::of(count("timed_out"), n),
-        travel_time: MeanCi::of(&travel),
-        return_ego: MeanCi::of(&returns.iter().map(|r| r.0).collect::<Vec<_>>()),
-        return_coord: MeanCi::of(&returns.iter().map(|r| r.1).collect::<Vec<_>>()),
+        policy: s.policy,
+        success: s.success,
+        collision: s.collision,
+        timeout: s.timeout,
+        travel_time: s.travel_time,
+        return_ego: s.return_ego,
+        return_coord: s.return_coord,
         by_phi: PHIS
             .iter()
             .map(|&(phi_label, phi)| PhiReturn {

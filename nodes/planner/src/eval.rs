@@ -29,9 +29,6 @@ pub const EVAL_SEED_START: u64 = 1 << 40;
 /// settings) are made on seeds from here, never on a test block [-].
 pub const VALIDATION_SEED_START: u64 = 1 << 41;
 
-/// First seed of the fresh test block that no choice was made on (from 2^42) [-].
-pub const FRESH_TEST_SEED_START: u64 = 1 << 42;
-
 /// Rollout workers a training run may have (6 bits of the episode index) [-].
 pub const MAX_TRAINING_WORKERS: u32 = 64;
 /// Episodes one worker may run per update (12 bits) [-].

@@ -3,7 +3,7 @@
 //! n-step returns to the episode's end); no ratio, no clipping, no minibatches.
 
 use crate::config::A2cConfig;
-use crate::episode::Episode;
+use crate::episode::{Episode, Transition};
 use crate::error::TrainerError;
 use crate::metrics::{UpdateMetrics, explained_variance};
 use crate::optim::Adam;
@@ -11,16 +11,16 @@ use crate::rollout::{batch_of, gather_f32, normalised, prepare};
 use candle_core::{Device, Tensor};
 use socialdrive_planner::policy::PolicyNet;
 
-/// One A2C update of `net` on `episodes` (all of the version that `net` is), on the rewards
-/// times `reward_scale`.
+/// One A2C update of `net` on `episodes` (all of the version that `net` is), on each
+/// decision's `reward(transition)`.
 pub fn a2c_update(
     net: &PolicyNet,
     adam: &mut Adam,
     config: &A2cConfig,
     episodes: &[&Episode],
-    reward_scale: f64,
+    reward: &dyn Fn(&Transition) -> f64,
 ) -> Result<UpdateMetrics, TrainerError> {
-    let r = prepare(net, episodes, config.gamma, config.gae_lambda, reward_scale)?;
+    let r = prepare(net, episodes, config.gamma, config.gae_lambda, reward)?;
     let idx: Vec<usize> = (0..r.len()).collect();
     let b = batch_of(net, &r.inputs, &idx)?;
     let actions = Tensor::from_vec(r.actions.clone(), r.len(), &Device::Cpu)?;

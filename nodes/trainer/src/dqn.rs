@@ -7,7 +7,7 @@
 //! after an episode's last step; see [`crate::gae`] for the same approximation in PPO).
 
 use crate::config::DqnConfig;
-use crate::episode::{Episode, EpisodeEnd};
+use crate::episode::{Episode, EpisodeEnd, Transition};
 use crate::error::TrainerError;
 use crate::metrics::{Means, UpdateMetrics};
 use crate::optim::Adam;
@@ -61,8 +61,8 @@ impl ReplayBuffer {
         }
     }
 
-    /// Adds every decision of `episode`.
-    pub fn add_episode(&mut self, episode: &Episode) {
+    /// Adds every decision of `episode`, each with its `reward(transition)`.
+    pub fn add_episode(&mut self, episode: &Episode, reward: &dyn Fn(&Transition) -> f64) {
         let t = &episode.transitions;
         for (k, tr) in t.iter().enumerate() {
             let last = k + 1 == t.len();
@@ -81,7 +81,7 @@ impl ReplayBuffer {
             self.push(ReplayItem {
                 input: tr.input.clone(),
                 action: tr.action,
-                reward: tr.reward,
+                reward: reward(tr),
                 next_input,
                 terminal,
             });
@@ -116,11 +116,12 @@ pub fn dqn_update(
     config: &DqnConfig,
     state: &mut DqnState,
     episodes: &[Episode],
+    reward: &dyn Fn(&Transition) -> f64,
 ) -> Result<UpdateMetrics, TrainerError> {
     check_inputs(net, episodes.iter().flat_map(|e| e.transitions.iter().map(|t| &t.input)))?;
     let added: usize = episodes.iter().map(Episode::len).sum();
     for e in episodes {
-        state.replay.add_episode(e);
+        state.replay.add_episode(e, reward);
     }
     let steps = if state.replay.len() >= config.learning_starts.max(1) {
         state.step_carry += added as f64 * config.gradient_steps_per_decision;

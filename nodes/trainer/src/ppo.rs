@@ -4,7 +4,7 @@
 //! critic's squared error, plus c_e times the entropy.
 
 use crate::config::PpoConfig;
-use crate::episode::Episode;
+use crate::episode::{Episode, Transition};
 use crate::error::TrainerError;
 use crate::metrics::{Means, UpdateMetrics, explained_variance};
 use crate::optim::Adam;
@@ -23,7 +23,7 @@ pub fn clipped_surrogate(ratio: &Tensor, advantages: &Tensor, clip_epsilon: f64)
 }
 
 /// One PPO update of `net` on `episodes` (all of the version that `net` is), with GAE(λ)
-/// advantages from the critic before the update, on the rewards times `reward_scale`.
+/// advantages from the critic before the update, on each decision's `reward(transition)`.
 ///
 /// With `advisor_coef` > 0, the loss also holds `advisor_coef` times the mean cross-entropy
 /// −ln π(a_advisor | s) over the decisions that carry advice.
@@ -34,9 +34,9 @@ pub fn ppo_update(
     config: &PpoConfig,
     episodes: &[&Episode],
     advisor_coef: f64,
-    reward_scale: f64,
+    reward: &dyn Fn(&Transition) -> f64,
 ) -> Result<UpdateMetrics, TrainerError> {
-    let r = prepare(net, episodes, config.gamma, config.gae_lambda, reward_scale)?;
+    let r = prepare(net, episodes, config.gamma, config.gae_lambda, reward)?;
     // Per decision: the advised action and whether there is advice (weight 1) or not (0).
     let advised: Vec<(u32, f32)> = episodes
         .iter()

@@ -1,7 +1,7 @@
 //! A rollout of episodes flattened for an actor-critic update: inputs, actions, behaviour
 //! log-probabilities, the critic's values before the update, and GAE advantages and targets.
 
-use crate::episode::{Episode, EpisodeEnd};
+use crate::episode::{Episode, EpisodeEnd, Transition};
 use crate::error::TrainerError;
 use crate::gae::gae;
 use candle_core::{Device, Tensor};
@@ -72,15 +72,15 @@ pub fn values_of(net: &PolicyNet, inputs: &[&PolicyInput]) -> candle_core::Resul
     Ok(out)
 }
 
-/// Flattens `episodes` and computes GAE(λ) with the current critic on the rewards times
-/// `reward_scale`; a truncated episode is
+/// Flattens `episodes` and computes GAE(λ) with the current critic on each decision's
+/// `reward(transition)` (the trainer's penalised and scaled reward); a truncated episode is
 /// bootstrapped from the critic's value of its last decision's input (see [`crate::gae`]).
 pub fn prepare<'a>(
     net: &PolicyNet,
     episodes: &[&'a Episode],
     gamma: f64,
     lambda: f64,
-    reward_scale: f64,
+    reward: &dyn Fn(&Transition) -> f64,
 ) -> Result<Rollout<'a>, TrainerError> {
     let inputs: Vec<&PolicyInput> = episodes.iter().flat_map(|e| e.transitions.iter().map(|t| &t.input)).collect();
     check_inputs(net, inputs.iter().copied())?;
@@ -89,7 +89,7 @@ pub fn prepare<'a>(
     let mut start = 0;
     for e in episodes {
         let v = &values[start..start + e.len()];
-        let rewards: Vec<f64> = e.transitions.iter().map(|t| reward_scale * t.reward).collect();
+        let rewards: Vec<f64> = e.transitions.iter().map(reward).collect();
         let bootstrap = match e.end {
             EpisodeEnd::Truncated => v.last().copied().unwrap_or(0.0),
             EpisodeEnd::Terminal => 0.0,

@@ -10,6 +10,8 @@
 use serde::{Deserialize, Serialize};
 use socialdrive_msgs::msg::{VehicleState, VehicleStateArray};
 use socialdrive_params::{Validate, Validator};
+// The same prediction as the policy input's interaction features.
+use socialdrive_planner::policy::input::closest_approach;
 
 /// The near-miss penalty's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -37,12 +39,6 @@ impl Validate for ShapingConfig {
     }
 }
 
-/// The closest distance of two points moving at constant velocity over [0, horizon] [m]
-/// (the policy input's interaction features use the same prediction).
-pub fn closest_approach(rel_position: [f64; 2], rel_velocity: [f64; 2], horizon: f64) -> f64 {
-    socialdrive_planner::policy::input::closest_approach(rel_position, rel_velocity, horizon).1
-}
-
 impl ShapingConfig {
     /// The risk of `states` in [0, 1]: the largest 1 − d/`near_miss_distance` over the HVs'
     /// closest approaches d to the AV (0 without an AV or a near miss; non-finite vehicles
@@ -57,7 +53,7 @@ impl ShapingConfig {
             .iter()
             .filter(|v| v.role == VehicleState::ROLE_HV && finite(v))
             .map(|v| {
-                let d =
+                let (_, d) =
                     closest_approach([v.x - av.x, v.y - av.y], [v.vx - av.vx, v.vy - av.vy], self.near_miss_horizon);
                 (1.0 - d / self.near_miss_distance).max(0.0)
             })
@@ -80,14 +76,16 @@ mod tests {
 
     #[test]
     fn closest_approach_by_hand() {
+        let d = |p, v, h| closest_approach(p, v, h).1;
         // Head-on, 20 m apart at a closing 10 m/s: they meet after 2 s.
-        assert!(closest_approach([20.0, 0.0], [-10.0, 0.0], 3.0) < 1e-12);
+        assert!(d([20.0, 0.0], [-10.0, 0.0], 3.0) < 1e-12);
+        assert_eq!(closest_approach([20.0, 0.0], [-10.0, 0.0], 3.0).0, 2.0);
         // Within a 1 s horizon they only get to 10 m.
-        assert!((closest_approach([20.0, 0.0], [-10.0, 0.0], 1.0) - 10.0).abs() < 1e-12);
+        assert!((d([20.0, 0.0], [-10.0, 0.0], 1.0) - 10.0).abs() < 1e-12);
         // Moving apart: now is the closest.
-        assert!((closest_approach([5.0, 0.0], [1.0, 0.0], 3.0) - 5.0).abs() < 1e-12);
+        assert!((d([5.0, 0.0], [1.0, 0.0], 3.0) - 5.0).abs() < 1e-12);
         // Crossing paths: 3 m off at the closest.
-        assert!((closest_approach([-10.0, 3.0], [10.0, 0.0], 3.0) - 3.0).abs() < 1e-12);
+        assert!((d([-10.0, 3.0], [10.0, 0.0], 3.0) - 3.0).abs() < 1e-12);
     }
 
     #[test]

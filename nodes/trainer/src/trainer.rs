@@ -159,13 +159,12 @@ impl Trainer {
                 } else {
                     1.0
                 };
-                let shaped: Vec<Episode> = kept.iter().map(|e| with_rewards(e, penalised)).collect();
-                let shaped: Vec<&Episode> = shaped.iter().collect();
+                let scaled = |t: &crate::episode::Transition| scale * penalised(t);
                 let mut m = if s.config.algorithm == Algorithm::Ppo {
                     let advisor_coef = s.config.ppo.advisor_coef_at(s.decisions);
-                    ppo_update(&s.net, &mut s.adam, &mut s.rng, &s.config.ppo, &shaped, advisor_coef, scale)?
+                    ppo_update(&s.net, &mut s.adam, &mut s.rng, &s.config.ppo, &kept, advisor_coef, &scaled)?
                 } else {
-                    a2c_update(&s.net, &mut s.adam, &s.config.a2c, &shaped, scale)?
+                    a2c_update(&s.net, &mut s.adam, &s.config.a2c, &kept, &scaled)?
                 };
                 m.stale_decisions = count.stale_decisions;
                 m.reward_scale = Some(scale);
@@ -173,8 +172,7 @@ impl Trainer {
             }
             Algorithm::Dqn => {
                 let dqn = s.dqn.as_mut().ok_or_else(|| TrainerError::Data("DQN state missing".into()))?;
-                let shaped: Vec<Episode> = episodes.iter().map(|e| with_rewards(e, penalised)).collect();
-                let m = dqn_update(&s.net, &mut s.adam, &mut s.rng, &s.config.dqn, dqn, &shaped)?;
+                let m = dqn_update(&s.net, &mut s.adam, &mut s.rng, &s.config.dqn, dqn, episodes, &penalised)?;
                 (m, mean_cost(episodes.iter()))
             }
         };
@@ -193,15 +191,6 @@ impl Trainer {
         m.epsilon = self.epsilon();
         Ok(m)
     }
-}
-
-/// A copy of `e` whose rewards are `reward(t)`.
-fn with_rewards(e: &Episode, reward: impl Fn(&crate::episode::Transition) -> f64) -> Episode {
-    let mut e = e.clone();
-    for t in &mut e.transitions {
-        t.reward = reward(t);
-    }
-    e
 }
 
 /// Mean cost per episode (`None` for no episodes) [cost units].

@@ -203,6 +203,7 @@ fn run_one(
         advisor: crate::train::AdvisorMode::None,
         initial_cruise_logit: 0.0,
         interaction_features: false,
+        conflict_features: false,
         phi: Some(v.phi),
         steps: Some(options.steps),
         workers: options.workers,

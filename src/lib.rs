@@ -7,6 +7,7 @@ pub mod experiment;
 pub mod launch;
 pub mod params_args;
 pub mod policy_spec;
+pub mod probe;
 pub mod provenance;
 pub mod regress;
 pub mod render;

@@ -185,6 +185,31 @@ enum Command {
         #[command(flatten)]
         params: ParamsArgs,
     },
+    /// Does the policy respond to the HVs' style? Who goes first by style against the
+    /// rule-based AV on the same seeds, and P(SPEED_UP) when an HV in conflict gets each
+    /// style's mean latent in place of its own.
+    Probe {
+        /// Learned policy weights.
+        #[arg(long)]
+        policy: String,
+        /// DPL weights for a policy with latent priors (default: those its file names).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
+        /// Episodes; episode k uses seed `seed + k`.
+        #[arg(long, default_value_t = 300)]
+        episodes: u32,
+        /// First seed (default: the validation block, 2^41).
+        #[arg(long, default_value_t = socialdrive_planner::eval::VALIDATION_SEED_START)]
+        seed: u64,
+        /// An HV is in conflict when it and the AV both reach the crossing within this [s].
+        #[arg(long, default_value_t = 4.0)]
+        conflict_time: f64,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
     /// Draw an episode top-down: a panel per time to a PNG, or with `--gif` an animation.
     /// The episode is the rule-based AV's on `--seed`, or the one recorded in `--bag`.
     Render {
@@ -261,6 +286,10 @@ enum Command {
         /// distance), computed from the observed states.
         #[arg(long)]
         interaction_features: bool,
+        /// Each HV row also carries where its possible path meets the AV's route (distances
+        /// and times of both to that conflict zone, its apparent commitment), from the map.
+        #[arg(long)]
+        conflict_features: bool,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -666,6 +695,7 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Run { .. }
             | Command::Eval { .. }
             | Command::RewardAudit { .. }
+            | Command::Probe { .. }
             | Command::Train { .. }
             | Command::Rollout { .. }
             | Command::Launch { .. }
@@ -904,6 +934,18 @@ fn real_main() -> Result<std::process::ExitCode> {
                 }
             }
         }
+        Command::Probe { policy, dpl_weights, episodes, seed, conflict_time, json, params } => {
+            let config: SimConfig = params.load("/simulator")?;
+            let spec = PolicySpec::load(&policy, &config)?;
+            let dpl = spec.dpl(dpl_weights.as_deref())?;
+            let probe = socialdrive::probe::ProbeConfig { episodes, first_seed: seed, conflict_time };
+            let report = socialdrive::probe::probe(&config, &spec, &policy, dpl.as_ref(), probe)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", socialdrive::probe::format_report(&report));
+            }
+        }
         Command::RewardAudit { policy, dpl_weights, episodes, seed, json, check, params } => {
             let mut config: SimConfig = params.load("/simulator")?;
             config.seed = seed;
@@ -1018,6 +1060,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 advisor: socialdrive::train::AdvisorMode::None,
                 initial_cruise_logit: 0.0,
                 interaction_features: false,
+                conflict_features: false,
                 phi: None,
                 steps: Some(steps),
                 workers,
@@ -1097,6 +1140,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             no_advisor,
             initial_cruise_logit,
             interaction_features,
+            conflict_features,
             priors,
             steps,
             workers,
@@ -1143,6 +1187,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 advisor: if no_advisor { socialdrive::train::AdvisorMode::None } else { advisor },
                 initial_cruise_logit,
                 interaction_features,
+                conflict_features,
                 phi,
                 steps,
                 workers,

@@ -102,6 +102,10 @@ pub struct TrainOptions {
     /// distance; `PolicyConfig::interaction_features`).
     #[serde(default)]
     pub interaction_features: bool,
+    /// Each HV row also carries where its possible path meets the AV's route, from the map
+    /// (`PolicyConfig::conflict_features`).
+    #[serde(default)]
+    pub conflict_features: bool,
 }
 
 /// Wall time spent per part of the loop [s] (worker parts summed over workers, so they can
@@ -177,6 +181,7 @@ fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConf
         // The actor's gradient is not to be drowned by the value loss (see the key's doc).
         separate_critic: true,
         interaction_features: options.interaction_features,
+        conflict_features: options.conflict_features,
         ..Default::default()
     }
 }

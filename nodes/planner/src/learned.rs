@@ -105,6 +105,20 @@ pub struct Decision {
     pub fallback: bool,
 }
 
+/// One policy decision as the network saw it, kept for introspection (the social-
+/// responsiveness probe): its input, the vehicle behind each row and where each HV's path
+/// meets the AV's route.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedDecision {
+    /// Stamp of the states it was taken on [ns].
+    pub stamp_ns: u64,
+    pub input: crate::policy::PolicyInput,
+    pub row_ids: Vec<Option<u32>>,
+    /// `RuleBasedPlanner::conflicts` of the same states, by HV id.
+    pub conflicts: std::collections::HashMap<u32, crate::policy::ConflictRow>,
+    pub probabilities: [f32; 3],
+}
+
 /// Why a fallback was taken; each is logged once per episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct FallbackCounts {
@@ -156,6 +170,8 @@ pub struct LearnedPlanner {
     logged: FallbackCounts,
     pub fallbacks: FallbackCounts,
     pub decisions: u64,
+    /// Policy decisions kept since `record_decisions(true)` (`None`: not recording).
+    recorded: Option<Vec<RecordedDecision>>,
 }
 
 impl LearnedPlanner {
@@ -184,7 +200,18 @@ impl LearnedPlanner {
             logged: FallbackCounts::default(),
             fallbacks: FallbackCounts::default(),
             decisions: 0,
+            recorded: None,
         }
+    }
+
+    /// Starts (or stops, dropping what was kept) keeping every policy decision's input.
+    pub fn record_decisions(&mut self, on: bool) {
+        self.recorded = on.then(Vec::new);
+    }
+
+    /// The decisions kept since recording started (recording goes on).
+    pub fn take_recorded(&mut self) -> Vec<RecordedDecision> {
+        self.recorded.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     pub fn policy(&self) -> &PolicyFile {
@@ -296,13 +323,26 @@ impl LearnedPlanner {
             }
             let lat = self.fresh(stamp_ns, latents, |m| nanos_from_time(&m.header.stamp));
             let traj = self.fresh(stamp_ns, trajectories, |m| nanos_from_time(&m.header.stamp));
-            let priors = Priors::from_messages(lat, traj);
+            let mut priors = Priors::from_messages(lat, traj);
+            if self.policy.net.config.conflict_features {
+                priors.conflicts = self.advisor.conflicts(states);
+            }
             let outage = self.policy.net.config.priors.lacks_message(lat.is_some(), traj.is_some());
             let me = self.av_self(states);
             let d = if outage && self.config.missing_priors == MissingPriors::Advisor {
                 Ok(self.advisor_decision(states, &obs, &priors, &me))
             } else {
-                self.decide(&obs, &priors, &me)
+                let d = self.decide(&obs, &priors, &me);
+                if let (Some(kept), Ok(d)) = (&mut self.recorded, &d) {
+                    kept.push(RecordedDecision {
+                        stamp_ns,
+                        input: build_input(&self.policy.net.config, &obs, &priors, &me),
+                        row_ids: d.row_ids.clone(),
+                        conflicts: self.advisor.conflicts(states),
+                        probabilities: d.probabilities,
+                    });
+                }
+                d
             };
             match d {
                 Ok(d) => {

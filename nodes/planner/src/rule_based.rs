@@ -5,11 +5,12 @@
 //! takes an HV as committed once a moderate driver could no longer stop comfortably.
 
 use crate::observed::{CommitJudgement, route_hypotheses};
+use crate::policy::ConflictRow;
 use socialdrive_msgs::builtin_interfaces::Time;
 use socialdrive_msgs::msg::{ControlCommand, HighLevelAction, VehicleState, VehicleStateArray};
 use socialdrive_msgs::std_msgs::Header;
 use socialdrive_sim::behavior::{self, BehaviorConfig, Context};
-use socialdrive_sim::conflicts::{ConflictTable, ZoneGeometry};
+use socialdrive_sim::conflicts::{ConflictTable, Relation, ZoneGeometry};
 use socialdrive_sim::control::RouteTracker;
 use socialdrive_sim::geometry::Vec2;
 use socialdrive_sim::idm::IdmParams;
@@ -18,6 +19,7 @@ use socialdrive_sim::layout::{Layout, RouteId, route_id};
 use socialdrive_sim::style::Style;
 use socialdrive_sim::vehicle::{Role, TrajectoryBuffer, Vehicle};
 use socialdrive_sim::{AvCommand, AvDriver, SimConfig, Simulator, convert};
+use std::collections::HashMap;
 
 /// What the planner decided for one control step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,6 +146,48 @@ impl RuleBasedPlanner {
 }
 
 impl RuleBasedPlanner {
+    /// Where each HV in `states` may meet the AV's route (the policy's conflict features),
+    /// by HV id; HVs whose every possible route is clear of the AV's ahead of both are left
+    /// out. Reads the states alone (no episode memory), so the trainer replaying a bag and the
+    /// planner get the same rows. Empty without a finite AV.
+    pub fn conflicts(&self, states: &VehicleStateArray) -> HashMap<u32, ConflictRow> {
+        let mut out = HashMap::new();
+        let Some(av) = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV) else { return out };
+        if ![av.x, av.y, av.speed].iter().all(|x| x.is_finite()) {
+            return out;
+        }
+        let s_av = self.layout.route(self.av_route).project_anywhere(Vec2::new(av.x, av.y)).s;
+        let time_to = |d: f64, v: f64| if d <= 0.0 { 0.0 } else { d / v.max(MIN_CONFLICT_SPEED) };
+        for hv in states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV) {
+            if ![hv.x, hv.y, hv.heading, hv.speed].iter().all(|x| x.is_finite()) {
+                continue;
+            }
+            let hypotheses = route_hypotheses(&self.layout, hv);
+            let crossings: Vec<ConflictRow> = hypotheses
+                .iter()
+                .filter_map(|h| match self.table.relation(self.av_route, h.route) {
+                    Relation::Conflict(z) if z.a_out > s_av && z.b_out > h.s => Some(ConflictRow {
+                        share: 0.0,
+                        av_distance: z.a_in - s_av,
+                        hv_distance: z.b_in - h.s,
+                        av_time: time_to(z.a_in - s_av, av.speed),
+                        hv_time: time_to(z.b_in - h.s, hv.speed),
+                        committed: self.hv_commit.looks_committed(&self.table, h.route, h.s, hv.speed),
+                    }),
+                    _ => None,
+                })
+                .collect();
+            let soonest = crossings
+                .iter()
+                .min_by(|a, b| a.hv_time.total_cmp(&b.hv_time).then(a.hv_distance.total_cmp(&b.hv_distance)));
+            if let Some(c) = soonest {
+                let share = crossings.len() as f64 / hypotheses.len() as f64;
+                out.insert(hv.id, ConflictRow { share, ..*c });
+            }
+        }
+        out
+    }
+
     /// [`RuleBasedPlanner::plan`]'s control, or full braking with straight wheels when the
     /// states hold no usable AV (the second value says so).
     pub fn control_or_brake(&mut self, states: &VehicleStateArray, dt: f64) -> (Control, bool) {
@@ -153,6 +197,10 @@ impl RuleBasedPlanner {
         }
     }
 }
+
+/// Times to a conflict zone are computed with at least this speed, so that a halted vehicle
+/// reads as far in time, not infinitely far [m/s].
+const MIN_CONFLICT_SPEED: f64 = 0.5;
 
 /// Accelerations within ±this are reported as CRUISE [m/s²].
 pub const DEFAULT_CRUISE_BAND: f64 = 0.1;
@@ -227,5 +275,76 @@ mod tests {
         let (cmd, act) = command_messages(&header, Control { acceleration: -2.0, steering: 0.1 }, 0.1);
         assert_eq!((cmd.acceleration, cmd.steering, cmd.header.frame_id.as_str()), (-2.0, 0.1, "f"));
         assert_eq!((act.action, act.probabilities), (HighLevelAction::SLOW_DOWN, [1.0, 0.0, 0.0]));
+    }
+
+    fn vehicle_at(layout: &Layout, role: u8, id: u32, route: RouteId, s: f64, speed: f64) -> VehicleState {
+        let pose = layout.route(route).pose(s);
+        VehicleState {
+            id,
+            role,
+            x: pose.position.x,
+            y: pose.position.y,
+            heading: pose.heading,
+            speed,
+            length: 4.5,
+            width: 1.8,
+            ..Default::default()
+        }
+    }
+
+    /// The AV (south, turning left) 20 m before its stop line at 8 m/s; HV 1 on the east
+    /// approach at 5 m/s, HV 2 halted on the west approach, HV 3 far out on the AV's own arm
+    /// behind it, HV 4 already on an exit lane.
+    #[test]
+    fn conflict_rows_read_the_soonest_crossing_off_the_map() {
+        use socialdrive_sim::layout::{Arm, Turn};
+        let config = SimConfig::default();
+        let planner = RuleBasedPlanner::new(&config);
+        let (layout, table) = (&planner.layout, &planner.table);
+        let av_route = route_id(config.av.arm, config.av.turn);
+        let s_av = table.stop_line(av_route) - 20.0;
+        let east_straight = route_id(Arm::East, Turn::Straight);
+        let west_straight = route_id(Arm::West, Turn::Straight);
+        let behind = route_id(config.av.arm, Turn::Straight);
+        let past = layout.route(east_straight).exit_start + 5.0;
+        let states = VehicleStateArray {
+            vehicles: vec![
+                vehicle_at(layout, VehicleState::ROLE_AV, 0, av_route, s_av, 8.0),
+                vehicle_at(layout, VehicleState::ROLE_HV, 1, east_straight, 30.0, 5.0),
+                vehicle_at(layout, VehicleState::ROLE_HV, 2, west_straight, 40.0, 0.0),
+                vehicle_at(layout, VehicleState::ROLE_HV, 3, behind, 2.0, 8.0),
+                vehicle_at(layout, VehicleState::ROLE_HV, 4, east_straight, past, 8.0),
+            ],
+            ..Default::default()
+        };
+        let rows = planner.conflicts(&states);
+        let mut ids: Vec<_> = rows.keys().copied().collect();
+        ids.sort();
+        assert_eq!(ids, vec![1, 2], "the HV behind on the AV's arm and the one past the zone meet it nowhere");
+        for (id, speed, s) in [(1, 5.0, 30.0), (2, 0.0, 40.0)] {
+            let hv = states.vehicles.iter().find(|v| v.id == id).unwrap();
+            let hypotheses = route_hypotheses(layout, hv);
+            assert_eq!(hypotheses.len(), 3, "on an approach every turn is possible");
+            let zones: Vec<_> = hypotheses
+                .iter()
+                .filter_map(|h| match table.relation(av_route, h.route) {
+                    Relation::Conflict(z) => Some(z),
+                    _ => None,
+                })
+                .collect();
+            let row = rows[&id];
+            assert!((row.share - zones.len() as f64 / 3.0).abs() < 1e-12, "{id}: {row:?}");
+            // Every hypothesis shares the HV's arc length on the approach, so the soonest
+            // crossing is the one with the nearest entry.
+            let nearest = zones.iter().map(|z| z.b_in).fold(f64::INFINITY, f64::min);
+            assert!((row.hv_distance - (nearest - s)).abs() < 1e-6, "{id}: {row:?}");
+            let expect_time = row.hv_distance / if speed > 0.0 { speed } else { MIN_CONFLICT_SPEED };
+            assert!((row.hv_time - expect_time).abs() < 1e-9, "{id}: {row:?}");
+            assert!(row.av_distance > 20.0 - 1e-6, "the zone lies past the AV's stop line: {row:?}");
+            assert!((row.av_time - row.av_distance / 8.0).abs() < 1e-9, "{id}: {row:?}");
+            assert!(!row.committed, "{id} is {} m before its stop line", row.hv_distance);
+        }
+        let no_av = VehicleStateArray { vehicles: states.vehicles[1..].to_vec(), ..Default::default() };
+        assert!(planner.conflicts(&no_av).is_empty());
     }
 }

@@ -428,7 +428,10 @@ fn transition(
         // (`MissingPriors::Advisor`): not the policy's action, so no sample for it.
         return Ok(None);
     }
-    let priors = Priors::from_messages(latents, windows);
+    let mut priors = Priors::from_messages(latents, windows);
+    if config.policy.conflict_features {
+        priors.conflicts = config.advisor.conflicts(states);
+    }
     let ladder = episode.ladder.get_or_insert_with(|| {
         let speed = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map_or(0.0, |v| v.speed);
         SpeedLadder::new(config.target_speeds.clone(), speed)

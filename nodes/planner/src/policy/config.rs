@@ -87,6 +87,11 @@ pub const ADVICE_WIDTH: usize = 3;
 /// Columns of the interaction features per row: time and distance of the closest approach [-].
 pub const INTERACTION_WIDTH: usize = 2;
 
+/// Columns of the conflict features per row: the share of the HV's possible routes that cross
+/// the AV's, the AV's and the HV's distances to that crossing, their times to it at their
+/// present speeds, and whether the HV looks committed [-].
+pub const CONFLICT_WIDTH: usize = 6;
+
 /// The policy network and its inputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -144,6 +149,15 @@ pub struct PolicyConfig {
     pub interaction_features: bool,
     /// Horizon of the closest-approach prediction [s].
     pub interaction_horizon: f64,
+    /// Each HV row carries `CONFLICT_WIDTH` more columns after the interaction features: where
+    /// the HV's path meets the AV's route, read off the map as the rule-based AV reads it
+    /// (every route an HV may still take from its observed pose; the one it reaches soonest),
+    /// the distances [÷ `position_scale`] and times at present speed [÷ `conflict_horizon`]
+    /// of both to that conflict zone, and the HV's apparent commitment. From the observed
+    /// states and the map alone, no advice. Files written before this key existed have none.
+    pub conflict_features: bool,
+    /// Times to a conflict zone are capped at this [s].
+    pub conflict_horizon: f64,
 }
 
 impl PolicyConfig {
@@ -181,6 +195,8 @@ impl Default for PolicyConfig {
             separate_critic: false,
             interaction_features: false,
             interaction_horizon: 5.0,
+            conflict_features: false,
+            conflict_horizon: 10.0,
         }
     }
 }
@@ -211,6 +227,12 @@ impl PolicyConfig {
             + usize::from(self.set_speed)
             + if self.advisor { ADVICE_WIDTH } else { 0 }
             + if self.interaction_features { INTERACTION_WIDTH } else { 0 }
+            + if self.conflict_features { CONFLICT_WIDTH } else { 0 }
+    }
+
+    /// Column of the first conflict feature (with `conflict_features`) [-].
+    pub fn conflict_column(&self) -> usize {
+        self.interaction_column() + if self.interaction_features { INTERACTION_WIDTH } else { 0 }
     }
 
     /// Column of the first interaction feature (with `interaction_features`) [-].
@@ -229,6 +251,7 @@ impl Validate for PolicyConfig {
         v.positive("velocity_scale", self.velocity_scale, "m/s");
         v.positive("advice_acceleration_scale", self.advice_acceleration_scale, "m/s²");
         v.positive("interaction_horizon", self.interaction_horizon, "s");
+        v.positive("conflict_horizon", self.conflict_horizon, "s");
         v.non_negative("advice_brake", self.advice_brake, "m/s²");
         v.check(
             "advisor",

@@ -34,13 +34,58 @@ pub fn closest_approach(rel_position: [f64; 2], rel_velocity: [f64; 2], horizon:
     (t, ((px + vx * t).powi(2) + (py + vy * t).powi(2)).sqrt())
 }
 
-/// Per-HV priors at one instant, by vehicle id.
+/// Per-HV inputs beyond the kinematics at one instant, by vehicle id: the priors and, for
+/// policies that read them, the conflict features.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Priors {
     /// DPL latent μ per HV id.
     pub latents: HashMap<u32, Vec<f32>>,
     /// Hand-made window features per HV id [m/s, m/s², m, rad].
     pub features: HashMap<u32, [f32; 4]>,
+    /// Where each HV's path meets the AV's route (`RuleBasedPlanner::conflicts`); an HV
+    /// without an entry meets it nowhere.
+    pub conflicts: HashMap<u32, ConflictRow>,
+}
+
+/// Where one HV's possible path meets the AV's route: of the routes the HV may still take that
+/// cross the AV's ahead of both, the one whose conflict zone it reaches soonest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConflictRow {
+    /// Share of the HV's possible routes that cross the AV's ahead of both [-].
+    pub share: f64,
+    /// Arc length from the AV to the zone's entry, negative once inside [m].
+    pub av_distance: f64,
+    /// Arc length from the HV to its side of the zone's entry, negative once inside [m].
+    pub hv_distance: f64,
+    /// The AV's time to the entry at its present speed, 0 once inside [s].
+    pub av_time: f64,
+    /// The HV's time to the entry at its present speed, 0 once inside [s].
+    pub hv_time: f64,
+    /// The HV looks committed to crossing (the rule-based AV's judgement).
+    pub committed: bool,
+}
+
+impl ConflictRow {
+    /// The row's `CONFLICT_WIDTH` columns: distances ÷ `position_scale`, times capped at and
+    /// divided by `horizon`; an HV that meets the AV nowhere reads as one far away.
+    pub fn columns(
+        row: Option<&ConflictRow>,
+        position_scale: f64,
+        horizon: f64,
+    ) -> [f32; super::config::CONFLICT_WIDTH] {
+        let time = |t: f64| (t.clamp(0.0, horizon) / horizon) as f32;
+        match row {
+            Some(c) => [
+                c.share as f32,
+                (c.av_distance / position_scale) as f32,
+                (c.hv_distance / position_scale) as f32,
+                time(c.av_time),
+                time(c.hv_time),
+                f32::from(u8::from(c.committed)),
+            ],
+            None => [0.0, 1.0, 1.0, 1.0, 1.0, 0.0],
+        }
+    }
 }
 
 impl Priors {
@@ -54,7 +99,7 @@ impl Priors {
                     .collect()
             })
             .unwrap_or_default();
-        Priors { latents, features }
+        Priors { latents, features, conflicts: HashMap::new() }
     }
 }
 
@@ -149,6 +194,15 @@ pub fn build_input(config: &PolicyConfig, obs: &Observation, priors: &Priors, me
             let c = config.interaction_column();
             out[c] = (t / config.interaction_horizon) as f32;
             out[c + 1] = (d / ps) as f32;
+        }
+        if config.conflict_features && r > 0 {
+            let row = id.and_then(|id| priors.conflicts.get(&id));
+            let c = config.conflict_column();
+            out[c..c + super::config::CONFLICT_WIDTH].copy_from_slice(&ConflictRow::columns(
+                row,
+                ps,
+                config.conflict_horizon,
+            ));
         }
         if prior_width == 0 {
             continue;
@@ -265,5 +319,33 @@ mod tests {
         let (tc, dc) = closest_approach([10.0, 20.0], [-8.0, -9.0], 1.0);
         assert_eq!(tc, 1.0, "the horizon caps the time");
         assert!((dc - (2.0f64.powi(2) + 11.0f64.powi(2)).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hv_rows_carry_their_conflict_after_the_closest_approach() {
+        let cfg = PolicyConfig {
+            rows: 3,
+            priors: PriorsKind::None,
+            interaction_features: true,
+            conflict_features: true,
+            ..relative()
+        };
+        assert_eq!(cfg.row_width(), 4 + 2 + 6);
+        assert_eq!(cfg.conflict_column(), 6);
+        let mut p = Priors::default();
+        let row = ConflictRow {
+            share: 2.0 / 3.0,
+            av_distance: 25.0,
+            hv_distance: -1.0,
+            av_time: 12.5,
+            hv_time: 0.0,
+            committed: true,
+        };
+        p.conflicts.insert(7, row);
+        let inp = build_input(&cfg, &obs(), &p, &AvSelf::default());
+        assert_eq!(&inp.features[6..12], &[0.0; 6], "the AV row leaves them at 0");
+        assert_eq!(&inp.features[18..24], &[2.0 / 3.0, 0.25, -0.01, 1.0, 0.0, 1.0], "horizon 10 s caps 12.5 s");
+        let far = build_input(&cfg, &obs(), &Priors::default(), &AvSelf::default());
+        assert_eq!(&far.features[18..24], &[0.0, 1.0, 1.0, 1.0, 1.0, 0.0], "no crossing reads as far away");
     }
 }

@@ -6,7 +6,7 @@ pub mod file;
 pub mod input;
 pub mod net;
 
-pub use config::{ADVICE_WIDTH, PolicyConfig, PolicyKind, PriorsKind, RowFrame};
+pub use config::{ADVICE_WIDTH, CONFLICT_WIDTH, PolicyConfig, PolicyKind, PriorsKind, RowFrame};
 pub use file::{PolicyFile, PolicyFileError};
-pub use input::{Advice, AvSelf, PolicyInput, Priors, build_input, observation_from_states};
+pub use input::{Advice, AvSelf, ConflictRow, PolicyInput, Priors, build_input, observation_from_states};
 pub use net::{ACTIONS, PolicyBatch, PolicyNet, PolicyOutput};

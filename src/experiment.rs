@@ -204,6 +204,7 @@ fn run_one(
         initial_cruise_logit: 0.0,
         interaction_features: false,
         conflict_features: false,
+        shield: false,
         phi: Some(v.phi),
         steps: Some(options.steps),
         workers: options.workers,

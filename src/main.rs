@@ -74,6 +74,11 @@ enum Command {
         /// Seed of the sampled evaluation's action sampler.
         #[arg(long, default_value_t = 0, requires = "sample")]
         sample_seed: u64,
+        /// Put the shield in front of the policy (a policy trained behind it has it already):
+        /// actions that would meet an HV in a conflict zone are closed; the summary counts the
+        /// decisions it narrowed.
+        #[arg(long)]
+        shield: bool,
         #[command(flatten)]
         params: ParamsArgs,
     },
@@ -290,6 +295,10 @@ enum Command {
         /// and times of both to that conflict zone, its apparent commitment), from the map.
         #[arg(long)]
         conflict_features: bool,
+        /// Train behind the shield: actions that would meet an HV in a conflict zone are closed
+        /// (probability 0), in the rollouts and wherever the policy drives later.
+        #[arg(long)]
+        shield: bool,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -846,6 +855,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             record,
             sample,
             sample_seed,
+            shield,
             params,
         } => {
             anyhow::ensure!(episodes > 0, "--episodes must be > 0");
@@ -860,7 +870,11 @@ fn real_main() -> Result<std::process::ExitCode> {
                     "this seed is in the range training draws from: the policy may have seen these episodes"
                 );
             }
-            let spec = PolicySpec::load(&policy, &config)?;
+            let mut spec = PolicySpec::load(&policy, &config)?;
+            if shield {
+                anyhow::ensure!(!over_dds, "--shield: not with --over-dds (the planner node reads its policy file)");
+                spec.put_shield()?;
+            }
             spec.apply_scoring_phi(&mut config, params.overrides.iter().any(|(k, _)| k == "reward.phi"));
             let dpl = spec.dpl(dpl_weights.as_deref())?;
             let episode_count = episodes;
@@ -1061,6 +1075,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 initial_cruise_logit: 0.0,
                 interaction_features: false,
                 conflict_features: false,
+                shield: false,
                 phi: None,
                 steps: Some(steps),
                 workers,
@@ -1141,6 +1156,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             initial_cruise_logit,
             interaction_features,
             conflict_features,
+            shield,
             priors,
             steps,
             workers,
@@ -1188,6 +1204,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 initial_cruise_logit,
                 interaction_features,
                 conflict_features,
+                shield,
                 phi,
                 steps,
                 workers,

@@ -131,6 +131,21 @@ impl PolicySpec {
         }
     }
 
+    /// Puts the shield in front of a learned policy (`eval --shield`); the rule-based AV has no
+    /// policy to shield.
+    pub fn put_shield(&mut self) -> anyhow::Result<()> {
+        match self {
+            PolicySpec::Rule => anyhow::bail!(
+                "--shield: the rule-based AV (`rule`) has no policy to shield; use it with `advisor`, \
+                 `slow-down`, `cruise`, `speed-up` or learned weights"
+            ),
+            PolicySpec::Learned { policy, .. } => {
+                policy.net.config.shield = true;
+                Ok(())
+            }
+        }
+    }
+
     /// The pipeline's planner for `sim`.
     pub fn planner(&self, sim: &SimConfig, learned: LearnedConfig) -> anyhow::Result<AvPlanner> {
         Ok(match self {

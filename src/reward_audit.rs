@@ -233,6 +233,7 @@ mod tests {
             decisions: 1,
             decisions_without_latents: 0,
             action_counts: [1, 0, 0],
+            shield_interventions: 0,
         }
     }
 

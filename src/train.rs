@@ -106,6 +106,10 @@ pub struct TrainOptions {
     /// (`PolicyConfig::conflict_features`).
     #[serde(default)]
     pub conflict_features: bool,
+    /// The shield closes actions that meet an HV in a conflict zone, in the rollouts and
+    /// wherever the policy drives later (`PolicyConfig::shield`).
+    #[serde(default)]
+    pub shield: bool,
 }
 
 /// Wall time spent per part of the loop [s] (worker parts summed over workers, so they can
@@ -182,6 +186,7 @@ fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConf
         separate_critic: true,
         interaction_features: options.interaction_features,
         conflict_features: options.conflict_features,
+        shield: options.shield,
         ..Default::default()
     }
 }

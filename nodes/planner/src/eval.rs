@@ -91,6 +91,8 @@ pub struct EpisodeMetrics {
     pub decisions_without_latents: u32,
     /// Decisions by action: SLOW_DOWN, CRUISE, SPEED_UP [-].
     pub action_counts: [u32; 3],
+    /// Decisions at which the shield closed an action (recorded as probability exactly 0) [-].
+    pub shield_interventions: u32,
 }
 
 /// The AV and one HV through the crossing zone their routes share.
@@ -132,6 +134,8 @@ pub struct Evaluator {
     action_stamps: Vec<u64>,
     /// This episode's actions by index (SLOW_DOWN, CRUISE, SPEED_UP).
     action_counts: [u32; 3],
+    /// This episode's shielded decisions.
+    shield_interventions: u32,
     av_speed: (f64, u64),
     all_speed: (f64, u64),
     returns: [f64; 3],
@@ -163,6 +167,7 @@ impl Evaluator {
             latent_stamps: HashSet::new(),
             action_stamps: Vec::new(),
             action_counts: [0; 3],
+            shield_interventions: 0,
             av_speed: (0.0, 0),
             all_speed: (0.0, 0),
             returns: [0.0; 3],
@@ -188,6 +193,7 @@ impl Evaluator {
                 if let Some(c) = self.action_counts.get_mut(usize::from(a.action)) {
                     *c += 1;
                 }
+                self.shield_interventions += u32::from(a.probabilities.contains(&0.0));
             }
             PipelineMessage::Latents(l) => {
                 self.latent_stamps.insert(nanos_from_time(&l.header.stamp));
@@ -299,6 +305,7 @@ impl Evaluator {
             decisions,
             decisions_without_latents: without,
             action_counts: self.action_counts,
+            shield_interventions: self.shield_interventions,
         });
         self.clear_episode();
     }
@@ -312,6 +319,7 @@ impl Evaluator {
         self.latent_stamps.clear();
         self.action_stamps.clear();
         self.action_counts = [0; 3];
+        self.shield_interventions = 0;
         self.av_speed = (0.0, 0);
         self.all_speed = (0.0, 0);
         self.returns = [0.0; 3];
@@ -383,6 +391,8 @@ pub struct EvalSummary {
     /// Share of all decisions by action: SLOW_DOWN, CRUISE, SPEED_UP [-] (a policy that
     /// always takes one action shows as such).
     pub action_share: [f64; 3],
+    /// Decisions at which the shield closed an action [-].
+    pub shield_interventions: u64,
 }
 
 pub fn summarize(policy: &str, episodes: &[EpisodeMetrics]) -> EvalSummary {
@@ -432,6 +442,7 @@ pub fn summarize(policy: &str, episodes: &[EpisodeMetrics]) -> EvalSummary {
             c.map(|n| n as f64 / total)
         },
         decisions_without_latents: episodes.iter().map(|e| u64::from(e.decisions_without_latents)).sum(),
+        shield_interventions: episodes.iter().map(|e| u64::from(e.shield_interventions)).sum(),
     }
 }
 
@@ -500,6 +511,7 @@ pub fn format_summary(s: &EvalSummary) -> String {
             ),
         ),
         ("decisions with fallback latents", format!("{} of {}", s.decisions_without_latents, s.decisions)),
+        ("decisions the shield narrowed", format!("{} of {}", s.shield_interventions, s.decisions)),
         (
             "actions slow-down / cruise / speed-up",
             format!(

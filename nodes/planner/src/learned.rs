@@ -65,6 +65,8 @@ pub struct LearnedConfig {
     /// What a decision does when the priors message is missing or stale as a whole (a single
     /// HV without a prior always gets zeros and its flag, as in training).
     pub missing_priors: MissingPriors,
+    /// The shield's settings, for policies whose `shield` is set.
+    pub shield: crate::shield::ShieldConfig,
 }
 
 impl Default for LearnedConfig {
@@ -75,6 +77,7 @@ impl Default for LearnedConfig {
             max_prior_age: 0.25,
             epsilon: 0.05,
             missing_priors: MissingPriors::Advisor,
+            shield: crate::shield::ShieldConfig::default(),
         }
     }
 }
@@ -83,6 +86,7 @@ impl Validate for LearnedConfig {
     fn validate(&self, v: &mut Validator) {
         v.non_negative("max_prior_age", self.max_prior_age, "s");
         v.in_range("epsilon", self.epsilon, 0.0, 1.0, "");
+        v.nested("shield", &self.shield);
     }
 }
 
@@ -170,6 +174,8 @@ pub struct LearnedPlanner {
     logged: FallbackCounts,
     pub fallbacks: FallbackCounts,
     pub decisions: u64,
+    /// What the shield did (policies whose `shield` is set).
+    pub shield_counts: crate::shield::ShieldCounts,
     /// Policy decisions kept since `record_decisions(true)` (`None`: not recording).
     recorded: Option<Vec<RecordedDecision>>,
 }
@@ -200,6 +206,7 @@ impl LearnedPlanner {
             logged: FallbackCounts::default(),
             fallbacks: FallbackCounts::default(),
             decisions: 0,
+            shield_counts: crate::shield::ShieldCounts::default(),
             recorded: None,
         }
     }
@@ -324,21 +331,34 @@ impl LearnedPlanner {
             let lat = self.fresh(stamp_ns, latents, |m| nanos_from_time(&m.header.stamp));
             let traj = self.fresh(stamp_ns, trajectories, |m| nanos_from_time(&m.header.stamp));
             let mut priors = Priors::from_messages(lat, traj);
-            if self.policy.net.config.conflict_features {
-                priors.conflicts = self.advisor.conflicts(states);
+            let cfg = &self.policy.net.config;
+            let crossings = (cfg.conflict_features || cfg.shield || self.recorded.is_some())
+                .then(|| self.advisor.crossings(states))
+                .unwrap_or_default();
+            let conflicts = RuleBasedPlanner::soonest(&crossings);
+            if cfg.conflict_features {
+                priors.conflicts = conflicts.clone();
             }
+            let allowed = cfg.shield.then(|| {
+                let hv_speeds = states.vehicles.iter().map(|v| (v.id, v.speed)).collect();
+                let ladder = &self.controller.as_ref().expect("set above").ladder;
+                let leader = self.advisor.leader(states);
+                crate::shield::open_actions(&crossings, &hv_speeds, leader, av.speed, ladder, &self.config.shield)
+            });
             let outage = self.policy.net.config.priors.lacks_message(lat.is_some(), traj.is_some());
             let me = self.av_self(states);
             let d = if outage && self.config.missing_priors == MissingPriors::Advisor {
                 Ok(self.advisor_decision(states, &obs, &priors, &me))
             } else {
-                let d = self.decide(&obs, &priors, &me);
+                let d = self.decide(&obs, &priors, &me, allowed);
                 if let (Some(kept), Ok(d)) = (&mut self.recorded, &d) {
+                    let mut input = build_input(&self.policy.net.config, &obs, &priors, &me);
+                    input.allowed = allowed;
                     kept.push(RecordedDecision {
                         stamp_ns,
-                        input: build_input(&self.policy.net.config, &obs, &priors, &me),
+                        input,
                         row_ids: d.row_ids.clone(),
-                        conflicts: self.advisor.conflicts(states),
+                        conflicts,
                         probabilities: d.probabilities,
                     });
                 }
@@ -444,13 +464,22 @@ impl LearnedPlanner {
         obs: &socialdrive_sim::observation::Observation,
         priors: &Priors,
         me: &AvSelf,
+        allowed: Option<[bool; net::ACTIONS]>,
     ) -> candle_core::Result<Decision> {
         let cfg = &self.policy.net.config;
         let input = build_input(cfg, obs, priors, me);
         let batch = PolicyBatch::new(cfg, &[&input], &self.device)?;
         let out = self.policy.net.forward(&batch)?;
-        let logits: Vec<f32> = out.logits.squeeze(0)?.to_vec1()?;
+        let own: Vec<f32> = out.logits.squeeze(0)?.to_vec1()?;
         let value: f32 = out.value.squeeze(0)?.to_scalar()?;
+        // The shield's closed actions get probability exactly 0 (as the trainer's masked
+        // logits give them when it learns from the bag).
+        let open = allowed.unwrap_or([true; net::ACTIONS]);
+        let logits: Vec<f32> = own.iter().zip(open).map(|(l, o)| if o { *l } else { f32::NEG_INFINITY }).collect();
+        if open.contains(&false) {
+            self.shield_counts.interventions += 1;
+            self.shield_counts.overrides += u64::from(!open[net::greedy(&net::probabilities(&own))]);
+        }
         let p = net::probabilities(&logits);
         let action = match self.config.action_selection {
             ActionSelection::Greedy => net::greedy(&p),
@@ -460,7 +489,8 @@ impl LearnedPlanner {
                 let q: Vec<f64> = logits.iter().map(|x| f64::from(*x)).collect();
                 let best = (0..q.len()).fold(0, |b, k| if q[k] > q[b] { k } else { b });
                 if self.rng.random::<f64>() < self.config.epsilon {
-                    self.rng.random_range(0..net::ACTIONS)
+                    let choices: Vec<usize> = (0..net::ACTIONS).filter(|&k| open[k]).collect();
+                    choices[self.rng.random_range(0..choices.len())]
                 } else {
                     best
                 }

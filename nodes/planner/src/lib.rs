@@ -10,6 +10,7 @@ pub mod markers;
 pub mod observed;
 pub mod policy;
 pub mod rule_based;
+pub mod shield;
 pub mod stats;
 
 pub use learned::{ActionSelection, LearnedConfig, LearnedPlanner, MissingPriors};

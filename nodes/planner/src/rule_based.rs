@@ -147,10 +147,52 @@ impl RuleBasedPlanner {
 
 impl RuleBasedPlanner {
     /// Where each HV in `states` may meet the AV's route (the policy's conflict features),
-    /// by HV id; HVs whose every possible route is clear of the AV's ahead of both are left
-    /// out. Reads the states alone (no episode memory), so the trainer replaying a bag and the
-    /// planner get the same rows. Empty without a finite AV.
+    /// by HV id: of its [`RuleBasedPlanner::crossings`], the one it reaches soonest.
     pub fn conflicts(&self, states: &VehicleStateArray) -> HashMap<u32, ConflictRow> {
+        Self::soonest(&self.crossings(states))
+    }
+
+    /// The nearest HV ahead on the AV's own path (the simulator's `path_leader` over every route
+    /// each HV may still take), from the states alone; `None` without one or without a finite AV.
+    pub fn leader(&self, states: &VehicleStateArray) -> Option<socialdrive_sim::idm::Leader> {
+        let av = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV)?;
+        if ![av.x, av.y, av.heading, av.speed, av.length].iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let proj = self.layout.route(self.av_route).project_anywhere(Vec2::new(av.x, av.y));
+        let mut world = vec![self.vehicle(av, Role::Av, self.av_route, proj.s, proj.lateral)];
+        for hv in states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV) {
+            if [hv.x, hv.y, hv.heading, hv.speed, hv.length].iter().all(|x| x.is_finite()) {
+                world.extend(
+                    route_hypotheses(&self.layout, hv)
+                        .iter()
+                        .map(|h| self.vehicle(hv, Role::Hv, h.route, h.s, h.lateral)),
+                );
+            }
+        }
+        let ctx = Context { layout: &self.layout, table: &self.table, config: &self.behavior };
+        behavior::path_leader(&ctx, &world, 0)
+    }
+
+    /// Of each HV's crossings, the one it reaches soonest.
+    pub fn soonest(crossings: &HashMap<u32, Vec<ConflictRow>>) -> HashMap<u32, ConflictRow> {
+        crossings
+            .iter()
+            .filter_map(|(id, rows)| {
+                let first = rows
+                    .iter()
+                    .min_by(|a, b| a.hv_time.total_cmp(&b.hv_time).then(a.hv_distance.total_cmp(&b.hv_distance)));
+                first.map(|c| (*id, *c))
+            })
+            .collect()
+    }
+
+    /// Every crossing of the AV's route ahead of both by a route each HV in `states` may still
+    /// take (one row per such route, each with the share of the HV's routes that cross), by HV
+    /// id; HVs whose every possible route is clear of the AV's are left out. Reads the states
+    /// alone (no episode memory), so the trainer replaying a bag and the planner get the same
+    /// rows. Empty without a finite AV.
+    pub fn crossings(&self, states: &VehicleStateArray) -> HashMap<u32, Vec<ConflictRow>> {
         let mut out = HashMap::new();
         let Some(av) = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV) else { return out };
         if ![av.x, av.y, av.speed].iter().all(|x| x.is_finite()) {
@@ -170,6 +212,8 @@ impl RuleBasedPlanner {
                         share: 0.0,
                         av_distance: z.a_in - s_av,
                         hv_distance: z.b_in - h.s,
+                        av_exit: z.a_out - s_av,
+                        hv_exit: z.b_out - h.s,
                         av_time: time_to(z.a_in - s_av, av.speed),
                         hv_time: time_to(z.b_in - h.s, hv.speed),
                         committed: self.hv_commit.looks_committed(&self.table, h.route, h.s, hv.speed),
@@ -177,12 +221,9 @@ impl RuleBasedPlanner {
                     _ => None,
                 })
                 .collect();
-            let soonest = crossings
-                .iter()
-                .min_by(|a, b| a.hv_time.total_cmp(&b.hv_time).then(a.hv_distance.total_cmp(&b.hv_distance)));
-            if let Some(c) = soonest {
+            if !crossings.is_empty() {
                 let share = crossings.len() as f64 / hypotheses.len() as f64;
-                out.insert(hv.id, ConflictRow { share, ..*c });
+                out.insert(hv.id, crossings.into_iter().map(|c| ConflictRow { share, ..c }).collect());
             }
         }
         out

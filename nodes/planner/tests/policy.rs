@@ -23,7 +23,7 @@ fn input(cfg: &PolicyConfig, present: usize, pad: f32, rng: &mut ChaCha8Rng) -> 
             features[r * w + k] = rng.random_range(-1.0..1.0);
         }
     }
-    PolicyInput { features, mask, rows_without_prior: 0 }
+    PolicyInput { features, mask, rows_without_prior: 0, allowed: None }
 }
 
 /// Action probabilities, values and (attention kind) attention weights per batch item.

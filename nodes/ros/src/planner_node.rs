@@ -272,6 +272,7 @@ impl PlannerNode {
                 max_prior_age: config.max_prior_age,
                 epsilon: config.epsilon,
                 missing_priors: config.missing_priors,
+                ..LearnedConfig::default()
             };
             Brain::Learned {
                 planner: Box::new(LearnedPlanner::new(&sim, policy, learned)),

@@ -74,6 +74,7 @@ impl ReplayBuffer {
                     features: vec![0.0; tr.input.features.len()],
                     mask: vec![0.0; tr.input.mask.len()],
                     rows_without_prior: 0,
+                    allowed: None,
                 }
             } else {
                 tr.input.clone()
@@ -197,10 +198,10 @@ mod tests {
     #[test]
     fn the_ring_overwrites_the_oldest() {
         let item = |a| ReplayItem {
-            input: PolicyInput { features: vec![], mask: vec![], rows_without_prior: 0 },
+            input: PolicyInput { features: vec![], mask: vec![], rows_without_prior: 0, allowed: None },
             action: a,
             reward: 0.0,
-            next_input: PolicyInput { features: vec![], mask: vec![], rows_without_prior: 0 },
+            next_input: PolicyInput { features: vec![], mask: vec![], rows_without_prior: 0, allowed: None },
             terminal: false,
         };
         let mut b = ReplayBuffer::new(2);

@@ -437,7 +437,10 @@ fn transition(
         SpeedLadder::new(config.target_speeds.clone(), speed)
     });
     let advice = episode.advisor.as_mut().and_then(|a| advise(a, states, config.decision_period));
-    let input = build_input(&config.policy, &obs, &priors, &AvSelf { set_speed: ladder.target_speed(), advice });
+    let mut input = build_input(&config.policy, &obs, &priors, &AvSelf { set_speed: ladder.target_speed(), advice });
+    // A shielded decision learns the distribution it was sampled from: the closed actions'
+    // logits are masked in every update as they were in the rollout.
+    input.allowed = socialdrive_planner::policy::PolicyInput::allowed_from_probabilities(&action.probabilities);
     if let Some(a) = socialdrive_sim::HighLevelAction::from_index(usize::from(action.action)) {
         ladder.apply(a);
     }

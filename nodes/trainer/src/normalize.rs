@@ -61,7 +61,7 @@ mod tests {
     fn episode(rewards: &[f64]) -> Episode {
         let t = |r: f64| Transition {
             stamp_ns: 0,
-            input: PolicyInput { features: Vec::new(), mask: Vec::new(), rows_without_prior: 0 },
+            input: PolicyInput { features: Vec::new(), mask: Vec::new(), rows_without_prior: 0, allowed: None },
             action: 0,
             probabilities: [1.0 / 3.0; 3],
             log_prob: 0.0,

@@ -138,6 +138,16 @@ impl TrainerState {
                 ] {
                     tensors.push((format!("dqn.replay.{name}"), t));
                 }
+                for (name, pick) in [("allowed", true), ("next_allowed", false)] {
+                    let open: Vec<u8> = items
+                        .iter()
+                        .flat_map(|i| {
+                            let input = if pick { &i.input } else { &i.next_input };
+                            input.allowed.unwrap_or([true; 3]).map(u8::from)
+                        })
+                        .collect();
+                    tensors.push((format!("dqn.replay.{name}"), Tensor::from_vec(open, (n, 3), &Device::Cpu)?));
+                }
                 let actions: Vec<u32> = items.iter().map(|i| i.action).collect();
                 let rewards: Vec<f64> = items.iter().map(|i| i.reward).collect();
                 let terminal: Vec<u8> = items.iter().map(|i| u8::from(i.terminal)).collect();
@@ -262,6 +272,22 @@ fn replay_items(path: &Path, tensors: &mut HashMap<String, Tensor>) -> Result<Ve
     let counts = |t: Tensor| -> Result<Vec<u32>, TrainerError> { Ok(t.to_dtype(DType::U32)?.to_vec1()?) };
     let (f, m, w) = (rows(get("features")?)?, rows(get("mask")?)?, counts(get("without_prior")?)?);
     let (nf, nm, nw) = (rows(get("next_features")?)?, rows(get("next_mask")?)?, counts(get("next_without_prior")?)?);
+    // The shield's open actions (absent in states written before the shield existed).
+    let mut open = |name: &str| -> Result<Vec<Option<[bool; 3]>>, TrainerError> {
+        if !tensors.contains_key(&format!("dqn.replay.{name}")) {
+            return Ok(Vec::new());
+        }
+        let flags: Vec<Vec<u8>> = take(path, tensors, &format!("dqn.replay.{name}"))?.to_dtype(DType::U8)?.to_vec2()?;
+        Ok(flags
+            .iter()
+            .map(|f| {
+                let a = [f.first() != Some(&0), f.get(1) != Some(&0), f.get(2) != Some(&0)];
+                (a != [true; 3]).then_some(a)
+            })
+            .collect())
+    };
+    let (allowed, next_allowed) = (open("allowed")?, open("next_allowed")?);
+    let mut get = |name: &str| take(path, tensors, &format!("dqn.replay.{name}"));
     let actions = counts(get("actions")?)?;
     let rewards: Vec<f64> = get("rewards")?.to_dtype(DType::F64)?.to_vec1()?;
     let terminal: Vec<u8> = get("terminal")?.to_dtype(DType::U8)?.to_vec1()?;
@@ -273,13 +299,19 @@ fn replay_items(path: &Path, tensors: &mut HashMap<String, Tensor>) -> Result<Ve
     let mut items = Vec::with_capacity(n);
     for k in 0..n {
         items.push(ReplayItem {
-            input: PolicyInput { features: f[k].clone(), mask: m[k].clone(), rows_without_prior: w[k] as usize },
+            input: PolicyInput {
+                features: f[k].clone(),
+                mask: m[k].clone(),
+                rows_without_prior: w[k] as usize,
+                allowed: allowed.get(k).copied().flatten(),
+            },
             action: actions[k],
             reward: rewards[k],
             next_input: PolicyInput {
                 features: nf[k].clone(),
                 mask: nm[k].clone(),
                 rows_without_prior: nw[k] as usize,
+                allowed: next_allowed.get(k).copied().flatten(),
             },
             terminal: terminal[k] != 0,
         });

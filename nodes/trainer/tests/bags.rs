@@ -36,10 +36,21 @@ fn pipeline_bag(
     dir: &Path,
     sim: &SimConfig,
     episodes: u32,
+    keep: impl FnMut(&mut PipelineMessage) -> bool,
+) -> Published {
+    pipeline_bag_of(dir, sim, episodes, false, keep)
+}
+
+/// [`pipeline_bag`], the policy behind the shield when `shield`.
+fn pipeline_bag_of(
+    dir: &Path,
+    sim: &SimConfig,
+    episodes: u32,
+    shield: bool,
     mut keep: impl FnMut(&mut PipelineMessage) -> bool,
 ) -> Published {
     let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
-    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
+    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, shield, ..Default::default() };
     let policy = PolicyFile {
         net: PolicyNet::init(&config, 3, &Device::Cpu).unwrap(),
         version: 4,
@@ -158,6 +169,40 @@ fn a_pipeline_bag_gives_the_planners_decisions_and_the_steps_rewards() {
         transitions.len(),
         read.episodes.iter().map(|e| e.end).collect::<Vec<_>>()
     );
+}
+
+/// Behind the shield, the closed actions are published with probability exactly 0; the bag
+/// gives the masks back, so the trainer's log-probabilities are the rollout's.
+#[test]
+fn a_shielded_bag_gives_back_the_masks_its_decisions_were_sampled_under() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let sim = sim();
+    let published = pipeline_bag_of(&bag, &sim, 4, true, |_| true);
+    let shielded = published.actions.iter().filter(|a| a.probabilities.contains(&0.0)).count();
+    assert!(shielded > 0, "the shield closed an action at some decision");
+    assert!(published.actions.iter().all(|a| a.probabilities[usize::from(a.action)] > 0.0), "no closed action taken");
+    assert!(published.actions.iter().all(|a| a.probabilities[0] > 0.0), "SLOW_DOWN is never closed");
+    let read = read_bag(&bag, &transition_config(&sim, sim.reward.phi)).unwrap();
+    let transitions: Vec<_> = read.episodes.iter().flat_map(|e| &e.transitions).collect();
+    assert_eq!(transitions.iter().filter(|t| t.input.allowed.is_some()).count(), shielded);
+    let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
+    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
+    let net = PolicyNet::init(&config, 3, &Device::Cpu).unwrap();
+    let inputs: Vec<&PolicyInput> = transitions.iter().map(|t| &t.input).collect();
+    let batch = PolicyBatch::new(&config, &inputs, &Device::Cpu).unwrap();
+    let actions =
+        Tensor::from_vec(transitions.iter().map(|t| t.action).collect::<Vec<u32>>(), inputs.len(), &Device::Cpu)
+            .unwrap();
+    let (_, _, _, all) = net.evaluate_all(&batch, &actions).unwrap();
+    let all: Vec<Vec<f32>> = all.to_vec2().unwrap();
+    for (k, t) in transitions.iter().enumerate() {
+        assert!((all[k][t.action as usize] - t.log_prob).abs() < 1e-5, "decision {k}: {:?} vs {}", all[k], t.log_prob);
+        for a in 0..3 {
+            let closed = t.probabilities[a] == 0.0;
+            assert_eq!(all[k][a] < -1e8, closed, "decision {k}, action {a}: {:?}", all[k]);
+        }
+    }
 }
 
 #[test]

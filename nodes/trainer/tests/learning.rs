@@ -72,7 +72,7 @@ fn bandit_input(x: f32) -> PolicyInput {
     features[2] = 0.5; // the AV's vx
     features[4] = x;
     features[5] = 0.3;
-    PolicyInput { features, mask: vec![1.0, 1.0, 0.0], rows_without_prior: 0 }
+    PolicyInput { features, mask: vec![1.0, 1.0, 0.0], rows_without_prior: 0, allowed: None }
 }
 
 fn best_action(x: f32) -> usize {
@@ -178,7 +178,7 @@ fn on_policy_updates_leave_out_other_versions() {
 fn chain_input(s: usize) -> PolicyInput {
     let mut features = vec![0.0; 2 * 4];
     features[s] = 1.0;
-    PolicyInput { features, mask: vec![1.0, 0.0], rows_without_prior: 0 }
+    PolicyInput { features, mask: vec![1.0, 0.0], rows_without_prior: 0, allowed: None }
 }
 
 /// Episodes from random starts, ε-greedy on Q = logits, 8 decisions at most (then a time-out).

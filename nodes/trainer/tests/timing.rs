@@ -23,7 +23,7 @@ fn episodes(config: &PolicyConfig, decisions: usize, seed: u64) -> Vec<Episode> 
                     (0..config.rows * w).map(|i| if i / w < 11 { rng.random_range(-1.0..1.0) } else { 0.0 }).collect();
                 Transition {
                     stamp_ns: k,
-                    input: PolicyInput { features, mask, rows_without_prior: 0 },
+                    input: PolicyInput { features, mask, rows_without_prior: 0, allowed: None },
                     action: rng.random_range(0..3),
                     probabilities: [1.0 / 3.0; 3],
                     log_prob: (1.0f32 / 3.0).ln(),

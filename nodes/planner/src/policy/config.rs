@@ -158,6 +158,11 @@ pub struct PolicyConfig {
     pub conflict_features: bool,
     /// Times to a conflict zone are capped at this [s].
     pub conflict_horizon: f64,
+    /// The planner puts the shield (`socialdrive_planner::shield`) in front of the policy: an
+    /// action mask from a conflict check on the observed states, closed actions at
+    /// probability 0. Set for policies trained behind it; not part of the network. Files
+    /// written before this key existed have none.
+    pub shield: bool,
 }
 
 impl PolicyConfig {
@@ -197,6 +202,7 @@ impl Default for PolicyConfig {
             interaction_horizon: 5.0,
             conflict_features: false,
             conflict_horizon: 10.0,
+            shield: false,
         }
     }
 }

@@ -57,6 +57,10 @@ pub struct ConflictRow {
     pub av_distance: f64,
     /// Arc length from the HV to its side of the zone's entry, negative once inside [m].
     pub hv_distance: f64,
+    /// Arc length from the AV to the zone's exit [m].
+    pub av_exit: f64,
+    /// Arc length from the HV to its side of the zone's exit [m].
+    pub hv_exit: f64,
     /// The AV's time to the entry at its present speed, 0 once inside [s].
     pub av_time: f64,
     /// The HV's time to the entry at its present speed, 0 once inside [s].
@@ -140,6 +144,20 @@ pub struct PolicyInput {
     pub mask: Vec<f32>,
     /// HV rows that needed a prior and had none (missing latent or window).
     pub rows_without_prior: usize,
+    /// The actions the shield leaves open (SLOW_DOWN, CRUISE, SPEED_UP); `None`: all. A
+    /// closed action gets probability exactly 0 (see `PolicyNet::forward`).
+    pub allowed: Option<[bool; super::net::ACTIONS]>,
+}
+
+impl PolicyInput {
+    /// The actions left open by a decision whose recorded probabilities are `probabilities`:
+    /// a shielded decision records its closed actions with probability exactly 0 (an unshielded
+    /// softmax never reaches 0 in f32 short of a logit gap above 100).
+    pub fn allowed_from_probabilities(
+        probabilities: &[f32; super::net::ACTIONS],
+    ) -> Option<[bool; super::net::ACTIONS]> {
+        probabilities.contains(&0.0).then(|| probabilities.map(|p| p > 0.0))
+    }
 }
 
 /// The input for `obs` with `priors` (an HV without one gets zeros and the flag) and what the
@@ -241,7 +259,7 @@ pub fn build_input(config: &PolicyConfig, obs: &Observation, priors: &Priors, me
             mask[r] = 0.0;
         }
     }
-    PolicyInput { features, mask, rows_without_prior }
+    PolicyInput { features, mask, rows_without_prior, allowed: None }
 }
 
 #[cfg(test)]
@@ -337,6 +355,8 @@ mod tests {
             share: 2.0 / 3.0,
             av_distance: 25.0,
             hv_distance: -1.0,
+            av_exit: 30.0,
+            hv_exit: 4.0,
             av_time: 12.5,
             hv_time: 0.0,
             committed: true,

@@ -22,6 +22,9 @@ pub struct PolicyBatch {
     pub rows: Tensor,
     /// (B, rows): 1 present, 0 padding.
     pub mask: Tensor,
+    /// (B, 3): 1 for an action the shield leaves open, 0 for a closed one; `None` when no
+    /// input of the batch is shielded.
+    pub allowed: Option<Tensor>,
 }
 
 impl PolicyBatch {
@@ -33,9 +36,17 @@ impl PolicyBatch {
             rows.extend_from_slice(&i.features);
             mask.extend_from_slice(&i.mask);
         }
+        let allowed = inputs.iter().any(|i| i.allowed.is_some()).then(|| {
+            let flags: Vec<f32> = inputs
+                .iter()
+                .flat_map(|i| i.allowed.unwrap_or([true; ACTIONS]).map(|a| f32::from(u8::from(a))))
+                .collect();
+            Tensor::from_vec(flags, (inputs.len(), ACTIONS), device)
+        });
         Ok(Self {
             rows: Tensor::from_vec(rows, (inputs.len(), n, w), device)?,
             mask: Tensor::from_vec(mask, (inputs.len(), n), device)?,
+            allowed: allowed.transpose()?,
         })
     }
 
@@ -219,8 +230,18 @@ impl PolicyNet {
         Ok((z, att.reshape((b, heads, n))?))
     }
 
-    /// Logits, values and attention for a batch.
+    /// Logits, values and attention for a batch; actions the batch's shield closes get −1e9
+    /// added to their logits, so their probability is exactly 0 after any softmax (and a DQN's
+    /// Q-value of them is never the maximum).
     pub fn forward(&self, batch: &PolicyBatch) -> Result<PolicyOutput> {
+        let mut out = self.forward_unshielded(batch)?;
+        if let Some(open) = &batch.allowed {
+            out.logits = (&out.logits + ((open.ones_like()? - open)? * -1e9)?)?;
+        }
+        Ok(out)
+    }
+
+    fn forward_unshielded(&self, batch: &PolicyBatch) -> Result<PolicyOutput> {
         let (b, n, w) = batch.rows.dims3()?;
         let (features, critic_features, attention) = match self.config.kind {
             PolicyKind::Attention => {
@@ -343,6 +364,7 @@ mod tests {
             features: vec![0.1; 3 * config.row_width()],
             mask: vec![1.0, 1.0, 0.0],
             rows_without_prior: 0,
+            allowed: None,
         };
         let batch = PolicyBatch::new(&config, &[&input], &Device::Cpu).unwrap();
         let logits: Vec<Vec<f32>> = net.forward(&batch).unwrap().logits.to_vec2().unwrap();

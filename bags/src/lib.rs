@@ -9,6 +9,8 @@
 //! channel carrying `offered_qos_profiles` equal to the QoS in `metadata.yaml`.
 //!
 //! - [`BagWriter`] writes; [`BagReader`] reads a directory bag or a bare `.mcap`;
+//! - [`BagReader::open_verified`] also checks every chunk's CRC (with the `mcap` crate's
+//!   check), which a file indexed from its intact summary would otherwise skip;
 //! - reading is linear and damage-tolerant: every intact message comes out (those wholly
 //!   inside the readable part of a chunk cut short included), then an error naming the file
 //!   and byte offset; [`recover`] writes those messages to a clean bag;
@@ -26,6 +28,7 @@ mod reader;
 mod records;
 mod recover;
 mod salvage;
+mod verify;
 mod walk;
 mod writer;
 

@@ -10,7 +10,8 @@ use socialdrive_msgs::{RosMessage, from_cdr};
 use crate::error::BagError;
 use crate::metadata::MetadataFile;
 use crate::qos::QosProfile;
-use crate::walk::{ChannelInfo, Walker, read_metadata_records, read_summary};
+use crate::verify::{BadChunk, bad_chunks};
+use crate::walk::{ChannelInfo, FileSummary, Walker, read_metadata_records, read_summary};
 use crate::writer::{CUSTOM_DATA_RECORD, QOS_METADATA_KEY};
 
 /// One topic of a bag.
@@ -74,7 +75,8 @@ pub struct BagInfo {
     pub custom_data: BTreeMap<String, String>,
     /// Damage found while indexing, file by file (empty for an intact bag). The counts above
     /// are then those of the messages still readable. A file whose summary is intact is
-    /// indexed from it, so damage inside its chunks shows only when its messages are read.
+    /// indexed from it, so damage inside its chunks shows here only when the bag was opened
+    /// with [`BagReader::open_verified`] (else only when its messages are read).
     pub damage: Vec<Damage>,
 }
 
@@ -123,9 +125,24 @@ pub struct BagReader {
 impl BagReader {
     /// Opens a directory bag (via `metadata.yaml` and all its `relative_file_paths`; a
     /// directory without `metadata.yaml` is read from its `.mcap` files, with a warning) or a
-    /// bare `.mcap` file.
+    /// bare `.mcap` file. A file with an intact summary is indexed from it alone (fast: no
+    /// chunk is read); see [`BagReader::open_verified`] to check its chunks too.
     pub fn open(path: impl AsRef<Path>) -> Result<BagReader, BagError> {
-        let path = path.as_ref().to_path_buf();
+        Self::open_with(path.as_ref(), false)
+    }
+
+    /// Like [`BagReader::open`], and every file is also checked whole, its summary intact or
+    /// not: every chunk against its CRC with the `mcap` crate's check (a chunk that fails is
+    /// listed in [`BagReader::damage`] naming its index in the file and its byte offset), and
+    /// the linear walk's checks (data and summary section CRCs, framing). A damaged file's
+    /// counts are then those of the walk: the messages [`crate::recover`] copies. Costs two
+    /// decompressions of every chunk, about the time of reading every message twice.
+    pub fn open_verified(path: impl AsRef<Path>) -> Result<BagReader, BagError> {
+        Self::open_with(path.as_ref(), true)
+    }
+
+    fn open_with(path: &Path, verify: bool) -> Result<BagReader, BagError> {
+        let path = path.to_path_buf();
         let meta_md = std::fs::metadata(&path).map_err(|e| BagError::io(&path, "opening the bag", e))?;
         let (files, file_names, metadata) = if meta_md.is_dir() {
             let meta_path = path.join("metadata.yaml");
@@ -184,7 +201,7 @@ impl BagReader {
         let (mut start, mut end, mut total) = (u64::MAX, 0u64, 0u64);
         let mut damage = Vec::new();
         for file in &files {
-            let index = index_file(file);
+            let index = index_file(file, verify);
             if let Some(e) = index.errors.first() {
                 tracing::warn!(file = %file.display(), error = %e, "bag file is damaged; its index comes from a linear scan");
             }
@@ -383,22 +400,53 @@ struct FileIndex {
     errors: Vec<BagError>,
 }
 
-fn index_file(path: &Path) -> FileIndex {
-    if let Some(summary) = read_summary(path) {
-        let mut channels: Vec<_> = summary
-            .channels
-            .iter()
-            .map(|c| (c.clone(), summary.stats.channel_message_counts.get(&c.id).copied().unwrap_or(0)))
-            .collect();
-        channels.sort_by_key(|(c, _)| c.id);
-        return FileIndex {
-            channels,
-            message_count: summary.stats.message_count,
-            start: summary.stats.message_start_time,
-            end: summary.stats.message_end_time,
-            errors: Vec::new(),
-        };
+/// The index of one file: from its summary when that is intact, else from a linear walk.
+/// With `verify` the file is also walked (every CRC: chunks, data and summary sections) and
+/// its chunks checked by the mcap crate ([`bad_chunks`]); on any damage the walk's index is
+/// used, since the summary would count the messages of the damaged chunks.
+fn index_file(path: &Path, verify: bool) -> FileIndex {
+    let summary = read_summary(path);
+    if !verify {
+        return summary.map_or_else(|| walk_index(path), |s| summary_index(&s));
     }
+    let walked = with_bad_chunks(walk_index(path), bad_chunks(path));
+    match summary {
+        Some(s) if walked.errors.is_empty() => summary_index(&s),
+        _ => walked,
+    }
+}
+
+/// `index` with the verification's findings `bad` merged into its errors, in file order; the
+/// walk's own report of a bad chunk (offset inside it) is dropped as the same damage.
+fn with_bad_chunks(mut index: FileIndex, bad: Vec<BadChunk>) -> FileIndex {
+    if bad.is_empty() {
+        return index;
+    }
+    index.errors.retain(|e| e.damage_offset().is_none_or(|at| !bad.iter().any(|b| b.contains(at))));
+    index.errors.extend(bad.into_iter().map(|b| b.error));
+    // Errors without an offset (a read failure) last.
+    index.errors.sort_by_key(|e| e.damage_offset().unwrap_or(u64::MAX));
+    index
+}
+
+fn summary_index(summary: &FileSummary) -> FileIndex {
+    let mut channels: Vec<_> = summary
+        .channels
+        .iter()
+        .map(|c| (c.clone(), summary.stats.channel_message_counts.get(&c.id).copied().unwrap_or(0)))
+        .collect();
+    channels.sort_by_key(|(c, _)| c.id);
+    FileIndex {
+        channels,
+        message_count: summary.stats.message_count,
+        start: summary.stats.message_start_time,
+        end: summary.stats.message_end_time,
+        errors: Vec::new(),
+    }
+}
+
+/// The index of a linear walk: the messages it can read, and the damage it met.
+fn walk_index(path: &Path) -> FileIndex {
     let mut walker = Walker::open(path);
     let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
     let (mut start, mut end, mut total, mut errors) = (u64::MAX, 0, 0, Vec::new());

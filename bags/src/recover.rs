@@ -19,6 +19,19 @@ pub struct RecoverReport {
     pub damage: Vec<BagError>,
 }
 
+impl RecoverReport {
+    /// Why no message could be copied (the bag written is then empty), or `None` when at least
+    /// one was: `socialdrive bag recover` then fails rather than pass an empty bag off as a
+    /// recovery.
+    pub fn nothing_salvaged(&self) -> Option<&'static str> {
+        (self.messages_recovered == 0).then_some(if self.damage.is_empty() {
+            "the bag holds no message"
+        } else {
+            "no message is intact: every one lies in a damaged record (see the damage found)"
+        })
+    }
+}
+
 /// Reads `damaged` (a directory bag, with or without `metadata.yaml`, or a bare `.mcap`)
 /// linearly and writes every intact message, with its topic's type, schema and QoS and its
 /// original log and publish times, to a new bag at `out_dir`.

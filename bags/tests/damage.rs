@@ -119,6 +119,10 @@ fn check_flips(compression: Compression, every_byte: bool) {
         for e in &r.errors {
             assert!(e.to_string().contains("flipped.mcap"), "{e}");
         }
+        // `bag info`'s check sees it too, without reading the messages (and never panics).
+        if let Ok(checked) = BagReader::open_verified(&file) {
+            assert!(!checked.damage().is_empty(), "flip {mask:02x} at {at}: open_verified saw no damage");
+        }
     }
 }
 
@@ -153,6 +157,84 @@ fn recover_writes_exactly_the_intact_messages() {
         assert_eq!(reader.topics().len(), 3, "types, schemas and QoS carried over");
         assert_eq!(reader.topics()[1].qos, vec![socialdrive_bags::QosProfile::reliable(5)]);
     }
+}
+
+/// `(offset, length)` [bytes] of every Chunk record (opcode 0x06) of an MCAP file, in file
+/// order, from its top-level record framing (independent of the reader under test).
+fn chunk_records(bytes: &[u8]) -> Vec<(usize, usize)> {
+    let (mut pos, mut out) = (8, Vec::new());
+    while pos + 9 <= bytes.len() && bytes[pos] != 0x02 {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        if bytes[pos] == 0x06 {
+            out.push((pos, 9 + len));
+        }
+        pos += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn open_verified_names_the_chunk_that_fails_its_crc_and_counts_only_readable_messages() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (_, bytes, expected, _) = sample(tmp.path(), Compression::None);
+    let chunks = chunk_records(&bytes);
+    assert_eq!(chunks.len(), 6, "12 rounds flushed every 2: 6 chunks");
+    // The last byte of chunk 2 is message data (uncompressed): only its CRC can tell.
+    let (offset, len) = chunks[2];
+    let mut damaged = bytes.clone();
+    damaged[offset + len - 1] ^= 0x20;
+    let file = tmp.path().join("flipped.mcap");
+    std::fs::write(&file, &damaged).unwrap();
+
+    // Indexed from the intact summary: the damage goes unseen.
+    let fast = BagReader::open(&file).unwrap();
+    assert!(fast.damage().is_empty(), "{:?}", fast.damage());
+    assert_eq!(fast.info().message_count, expected.len() as u64);
+
+    let checked = BagReader::open_verified(&file).unwrap();
+    let damage = checked.damage();
+    // The chunk, then the data section's CRC, which covers the chunk's bytes too.
+    assert_eq!(damage.len(), 2, "{damage:?}");
+    assert_eq!(damage[0].offset, Some(offset as u64));
+    assert!(damage[1].description.contains("data section CRC mismatch"), "{damage:?}");
+    let text = &damage[0].description;
+    assert!(
+        text.contains(&format!("damaged at byte offset {offset}: chunk 2 (counting from 0 in file order)")),
+        "{text}"
+    );
+    assert!(text.contains("fails its CRC (stored "), "{text}");
+    // Chunk 2 held rounds 4 and 5: 6 messages fewer, the count recover copies.
+    let info = checked.info();
+    assert_eq!(info.message_count, expected.len() as u64 - 6);
+    let report = recover(&file, &tmp.path().join("rec")).unwrap();
+    assert_eq!(report.messages_recovered, info.message_count);
+    assert_eq!(report.nothing_salvaged(), None);
+
+    // The intact file verifies clean, with the summary's counts.
+    let clean = BagReader::open_verified(cut_file_full(tmp.path(), &bytes)).unwrap();
+    assert!(clean.damage().is_empty(), "{:?}", clean.damage());
+    assert_eq!(clean.info().message_count, expected.len() as u64);
+}
+
+#[test]
+fn recover_says_when_nothing_was_salvaged() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (_, bytes, _, _) = sample(tmp.path(), Compression::None);
+    // Cut inside the first chunk's header: no message survives.
+    let (first, _) = chunk_records(&bytes)[0];
+    let cut = tmp.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..first + 20]).unwrap();
+    let report = recover(&cut, &tmp.path().join("rec")).unwrap();
+    assert_eq!(report.messages_recovered, 0);
+    assert_eq!(
+        report.nothing_salvaged(),
+        Some("no message is intact: every one lies in a damaged record (see the damage found)")
+    );
+    // An intact bag without messages: nothing to salvage either, and it says why.
+    let empty = tmp.path().join("empty");
+    write_sample(&empty, 0, Compression::None, 0);
+    let report = recover(&empty, &tmp.path().join("rec_empty")).unwrap();
+    assert_eq!(report.nothing_salvaged(), Some("the bag holds no message"));
 }
 
 const CHILD_ENV: &str = "SOCIALDRIVE_BAGS_KILLED_WRITER_DIR";

@@ -1,6 +1,7 @@
 //! The bag reader on arbitrary MCAP bytes (a bare `.mcap`, as `socialdrive bag info` opens it):
-//! open (summary or linear scan), info, every message, each of our types decoded, and the
-//! field-by-field diff of the bag with itself. Damage is an error, never a panic.
+//! open (summary or linear scan) and open with every chunk's CRC checked, info, every message,
+//! each of our types decoded, and the field-by-field diff of the bag with itself. Damage is an
+//! error, never a panic.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -10,6 +11,9 @@ use socialdrive_fuzz::scratch;
 
 fuzz_target!(|data: &[u8]| {
     let path = scratch::write(None, "input.mcap", data);
+    if let Ok(checked) = BagReader::open_verified(&path) {
+        let _ = checked.info().to_string();
+    }
     let Ok(bag) = BagReader::open(&path) else { return };
     let info = bag.info();
     let _ = info.to_string();

@@ -497,6 +497,10 @@ enum BagCommand {
         /// Compare log times too (field `<log_time>`, ns).
         #[arg(long)]
         log_times: bool,
+        /// Let header stamps (`header.stamp.sec`, `.nanosec`) be a topic's largest deviation;
+        /// by default they are left out of it (still compared).
+        #[arg(long)]
+        include_stamps: bool,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
@@ -1233,7 +1237,9 @@ fn real_main() -> Result<std::process::ExitCode> {
                 return Ok(std::process::ExitCode::from(BAG_DAMAGED));
             }
         }
-        Command::Bag { what: BagCommand::Diff { a, b, topics, tolerance, drop_repeats, log_times, json } } => {
+        Command::Bag {
+            what: BagCommand::Diff { a, b, topics, tolerance, drop_repeats, log_times, include_stamps, json },
+        } => {
             let tolerances = socialdrive_bags::Tolerances::parse(&tolerance).map_err(anyhow::Error::msg)?;
             let ra = socialdrive_bags::BagReader::open(&a)?;
             let rb = socialdrive_bags::BagReader::open(&b)?;
@@ -1242,6 +1248,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 tolerances,
                 drop_repeats,
                 log_times,
+                include_stamps,
             };
             let diff = socialdrive_bags::diff_bags(&ra, &rb, &options)?;
             if json {

@@ -7,7 +7,9 @@
 //! topic is reported per field, array indices folded: `vehicles[].x`), and a deviation above the
 //! field's tolerance, a differing non-numeric value or a differing array length is a
 //! difference; the first one per topic is reported with the message index, its log time, the
-//! full field path and both values. Messages of other types are compared byte for byte.
+//! full field path and both values, and the field that deviates most is named (header stamps
+//! left out unless asked: [`DiffOptions::include_stamps`]). Messages of other types are
+//! compared byte for byte.
 //! Floating-point NaN decodes as `null` (JSON has no NaN), so NaN equals NaN and differs from
 //! any number.
 
@@ -89,6 +91,11 @@ pub struct DiffOptions {
     /// Compare log times too (as field `<log_time>`, in ns); off by default since a recording
     /// logs receive times.
     pub log_times: bool,
+    /// Let header stamps (fields under a `stamp`, e.g. `header.stamp.nanosec`) be the largest
+    /// deviation of their topic. Off by default: between two runs the stamps of the k-th
+    /// messages differ by up to a second in `nanosec` (9.3e8), which would hide the positional
+    /// deviations a user looks for. Stamps are measured and compared either way.
+    pub include_stamps: bool,
 }
 
 /// The largest deviation of one numeric field over a topic.
@@ -136,6 +143,10 @@ pub struct TopicDiff {
     pub count_b: usize,
     /// Every numeric field's largest deviation, by field path.
     pub fields: Vec<FieldDeviation>,
+    /// The field with the largest deviation relative to its tolerance (exceeding ones first),
+    /// header stamps left out unless [`DiffOptions::include_stamps`]; `None` when every
+    /// candidate deviates by 0.
+    pub largest_deviation: Option<FieldDeviation>,
     /// The first difference, if any.
     pub first_difference: Option<FirstDifference>,
 }
@@ -146,13 +157,27 @@ impl TopicDiff {
         self.type_a == self.type_b && self.count_a == self.count_b && self.first_difference.is_none()
     }
 
-    /// The field with the largest deviation relative to its tolerance (exceeding ones first).
+    /// [`TopicDiff::largest_deviation`].
     pub fn worst_field(&self) -> Option<&FieldDeviation> {
-        self.fields.iter().filter(|f| f.max_deviation > 0.0).max_by(|x, y| {
-            let over = |f: &FieldDeviation| f.max_deviation > f.tolerance;
-            over(x).cmp(&over(y)).then(x.max_deviation.total_cmp(&y.max_deviation))
-        })
+        self.largest_deviation.as_ref()
     }
+}
+
+/// Whether the (folded) field path is a header stamp's: a `stamp` on the way, as in
+/// `header.stamp.sec` or `markers[].header.stamp.nanosec`.
+pub fn is_stamp(field: &str) -> bool {
+    field.split('.').any(|part| part.trim_end_matches("[]") == "stamp")
+}
+
+/// The field of `fields` with the largest deviation relative to its tolerance (exceeding ones
+/// first), stamps only when `include_stamps`.
+fn largest_deviation(fields: &[FieldDeviation], include_stamps: bool) -> Option<FieldDeviation> {
+    let over = |f: &FieldDeviation| f.max_deviation > f.tolerance;
+    fields
+        .iter()
+        .filter(|f| f.max_deviation > 0.0 && (include_stamps || !is_stamp(&f.field)))
+        .max_by(|x, y| over(x).cmp(&over(y)).then(x.max_deviation.total_cmp(&y.max_deviation)))
+        .cloned()
 }
 
 /// Two bags compared, topic by topic (sorted by name).
@@ -379,13 +404,15 @@ fn diff_topic(
             b: format!("{} messages", b.len()),
         });
     }
+    let fields: Vec<FieldDeviation> = fields.into_values().collect();
     TopicDiff {
         topic: topic.to_owned(),
         type_a: type_a.to_owned(),
         type_b: type_b.to_owned(),
         count_a: a.len(),
         count_b: b.len(),
-        fields: fields.into_values().collect(),
+        largest_deviation: largest_deviation(&fields, options.include_stamps),
+        fields,
         first_difference,
     }
 }
@@ -493,6 +520,34 @@ mod tests {
         assert_eq!(t.for_field("/b", "pose.x"), 0.5);
         assert_eq!(t.for_field("/b", "y"), 1e-9);
         assert_eq!(Tolerances::exact().for_field("/b", "y"), 0.0);
+    }
+
+    #[test]
+    fn stamps_are_the_fields_under_a_stamp() {
+        for f in ["header.stamp.sec", "header.stamp.nanosec", "markers[].header.stamp.nanosec", "stamp"] {
+            assert!(is_stamp(f), "{f}");
+        }
+        for f in ["vehicles[].x", "clock.sec", "<log_time>", "stamped.x", "header.frame_id"] {
+            assert!(!is_stamp(f), "{f}");
+        }
+    }
+
+    #[test]
+    fn the_largest_deviation_leaves_stamps_out_unless_asked() {
+        let dev = |field: &str, max_deviation: f64, tolerance: f64| FieldDeviation {
+            field: field.into(),
+            max_deviation,
+            tolerance,
+            at_log_time_ns: 0,
+        };
+        let fields = [dev("header.stamp.nanosec", 9.3e8, 0.0), dev("vehicles[].x", 0.25, 0.0), dev("id", 0.0, 0.0)];
+        assert_eq!(largest_deviation(&fields, false).unwrap().field, "vehicles[].x");
+        assert_eq!(largest_deviation(&fields, true).unwrap().field, "header.stamp.nanosec");
+        // A field over its tolerance comes before a larger one within it.
+        let fields = [dev("y", 5.0, 10.0), dev("x", 0.25, 0.0)];
+        assert_eq!(largest_deviation(&fields, false).unwrap().field, "x");
+        // Only stamps deviate: nothing to show by default.
+        assert_eq!(largest_deviation(&[dev("header.stamp.sec", 1.0, 0.0)], false), None);
     }
 
     #[test]

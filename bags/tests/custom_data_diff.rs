@@ -162,3 +162,40 @@ fn a_vehicle_more_is_an_array_length_difference() {
     let d = states.first_difference.as_ref().unwrap();
     assert_eq!((d.index, d.field.as_str(), d.a.as_str(), d.b.as_str()), (2, "vehicles.len()", "2", "3"));
 }
+
+#[test]
+fn stamps_are_left_out_of_the_largest_deviation_unless_asked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    variant(&a, 99, |_| {}, 0);
+    // Message 3: the stamp 0.5 s earlier (nanosec 5e8 → 0) and vehicle 1 moved by 4 mm.
+    variant(
+        &b,
+        3,
+        |s| {
+            s.header.stamp.nanosec = 0;
+            s.vehicles[1].x += 0.004;
+        },
+        0,
+    );
+    let (ra, rb) = (BagReader::open(&a).unwrap(), BagReader::open(&b).unwrap());
+    let states = |options: &DiffOptions| {
+        let diff = diff_bags(&ra, &rb, options).unwrap();
+        let t = diff.topics.iter().find(|t| t.topic == STATES).unwrap().clone();
+        (t, diff.to_string())
+    };
+    let (t, table) = states(&DiffOptions::default());
+    let worst = t.largest_deviation.as_ref().expect("x deviates");
+    assert_eq!(worst.field, "vehicles[].x");
+    assert!((worst.max_deviation - 0.004).abs() < 1e-12, "{worst:?}");
+    assert!(table.contains("vehicles[].x 4.000e-3 (exact)"), "{table}");
+    // Still measured and compared: the stamp is the first difference (fields in name order).
+    let stamp = t.fields.iter().find(|f| f.field == "header.stamp.nanosec").unwrap();
+    assert_eq!(stamp.max_deviation, 5e8);
+    assert_eq!(t.first_difference.as_ref().unwrap().field, "header.stamp.nanosec");
+
+    let (t, table) = states(&DiffOptions { include_stamps: true, ..Default::default() });
+    let worst = t.largest_deviation.as_ref().unwrap();
+    assert_eq!((worst.field.as_str(), worst.max_deviation), ("header.stamp.nanosec", 5e8));
+    assert!(table.contains("header.stamp.nanosec 5.000e8 (exact)"), "{table}");
+}

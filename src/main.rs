@@ -471,11 +471,16 @@ enum CompressionArg {
 #[derive(Debug, Subcommand)]
 enum BagCommand {
     /// Summary of a bag, like `ros2 bag info`: files, duration, topics with types and counts.
-    /// On a damaged bag (cut short, corrupted) it says so, where, and how many messages are
-    /// readable, and exits 3 (`bag recover` copies those messages to a clean bag).
+    /// Every chunk's CRC is checked. On a damaged bag (cut short, a chunk that fails its CRC)
+    /// it says so, where (the chunk and its byte offset), and how many messages are readable,
+    /// and exits 3 (`bag recover` copies those messages to a clean bag).
     Info {
         /// A bag directory (with metadata.yaml) or a bare .mcap file.
         bag: std::path::PathBuf,
+        /// Skip the chunk CRC check (faster on a large bag: no chunk is decompressed); a file
+        /// with an intact summary is then summarised from it alone, damaged chunks unseen.
+        #[arg(long)]
+        no_verify: bool,
     },
     /// Compare two bags topic by topic: counts, the first differing message (stamp, field,
     /// both values) and the largest deviation per numeric field; exits 1 when they differ.
@@ -506,7 +511,8 @@ enum BagCommand {
         json: bool,
     },
     /// Write a clean bag holding every intact message of a damaged one (cut or corrupted),
-    /// the complete messages of a chunk cut short included; prints the damage found.
+    /// the complete messages of a chunk cut short included; prints the damage found. Exits 3
+    /// when no message could be salvaged (the bag written is then empty).
     Recover {
         /// The damaged bag (directory or .mcap).
         damaged: std::path::PathBuf,
@@ -602,8 +608,9 @@ enum BenchCommand {
     },
 }
 
-/// Exit status of `bag info` on a damaged bag (its readable part was summarised); 2 stays the
-/// status of an error, 1 that of a difference (`bag diff`, `regress`).
+/// Exit status of `bag info` on a damaged bag (its readable part was summarised) and of `bag
+/// recover` when it salvaged nothing; 2 stays the status of an error, 1 that of a difference
+/// (`bag diff`, `regress`).
 const BAG_DAMAGED: u8 = 3;
 
 fn main() -> std::process::ExitCode {
@@ -1224,8 +1231,12 @@ fn real_main() -> Result<std::process::ExitCode> {
                 }))?
             );
         }
-        Command::Bag { what: BagCommand::Info { bag } } => {
-            let reader = socialdrive_bags::BagReader::open(&bag)?;
+        Command::Bag { what: BagCommand::Info { bag, no_verify } } => {
+            let reader = if no_verify {
+                socialdrive_bags::BagReader::open(&bag)?
+            } else {
+                socialdrive_bags::BagReader::open_verified(&bag)?
+            };
             let info = reader.info();
             print!("{info}");
             if info.is_damaged() {
@@ -1355,6 +1366,14 @@ fn real_main() -> Result<std::process::ExitCode> {
             );
             for d in &report.damage {
                 println!("  damage: {d}");
+            }
+            if let Some(why) = report.nothing_salvaged() {
+                println!(
+                    "nothing salvaged from {}: {why}; the bag written to {} is empty",
+                    damaged.display(),
+                    out.display()
+                );
+                return Ok(std::process::ExitCode::from(BAG_DAMAGED));
             }
         }
         Command::Security { what: SecurityCommand::CreateKeystore { dir } } => {

@@ -143,7 +143,11 @@ fn bag_info_checks_chunk_crcs_and_recover_fails_when_nothing_is_salvaged() {
     assert!(!text(&out.stderr).contains("panicked"), "{}", text(&out.stderr));
     assert_eq!(out.status.code(), Some(3), "{stdout}");
     assert!(stdout.starts_with(&format!("recovered 0 messages from {b}")), "{stdout}");
-    assert!(stdout.contains(&format!("  damage: {}", dir.join("seed0_0.mcap").display())), "{stdout}");
+    let want = format!(
+        "  damage: {}: damaged at byte offset {offset}: chunk {chunk} skipped: CRC mismatch",
+        dir.join("seed0_0.mcap").display()
+    );
+    assert!(stdout.contains(&want), "want `{want}` in:\n{stdout}");
     assert!(
         stdout.contains(&format!(
             "nothing salvaged from {b}: no message is intact: every one lies in a damaged record (see the damage found); the bag written to {} is empty",

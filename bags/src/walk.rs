@@ -430,7 +430,7 @@ impl Walker {
                 self.on_whole_chunk(offset, &chunk);
             }
             Err(e) => {
-                let err = self.damage(offset + 9 + e.at as u64, format!("chunk skipped: {}", e.what));
+                let err = self.damage(offset + 9 + e.at as u64, format!("{} skipped: {}", self.chunk_name(), e.what));
                 self.pending.push_back(Err(err));
             }
         }
@@ -442,7 +442,7 @@ impl Walker {
         let data = match self.decompress(chunk) {
             Ok(d) => d,
             Err(reason) => {
-                let err = self.damage(offset, format!("chunk skipped: {reason}"));
+                let err = self.damage(offset, format!("{} skipped: {reason}", self.chunk_name()));
                 self.pending.push_back(Err(err));
                 return 0;
             }
@@ -453,7 +453,8 @@ impl Walker {
                 let err = self.damage(
                     offset,
                     format!(
-                        "chunk skipped: CRC mismatch (stored {:08x}, computed {computed:08x})",
+                        "{} skipped: CRC mismatch (stored {:08x}, computed {computed:08x})",
+                        self.chunk_name(),
                         chunk.uncompressed_crc
                     ),
                 );
@@ -524,6 +525,12 @@ impl Walker {
             note.push_str(&format!("; decoding stopped early: {why}"));
         }
         note
+    }
+
+    /// The chunk being read, as damage reports name it: `chunk N`, its index in the file from
+    /// 0 (the numbering of [`crate::verify`]).
+    fn chunk_name(&self) -> String {
+        format!("chunk {}", self.chunks_seen.saturating_sub(1))
     }
 
     fn decompress(&self, chunk: &records::Chunk<'_>) -> Result<Vec<u8>, String> {

@@ -509,11 +509,16 @@ enum CompressionArg {
 #[derive(Debug, Subcommand)]
 enum BagCommand {
     /// Summary of a bag, like `ros2 bag info`: files, duration, topics with types and counts.
-    /// On a damaged bag (cut short, corrupted) it says so, where, and how many messages are
-    /// readable, and exits 3 (`bag recover` copies those messages to a clean bag).
+    /// Every chunk's CRC is checked. On a damaged bag (cut short, a chunk that fails its CRC)
+    /// it says so, where (the chunk and its byte offset), and how many messages are readable,
+    /// and exits 3 (`bag recover` copies those messages to a clean bag).
     Info {
         /// A bag directory (with metadata.yaml) or a bare .mcap file.
         bag: std::path::PathBuf,
+        /// Skip the chunk CRC check (faster on a large bag: no chunk is decompressed); a file
+        /// with an intact summary is then summarised from it alone, damaged chunks unseen.
+        #[arg(long)]
+        no_verify: bool,
     },
     /// Compare two bags topic by topic: counts, the first differing message (stamp, field,
     /// both values) and the largest deviation per numeric field; exits 1 when they differ.
@@ -535,12 +540,17 @@ enum BagCommand {
         /// Compare log times too (field `<log_time>`, ns).
         #[arg(long)]
         log_times: bool,
+        /// Let header stamps (`header.stamp.sec`, `.nanosec`) be a topic's largest deviation;
+        /// by default they are left out of it (still compared).
+        #[arg(long)]
+        include_stamps: bool,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
     },
     /// Write a clean bag holding every intact message of a damaged one (cut or corrupted),
-    /// the complete messages of a chunk cut short included; prints the damage found.
+    /// the complete messages of a chunk cut short included; prints the damage found. Exits 3
+    /// when no message could be salvaged (the bag written is then empty).
     Recover {
         /// The damaged bag (directory or .mcap).
         damaged: std::path::PathBuf,
@@ -636,8 +646,9 @@ enum BenchCommand {
     },
 }
 
-/// Exit status of `bag info` on a damaged bag (its readable part was summarised); 2 stays the
-/// status of an error, 1 that of a difference (`bag diff`, `regress`).
+/// Exit status of `bag info` on a damaged bag (its readable part was summarised) and of `bag
+/// recover` when it salvaged nothing; 2 stays the status of an error, 1 that of a difference
+/// (`bag diff`, `regress`).
 const BAG_DAMAGED: u8 = 3;
 
 fn main() -> std::process::ExitCode {
@@ -1282,8 +1293,12 @@ fn real_main() -> Result<std::process::ExitCode> {
                 }))?
             );
         }
-        Command::Bag { what: BagCommand::Info { bag } } => {
-            let reader = socialdrive_bags::BagReader::open(&bag)?;
+        Command::Bag { what: BagCommand::Info { bag, no_verify } } => {
+            let reader = if no_verify {
+                socialdrive_bags::BagReader::open(&bag)?
+            } else {
+                socialdrive_bags::BagReader::open_verified(&bag)?
+            };
             let info = reader.info();
             print!("{info}");
             if info.is_damaged() {
@@ -1295,7 +1310,9 @@ fn real_main() -> Result<std::process::ExitCode> {
                 return Ok(std::process::ExitCode::from(BAG_DAMAGED));
             }
         }
-        Command::Bag { what: BagCommand::Diff { a, b, topics, tolerance, drop_repeats, log_times, json } } => {
+        Command::Bag {
+            what: BagCommand::Diff { a, b, topics, tolerance, drop_repeats, log_times, include_stamps, json },
+        } => {
             let tolerances = socialdrive_bags::Tolerances::parse(&tolerance).map_err(anyhow::Error::msg)?;
             let ra = socialdrive_bags::BagReader::open(&a)?;
             let rb = socialdrive_bags::BagReader::open(&b)?;
@@ -1304,6 +1321,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 tolerances,
                 drop_repeats,
                 log_times,
+                include_stamps,
             };
             let diff = socialdrive_bags::diff_bags(&ra, &rb, &options)?;
             if json {
@@ -1410,6 +1428,14 @@ fn real_main() -> Result<std::process::ExitCode> {
             );
             for d in &report.damage {
                 println!("  damage: {d}");
+            }
+            if let Some(why) = report.nothing_salvaged() {
+                println!(
+                    "nothing salvaged from {}: {why}; the bag written to {} is empty",
+                    damaged.display(),
+                    out.display()
+                );
+                return Ok(std::process::ExitCode::from(BAG_DAMAGED));
             }
         }
         Command::Security { what: SecurityCommand::CreateKeystore { dir } } => {

@@ -229,4 +229,79 @@ fn the_learning_tries_table_quotes_each_tries_evaluation() {
         rows += 1;
     }
     assert!(rows >= 8, "the tries' rows");
+    // The shield alone, in front of always-SPEED_UP, on the same seeds.
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("shield-eval.json")).unwrap()).unwrap();
+    let s = &e["summary"];
+    assert_eq!(s["first_seed"], 1u64 << 41);
+    let quoted = format!(
+        "success {}, collisions {}, time-outs {}, travel {:.2} s",
+        pct(&s["success"]["rate"]),
+        pct(&s["collision"]["rate"]),
+        pct(&s["timeout"]["rate"]),
+        s["travel_time"]["mean"].as_f64().unwrap()
+    );
+    assert!(table.contains(&quoted), "docs/results/learning/README.md should quote the shield alone: `{quoted}`");
+}
+
+/// "Where learning stands" in the README quotes the tries' and the controls' evaluations.
+#[test]
+fn the_readme_quotes_where_learning_stands_from_the_evaluations() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let dir = repo().join("docs/results/learning");
+    let summary = |file: &str| -> serde_json::Value {
+        let e: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+        e["summary"].clone()
+    };
+    let travel = |s: &serde_json::Value| format!("{:.2} s", s["travel_time"]["mean"].as_f64().unwrap());
+    let (lzc, shield, rule, ls) =
+        (summary("lZc/eval.json"), summary("shield-eval.json"), summary("rule-eval.json"), summary("lS/eval.json"));
+    for want in [
+        format!("{} success, {} collisions, try lS", pct(&ls["success"]["rate"]), pct(&ls["collision"]["rate"])),
+        format!(
+            "try lZc: {} success, {} collisions, travel {}",
+            pct(&lzc["success"]["rate"]),
+            pct(&lzc["collision"]["rate"]),
+            travel(&lzc)
+        ),
+        format!("always-SPEED_UP {}, {}", pct(&shield["success"]["rate"]), pct(&shield["collision"]["rate"])),
+        format!("rule-based AV {}, {}, {}", pct(&rule["success"]["rate"]), pct(&rule["collision"]["rate"]), travel(&rule)),
+    ] {
+        let flat = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+        assert!(flat.contains(&want), "README.md, Where learning stands: should quote `{want}`");
+    }
+}
+
+/// The probe's table quotes each policy's probe JSON.
+#[test]
+fn the_probe_table_quotes_each_probe() {
+    let dir = repo().join("docs/results/probe");
+    let table = std::fs::read_to_string(dir.join("README.md")).unwrap();
+    let mut rows = 0;
+    for line in table.lines().filter(|l| l.starts_with("| ") && !l.starts_with("| policy") && !l.starts_with("| ---")) {
+        let name = line.split('|').nth(1).unwrap().trim();
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap()).unwrap();
+        assert_eq!(r["first_seed"], 1u64 << 41, "{name}: the validation block");
+        assert!(r["episodes"].as_u64().unwrap() >= 300);
+        for f in r["first_through"].as_array().unwrap() {
+            let want = format!(
+                "{} of {} vs {} of {} ({:+.1} ± {:.1} points)",
+                pct(&f["policy"]["rate"]),
+                f["policy"]["n"],
+                pct(&f["rule"]["rate"]),
+                f["rule"]["n"],
+                100.0 * f["difference"].as_f64().unwrap(),
+                100.0 * f["difference_ci95"].as_f64().unwrap()
+            );
+            assert!(line.contains(&want), "probe {name}: should quote `{want}`: {line}");
+        }
+        let c = &r["counterfactual"];
+        let d = &c["aggressive_minus_conservative"];
+        let want = format!("{:+.5} ± {:.5}", d["mean"].as_f64().unwrap(), d["ci95"].as_f64().unwrap());
+        assert!(line.contains(&want), "probe {name}: should quote `{want}`: {line}");
+        assert!(line.contains(&format!("{} in {} episodes", c["decisions"], c["episodes"])));
+        rows += 1;
+    }
+    assert_eq!(rows, 4, "the shipped policy and three tries");
 }

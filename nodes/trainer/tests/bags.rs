@@ -90,6 +90,24 @@ fn pipeline_bag_of(
     published
 }
 
+/// Log-probabilities of the taken actions, entropies, values and every action's log-probability
+/// under the network `pipeline_bag` drove with (PA-PPO's, seed 3), for rebuilt transitions.
+#[allow(clippy::type_complexity)]
+fn evaluate_with_the_pipelines_network(
+    transitions: &[&socialdrive_trainer::Transition],
+) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<Vec<f32>>) {
+    let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
+    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
+    let net = PolicyNet::init(&config, 3, &Device::Cpu).unwrap();
+    let inputs: Vec<&PolicyInput> = transitions.iter().map(|t| &t.input).collect();
+    let batch = PolicyBatch::new(&config, &inputs, &Device::Cpu).unwrap();
+    let actions =
+        Tensor::from_vec(transitions.iter().map(|t| t.action).collect::<Vec<u32>>(), inputs.len(), &Device::Cpu)
+            .unwrap();
+    let (logp, entropy, value, all) = net.evaluate_all(&batch, &actions).unwrap();
+    (logp.to_vec1().unwrap(), entropy.to_vec1().unwrap(), value.to_vec1().unwrap(), all.to_vec2().unwrap())
+}
+
 fn sim() -> SimConfig {
     SimConfig { seed: 21, ..Default::default() }
 }
@@ -128,16 +146,8 @@ fn a_pipeline_bag_gives_the_planners_decisions_and_the_steps_rewards() {
     }
     // The rebuilt inputs are what the planner saw: the same network gives the published
     // values and log-probabilities, and the latents were found by stamp.
-    let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
-    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
-    let net = PolicyNet::init(&config, 3, &Device::Cpu).unwrap();
-    let inputs: Vec<&PolicyInput> = transitions.iter().map(|t| &t.input).collect();
-    let batch = PolicyBatch::new(&config, &inputs, &Device::Cpu).unwrap();
-    let actions =
-        Tensor::from_vec(transitions.iter().map(|t| t.action).collect::<Vec<u32>>(), inputs.len(), &Device::Cpu)
-            .unwrap();
-    let (logp, _, value) = net.evaluate(&batch, &actions).unwrap();
-    let (logp, value): (Vec<f32>, Vec<f32>) = (logp.to_vec1().unwrap(), value.to_vec1().unwrap());
+    let (logp, _, value, _) = evaluate_with_the_pipelines_network(&transitions);
+    let config = transition_config(&sim, sim.reward.phi).policy;
     for (k, t) in transitions.iter().enumerate() {
         assert!((logp[k] - t.log_prob).abs() < 1e-5, "decision {k}: log-prob {} vs published {}", logp[k], t.log_prob);
         assert!((value[k] - t.value).abs() < 1e-5, "decision {k}: value {} vs published {}", value[k], t.value);
@@ -186,16 +196,7 @@ fn a_shielded_bag_gives_back_the_masks_its_decisions_were_sampled_under() {
     let read = read_bag(&bag, &transition_config(&sim, sim.reward.phi)).unwrap();
     let transitions: Vec<_> = read.episodes.iter().flat_map(|e| &e.transitions).collect();
     assert_eq!(transitions.iter().filter(|t| t.input.allowed.is_some()).count(), shielded);
-    let dpl = DplEncoder::from_checkpoint(&repo("models/dpl/dpl.safetensors")).unwrap();
-    let config = PolicyConfig { latent_size: dpl.model().config.latent_size, ..Default::default() };
-    let net = PolicyNet::init(&config, 3, &Device::Cpu).unwrap();
-    let inputs: Vec<&PolicyInput> = transitions.iter().map(|t| &t.input).collect();
-    let batch = PolicyBatch::new(&config, &inputs, &Device::Cpu).unwrap();
-    let actions =
-        Tensor::from_vec(transitions.iter().map(|t| t.action).collect::<Vec<u32>>(), inputs.len(), &Device::Cpu)
-            .unwrap();
-    let (_, _, _, all) = net.evaluate_all(&batch, &actions).unwrap();
-    let all: Vec<Vec<f32>> = all.to_vec2().unwrap();
+    let (_, _, _, all) = evaluate_with_the_pipelines_network(&transitions);
     for (k, t) in transitions.iter().enumerate() {
         assert!((all[k][t.action as usize] - t.log_prob).abs() < 1e-5, "decision {k}: {:?} vs {}", all[k], t.log_prob);
         for a in 0..3 {

@@ -265,7 +265,12 @@ fn the_readme_quotes_where_learning_stands_from_the_evaluations() {
             travel(&lzc)
         ),
         format!("always-SPEED_UP {}, {}", pct(&shield["success"]["rate"]), pct(&shield["collision"]["rate"])),
-        format!("rule-based AV {}, {}, {}", pct(&rule["success"]["rate"]), pct(&rule["collision"]["rate"]), travel(&rule)),
+        format!(
+            "rule-based AV {}, {}, {}",
+            pct(&rule["success"]["rate"]),
+            pct(&rule["collision"]["rate"]),
+            travel(&rule)
+        ),
     ] {
         let flat = readme.split_whitespace().collect::<Vec<_>>().join(" ");
         assert!(flat.contains(&want), "README.md, Where learning stands: should quote `{want}`");

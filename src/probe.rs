@@ -5,12 +5,12 @@
 //!   crossing zones, as `eval` measures PET) the AV went through first, per HV style, for the
 //!   policy and for the rule-based AV, which never sees a style. A style-dependent share that the
 //!   rule-based AV shows too comes from the HVs' own behaviour, not from the policy.
-//! - **A counterfactual on the latent.** At every policy decision with an HV in conflict (its
+//! - **A counterfactual on the prior.** At every policy decision with an HV in conflict (its
 //!   possible path crosses the AV's ahead of both, both reach the crossing within
 //!   `conflict_time` at present speeds; the HV with the closest arrival times is taken), that
-//!   HV's latent is replaced by the mean latent of each style, its kinematics unchanged, and
-//!   P(SPEED_UP) is read again. A policy without latent priors cannot change: the difference
-//!   is exactly 0 there.
+//!   HV's prior (its latent, or its hand-made window features for a `features` policy) is
+//!   replaced by the mean prior of each style, its kinematics unchanged, and P(SPEED_UP) is
+//!   read again. A policy without priors cannot change: the difference is exactly 0 there.
 //!
 //! Intervals are over episodes (each episode's decisions averaged first, since decisions of
 //! one episode are not independent); the who-goes-first difference treats encounters as
@@ -59,17 +59,17 @@ pub struct FirstThrough {
     pub difference_ci95: f64,
 }
 
-/// P(SPEED_UP) with one style's mean latent in place of the HV's own.
+/// P(SPEED_UP) with one style's mean prior in place of the HV's own.
 #[derive(Debug, Clone, Serialize)]
 pub struct StyleSwap {
     pub style: &'static str,
-    /// Decisions whose style means existed [-].
+    /// HV rows averaged into this style's mean prior [-].
     pub latent_samples: usize,
     /// Mean P(SPEED_UP) over episodes (each episode's decisions averaged) [-].
     pub p_speed_up: MeanCi,
 }
 
-/// The counterfactual on the latent.
+/// The counterfactual on the prior.
 #[derive(Debug, Clone, Serialize)]
 pub struct Counterfactual {
     /// Decisions with an HV in conflict whose prior was present [-].
@@ -79,7 +79,7 @@ pub struct Counterfactual {
     /// P(SPEED_UP) as the policy saw it [-].
     pub factual_p_speed_up: MeanCi,
     pub by_style: Vec<StyleSwap>,
-    /// P(SPEED_UP | aggressive mean latent) − P(SPEED_UP | conservative mean latent), per
+    /// P(SPEED_UP | aggressive mean prior) − P(SPEED_UP | conservative mean prior), per
     /// episode then over episodes [-].
     pub aggressive_minus_conservative: MeanCi,
     /// The largest |difference| at any one decision [-].
@@ -143,9 +143,10 @@ fn first_through_counts(run: &Run) -> [(usize, usize); 3] {
     counts
 }
 
-/// Where each HV row's latent sits in a row: (first column, width), `None` without latents.
-fn latent_columns(config: &PolicyConfig) -> Option<(usize, usize)> {
-    config.priors.uses_latent().then(|| (config.kinematic_width(), config.latent_size))
+/// Where each HV row's prior (latent and/or hand-made features) sits in a row: (first column,
+/// width), `None` without priors.
+fn prior_columns(config: &PolicyConfig) -> Option<(usize, usize)> {
+    (config.prior_width() > 0).then(|| (config.kinematic_width(), config.prior_width()))
 }
 
 /// Whether row `r` of a decision carries its prior (the no-prior flag is clear).
@@ -155,7 +156,7 @@ fn has_prior(config: &PolicyConfig, decision: &RecordedDecision, r: usize) -> bo
     config.prior_width() > 0 && decision.input.mask[r] > 0.0 && decision.input.features[r * w + flag] == 0.0
 }
 
-/// Each style's mean latent over every HV row with a prior in `decisions` (style from the
+/// Each style's mean prior over every HV row with a prior in `decisions` (style from the
 /// episode's ground truth), with the number of rows averaged.
 fn style_means(
     config: &PolicyConfig,
@@ -163,7 +164,7 @@ fn style_means(
     styles: &[HashMap<u32, u8>],
 ) -> [(Vec<f64>, usize); 3] {
     let mut sums: [(Vec<f64>, usize); 3] = Default::default();
-    let Some((c, n)) = latent_columns(config) else { return sums };
+    let Some((c, n)) = prior_columns(config) else { return sums };
     for s in &mut sums {
         s.0 = vec![0.0; n];
     }
@@ -229,7 +230,7 @@ fn counterfactual(
             continue;
         }
         let mut inputs = vec![d.input.clone(); 4];
-        if let Some((c, n)) = latent_columns(config) {
+        if let Some((c, n)) = prior_columns(config) {
             for (s, (mean, samples)) in means.iter().enumerate() {
                 if *samples > 0 {
                     let row = &mut inputs[1 + s].features[r * w + c..r * w + c + n];
@@ -346,13 +347,13 @@ pub fn format_report(r: &ProbeReport) -> String {
     let c = &r.counterfactual;
     let _ = writeln!(
         out,
-        "latent swap at {} decisions with an HV in conflict ({} episodes; both within {} s of the crossing):",
+        "prior swap at {} decisions with an HV in conflict ({} episodes; both within {} s of the crossing):",
         c.decisions, c.episodes, r.conflict_time
     );
     let _ = writeln!(out, "  P(SPEED_UP) as seen {:.3} ± {:.3}", c.factual_p_speed_up.mean, c.factual_p_speed_up.ci95);
     for s in &c.by_style {
         let _ =
-            writeln!(out, "  with the {:<12} mean latent {:.3} ± {:.3}", s.style, s.p_speed_up.mean, s.p_speed_up.ci95);
+            writeln!(out, "  with the {:<12} mean prior {:.3} ± {:.3}", s.style, s.p_speed_up.mean, s.p_speed_up.ci95);
     }
     let d = &c.aggressive_minus_conservative;
     let _ = writeln!(

@@ -44,6 +44,12 @@ fn a_latent_swap_moves_only_a_policy_that_reads_latents() {
     let dir = tempfile::tempdir().unwrap();
     let none = run(&untrained(dir.path(), PriorsKind::None, &sim), &sim);
     let latent = run(&untrained(dir.path(), PriorsKind::Latent, &sim), &sim);
+    let features = run(&untrained(dir.path(), PriorsKind::Features, &sim), &sim);
+    assert!(
+        features.counterfactual.largest_change > 0.0,
+        "the features are swapped too: {:?}",
+        features.counterfactual
+    );
     assert_eq!(none.priors, "none");
     assert!(none.counterfactual.decisions > 0, "{:?}", none.counterfactual);
     assert_eq!(none.counterfactual.largest_change, 0.0, "no latent column to swap");

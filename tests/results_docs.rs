@@ -308,5 +308,5 @@ fn the_probe_table_quotes_each_probe() {
         assert!(line.contains(&format!("{} in {} episodes", c["decisions"], c["episodes"])));
         rows += 1;
     }
-    assert_eq!(rows, 4, "the shipped policy and three tries");
+    assert_eq!(rows, 6, "the shipped policy and five tries");
 }

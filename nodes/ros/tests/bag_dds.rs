@@ -333,7 +333,9 @@ fn the_player_does_not_count_a_clock_reader_of_another_type_as_a_clock_subscribe
     let started = Instant::now();
     let report = play(&config, &Shutdown::new()).unwrap();
     let took = started.elapsed();
-    std::thread::sleep(Duration::from_millis(500));
+    // Acknowledged samples can reach the listener's queue a little after `play` returns on a
+    // loaded machine: wait for them (bounded) instead of a fixed pause.
+    wait_for(Duration::from_secs(5), || got.lock().unwrap().len() >= sent.len());
     stop.request();
     listener.join().unwrap();
 

@@ -130,15 +130,10 @@ fn run_episodes(
 }
 
 /// Encounters and AV-first encounters per style.
-fn first_through_counts(run: &Run) -> [(usize, usize); 3] {
+fn first_through_counts(run: &Run) -> [(u32, u32); 3] {
     let mut counts = [(0, 0); 3];
     for (episode, styles) in run.episodes.iter().zip(&run.styles) {
-        for i in &episode.interactions {
-            if let Some(c) = styles.get(&i.hv).and_then(|s| counts.get_mut(usize::from(*s))) {
-                c.0 += 1;
-                c.1 += usize::from(i.av_first);
-            }
-        }
+        crate::report_cases::count_first_through(&mut counts, &episode.interactions, |hv| styles.get(&hv).copied());
     }
     counts
 }
@@ -305,7 +300,8 @@ pub fn probe(
         .iter()
         .enumerate()
         .map(|(s, style)| {
-            let (p, q) = (Rate::of(mine[s].1, mine[s].0), Rate::of(theirs[s].1, theirs[s].0));
+            let rate = |(n, first): (u32, u32)| Rate::of(first as usize, n as usize);
+            let (p, q) = (rate(mine[s]), rate(theirs[s]));
             let se = (p.rate * (1.0 - p.rate) / p.n as f64 + q.rate * (1.0 - q.rate) / q.n as f64).sqrt();
             FirstThrough { style, policy: p, rule: q, difference: p.rate - q.rate, difference_ci95: 1.959_964 * se }
         })

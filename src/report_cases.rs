@@ -177,14 +177,24 @@ pub fn first_through_by_style(
     let mut counts = [(0, 0); 3];
     for k in 0..u64::from(episodes) {
         let trace = trace_episode(config, spec, dpl, EVAL_SEED_START + k)?;
-        for i in &trace.metrics.interactions {
-            if let Some(c) = trace.style_of(i.hv).and_then(|s| counts.get_mut(usize::from(s))) {
-                c.0 += 1;
-                c.1 += u32::from(i.av_first);
-            }
-        }
+        count_first_through(&mut counts, &trace.metrics.interactions, |hv| trace.style_of(hv));
     }
     Ok(counts)
+}
+
+/// Adds each of `interactions` to its HV's style (`style_of`, a `HvGroundTruth::STYLE_*`
+/// code) in `counts`: (encounters, encounters the AV went through first).
+pub fn count_first_through(
+    counts: &mut [(u32, u32); 3],
+    interactions: &[Interaction],
+    style_of: impl Fn(u32) -> Option<u8>,
+) {
+    for i in interactions {
+        if let Some(c) = style_of(i.hv).and_then(|s| counts.get_mut(usize::from(s))) {
+            c.0 += 1;
+            c.1 += u32::from(i.av_first);
+        }
+    }
 }
 
 /// The who-goes-first table of the φ = π/12 policy over its training seeds, and the paper's

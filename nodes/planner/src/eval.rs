@@ -193,7 +193,8 @@ impl Evaluator {
                 if let Some(c) = self.action_counts.get_mut(usize::from(a.action)) {
                     *c += 1;
                 }
-                self.shield_interventions += u32::from(a.probabilities.contains(&0.0));
+                self.shield_interventions +=
+                    u32::from(crate::policy::PolicyInput::allowed_from_probabilities(&a.probabilities).is_some());
             }
             PipelineMessage::Latents(l) => {
                 self.latent_stamps.insert(nanos_from_time(&l.header.stamp));

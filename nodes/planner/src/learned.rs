@@ -174,8 +174,6 @@ pub struct LearnedPlanner {
     logged: FallbackCounts,
     pub fallbacks: FallbackCounts,
     pub decisions: u64,
-    /// What the shield did (policies whose `shield` is set).
-    pub shield_counts: crate::shield::ShieldCounts,
     /// Policy decisions kept since `record_decisions(true)` (`None`: not recording).
     recorded: Option<Vec<RecordedDecision>>,
 }
@@ -206,7 +204,6 @@ impl LearnedPlanner {
             logged: FallbackCounts::default(),
             fallbacks: FallbackCounts::default(),
             decisions: 0,
-            shield_counts: crate::shield::ShieldCounts::default(),
             recorded: None,
         }
     }
@@ -340,20 +337,19 @@ impl LearnedPlanner {
                 priors.conflicts = conflicts.clone();
             }
             let allowed = cfg.shield.then(|| {
-                let hv_speeds = states.vehicles.iter().map(|v| (v.id, v.speed)).collect();
                 let ladder = &self.controller.as_ref().expect("set above").ladder;
                 let leader = self.advisor.leader(states);
-                crate::shield::open_actions(&crossings, &hv_speeds, leader, av.speed, ladder, &self.config.shield)
+                crate::shield::open_actions(&crossings, leader, av.speed, ladder, &self.config.shield)
             });
             let outage = self.policy.net.config.priors.lacks_message(lat.is_some(), traj.is_some());
             let me = self.av_self(states);
             let d = if outage && self.config.missing_priors == MissingPriors::Advisor {
                 Ok(self.advisor_decision(states, &obs, &priors, &me))
             } else {
-                let d = self.decide(&obs, &priors, &me, allowed);
+                let mut input = build_input(&self.policy.net.config, &obs, &priors, &me);
+                input.allowed = allowed;
+                let d = self.decide(&obs, &input);
                 if let (Some(kept), Ok(d)) = (&mut self.recorded, &d) {
-                    let mut input = build_input(&self.policy.net.config, &obs, &priors, &me);
-                    input.allowed = allowed;
                     kept.push(RecordedDecision {
                         stamp_ns,
                         input,
@@ -459,27 +455,18 @@ impl LearnedPlanner {
         }
     }
 
+    /// The policy's decision on `input` (built from `obs`); the actions its shield mask closes
+    /// get probability exactly 0 from the network's masked logits, as in the trainer's updates.
     fn decide(
         &mut self,
         obs: &socialdrive_sim::observation::Observation,
-        priors: &Priors,
-        me: &AvSelf,
-        allowed: Option<[bool; net::ACTIONS]>,
+        input: &crate::policy::PolicyInput,
     ) -> candle_core::Result<Decision> {
-        let cfg = &self.policy.net.config;
-        let input = build_input(cfg, obs, priors, me);
-        let batch = PolicyBatch::new(cfg, &[&input], &self.device)?;
+        let batch = PolicyBatch::new(&self.policy.net.config, &[input], &self.device)?;
         let out = self.policy.net.forward(&batch)?;
-        let own: Vec<f32> = out.logits.squeeze(0)?.to_vec1()?;
+        let logits: Vec<f32> = out.logits.squeeze(0)?.to_vec1()?;
         let value: f32 = out.value.squeeze(0)?.to_scalar()?;
-        // The shield's closed actions get probability exactly 0 (as the trainer's masked
-        // logits give them when it learns from the bag).
-        let open = allowed.unwrap_or([true; net::ACTIONS]);
-        let logits: Vec<f32> = own.iter().zip(open).map(|(l, o)| if o { *l } else { f32::NEG_INFINITY }).collect();
-        if open.contains(&false) {
-            self.shield_counts.interventions += 1;
-            self.shield_counts.overrides += u64::from(!open[net::greedy(&net::probabilities(&own))]);
-        }
+        let open = input.allowed.unwrap_or([true; net::ACTIONS]);
         let p = net::probabilities(&logits);
         let action = match self.config.action_selection {
             ActionSelection::Greedy => net::greedy(&p),

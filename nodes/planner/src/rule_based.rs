@@ -103,6 +103,17 @@ impl RuleBasedPlanner {
         }
     }
 
+    /// The HV as a moderate driver on each route it may still take, each judged committed or
+    /// not as the HVs' own rule would.
+    fn phantoms<'a>(&'a self, hv: &'a VehicleState) -> impl Iterator<Item = Vehicle> + 'a {
+        route_hypotheses(&self.layout, hv).into_iter().map(move |h| {
+            let mut phantom = self.vehicle(hv, Role::Hv, h.route, h.s, h.lateral);
+            phantom.committed = self.hv_commit.looks_committed(&self.table, h.route, h.s, hv.speed);
+            phantom.commit_seq = if phantom.committed { 0 } else { u64::MAX };
+            phantom
+        })
+    }
+
     /// One control step from the latest states; `None` when they hold no AV (or a non-finite one).
     pub fn plan(&mut self, states: &VehicleStateArray, dt: f64) -> Option<PlannerOutput> {
         let av = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV)?;
@@ -121,16 +132,8 @@ impl RuleBasedPlanner {
         // over an HV that is already going.
         me.commit_seq = if self.committed { 1 } else { u64::MAX };
         world.push(me);
-        for hv in states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV) {
-            if ![hv.x, hv.y, hv.heading, hv.speed].iter().all(|x| x.is_finite()) {
-                continue;
-            }
-            for h in route_hypotheses(&self.layout, hv) {
-                let mut phantom = self.vehicle(hv, Role::Hv, h.route, h.s, h.lateral);
-                phantom.committed = self.hv_commit.looks_committed(&self.table, h.route, h.s, hv.speed);
-                phantom.commit_seq = if phantom.committed { 0 } else { u64::MAX };
-                world.push(phantom);
-            }
+        for hv in observed_hvs(states) {
+            world.extend(self.phantoms(hv));
         }
         let ctx = Context { layout: &self.layout, table: &self.table, config: &self.behavior };
         let decision = behavior::decide(&ctx, &world, 0);
@@ -161,14 +164,9 @@ impl RuleBasedPlanner {
         }
         let proj = self.layout.route(self.av_route).project_anywhere(Vec2::new(av.x, av.y));
         let mut world = vec![self.vehicle(av, Role::Av, self.av_route, proj.s, proj.lateral)];
-        for hv in states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV) {
-            if [hv.x, hv.y, hv.heading, hv.speed, hv.length].iter().all(|x| x.is_finite()) {
-                world.extend(
-                    route_hypotheses(&self.layout, hv)
-                        .iter()
-                        .map(|h| self.vehicle(hv, Role::Hv, h.route, h.s, h.lateral)),
-                );
-            }
+        // A gap needs the leader's length.
+        for hv in observed_hvs(states).filter(|hv| hv.length.is_finite()) {
+            world.extend(self.phantoms(hv));
         }
         let ctx = Context { layout: &self.layout, table: &self.table, config: &self.behavior };
         behavior::path_leader(&ctx, &world, 0)
@@ -200,10 +198,7 @@ impl RuleBasedPlanner {
         }
         let s_av = self.layout.route(self.av_route).project_anywhere(Vec2::new(av.x, av.y)).s;
         let time_to = |d: f64, v: f64| if d <= 0.0 { 0.0 } else { d / v.max(MIN_CONFLICT_SPEED) };
-        for hv in states.vehicles.iter().filter(|v| v.role == VehicleState::ROLE_HV) {
-            if ![hv.x, hv.y, hv.heading, hv.speed].iter().all(|x| x.is_finite()) {
-                continue;
-            }
+        for hv in observed_hvs(states) {
             let hypotheses = route_hypotheses(&self.layout, hv);
             let crossings: Vec<ConflictRow> = hypotheses
                 .iter()
@@ -216,6 +211,7 @@ impl RuleBasedPlanner {
                         hv_exit: z.b_out - h.s,
                         av_time: time_to(z.a_in - s_av, av.speed),
                         hv_time: time_to(z.b_in - h.s, hv.speed),
+                        hv_speed: hv.speed,
                         committed: self.hv_commit.looks_committed(&self.table, h.route, h.s, hv.speed),
                     }),
                     _ => None,
@@ -237,6 +233,14 @@ impl RuleBasedPlanner {
             None => (Control { acceleration: -self.behavior.max_braking, steering: 0.0 }, true),
         }
     }
+}
+
+/// The HVs of `states` whose pose and speed are finite (the others are left out everywhere).
+fn observed_hvs(states: &VehicleStateArray) -> impl Iterator<Item = &VehicleState> {
+    states
+        .vehicles
+        .iter()
+        .filter(|v| v.role == VehicleState::ROLE_HV && [v.x, v.y, v.heading, v.speed].iter().all(|x| x.is_finite()))
 }
 
 /// Times to a conflict zone are computed with at least this speed, so that a halted vehicle

@@ -1,9 +1,9 @@
 //! The shield (safe RL by shielding, Alshiekh et al. 2018): before the policy picks, actions
 //! whose target speed would put the AV in a conflict zone while an HV may be in it are closed.
-//! The check reads the observed states only, through the same conflict rows as the policy's
-//! conflict features (`RuleBasedPlanner::conflicts`): for every HV whose possible path crosses
-//! the AV's, the AV's time window in the zone at the action's target speed against the HV's at
-//! its present speed, widened by a margin. An action is closed only when it is the last
+//! The check reads the observed states only, through the conflict rows the policy's conflict
+//! features come from (`RuleBasedPlanner::crossings`, one per route an HV may still take): for
+//! every such crossing, the AV's time window in the zone at the action's target speed against
+//! the HV's at its present speed, widened by a margin. An action is closed only when it is the last
 //! chance: after it the AV could no longer stop before that zone, and an HV that does not
 //! give way would be in it with the AV. SLOW_DOWN is never closed, so some action is always
 //! open; nothing is closed once the AV can no longer stop before the zone even now (closing
@@ -81,13 +81,13 @@ fn window(entry: f64, exit: f64, speed: f64, standing: f64) -> Option<(f64, f64)
     Some((entry.max(0.0) / speed, exit / speed))
 }
 
-/// Whether the AV, holding `target` [m/s] from where it is now, meets the HV of `c` in their
-/// zone within the horizon. An uncommitted HV that would reach the zone more than the margin
+/// Whether the AV, holding `target` [m/s] from where it is now, meets the HV of `c` (at its
+/// present speed) in their zone within the horizon. An uncommitted HV that would reach the zone more than the margin
 /// after the AV gives way (the simulator's drivers yield to whoever reaches a zone first), so
 /// only an HV that is committed or gets there first, or at about the same time, counts.
-fn meets(c: &ConflictRow, target: f64, hv_speed: f64, cfg: &ShieldConfig) -> bool {
+fn meets(c: &ConflictRow, target: f64, cfg: &ShieldConfig) -> bool {
     let Some((av_in, av_out)) = window(c.av_distance, c.av_exit, target, cfg.standing_speed) else { return false };
-    let Some((hv_in, hv_out)) = window(c.hv_distance, c.hv_exit, hv_speed, cfg.standing_speed) else { return false };
+    let Some((hv_in, hv_out)) = window(c.hv_distance, c.hv_exit, c.hv_speed, cfg.standing_speed) else { return false };
     let overlap = av_in < hv_out + cfg.margin && hv_in < av_out + cfg.margin;
     let hv_goes = c.committed || hv_in <= av_in + cfg.margin;
     av_in <= cfg.horizon && overlap && hv_goes
@@ -95,10 +95,9 @@ fn meets(c: &ConflictRow, target: f64, hv_speed: f64, cfg: &ShieldConfig) -> boo
 
 /// The open actions (SLOW_DOWN, CRUISE, SPEED_UP) for the AV at `av_speed` [m/s] with its
 /// target-speed `ladder`, given every crossing of the same states (`RuleBasedPlanner::crossings`:
-/// each route an HV may still take is checked) and each HV's speed by id.
+/// each route an HV may still take is checked) and the HV ahead on the AV's path.
 pub fn open_actions(
     crossings: &HashMap<u32, Vec<ConflictRow>>,
-    hv_speeds: &HashMap<u32, f64>,
     leader: Option<Leader>,
     av_speed: f64,
     ladder: &SpeedLadder,
@@ -111,25 +110,15 @@ pub fn open_actions(
         // The AV approaches at the faster of its speed now and the new target: the earlier
         // arrival of the two (it is still braking towards a lower target).
         let target = next.target_speed().max(av_speed);
-        let rows = crossings.iter().flat_map(|(id, rows)| rows.iter().map(move |c| (id, c)));
         let tailgates = leader.is_some_and(|l| too_close(l, target, cfg));
         open[action as usize] = !tailgates
-            && !rows.into_iter().any(|(id, c)| {
+            && !crossings.values().flatten().any(|c| {
                 let stop_now = stopping_distance(av_speed, 0.0, cfg) < c.av_distance;
                 let stop_next = stopping_distance(target, cfg.reaction, cfg) < c.av_distance;
-                stop_now && !stop_next && meets(c, target, hv_speeds.get(id).copied().unwrap_or(0.0), cfg)
+                stop_now && !stop_next && meets(c, target, cfg)
             });
     }
     open
-}
-
-/// What the shield did over a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-pub struct ShieldCounts {
-    /// Decisions at which it closed at least one action [-].
-    pub interventions: u64,
-    /// … of which the policy's own most likely action was closed [-].
-    pub overrides: u64,
 }
 
 #[cfg(test)]
@@ -145,58 +134,61 @@ mod tests {
             hv_exit: hv_distance + 8.0,
             av_time: 0.0,
             hv_time: 0.0,
+            hv_speed: 9.0,
             committed: false,
         }
+    }
+
+    fn halted(c: ConflictRow) -> ConflictRow {
+        ConflictRow { hv_speed: 0.0, ..c }
     }
 
     fn ladder(speed: f64) -> SpeedLadder {
         SpeedLadder::new(vec![0.0, 4.5, 9.0], speed)
     }
 
-    /// The AV 15 m from the zone; an HV 13 m from it at 9 m/s (in it from 1.4 to 2.3 s).
+    /// The AV 15 m from the zone; an HV 13 m from it at 9 m/s (`row`'s speed) (in it from 1.4 to 2.3 s).
     #[test]
     fn only_an_action_after_which_the_av_could_not_stop_for_an_hv_that_goes_first_is_closed() {
         let cfg = ShieldConfig::default();
         let ahead = HashMap::from([(7, vec![row(15.0, 13.0)])]);
-        let fast = HashMap::from([(7, 9.0)]);
         // At 4.5 m/s cruising keeps a stop possible (2.7 + 3.4 m < 15 m); speeding up to 9 m/s
         // does not (5.4 + 13.5 m), and the AV would be in the zone from 1.7 to 2.6 s.
-        assert_eq!(open_actions(&ahead, &fast, None, 4.5, &ladder(4.5), &cfg), [true, true, false]);
+        assert_eq!(open_actions(&ahead, None, 4.5, &ladder(4.5), &cfg), [true, true, false]);
         // At 9 m/s both keep it at 9 m/s: both closed, slowing down stays open.
-        assert_eq!(open_actions(&ahead, &fast, None, 9.0, &ladder(9.0), &cfg), [true, false, false]);
+        assert_eq!(open_actions(&ahead, None, 9.0, &ladder(9.0), &cfg), [true, false, false]);
         // Too close to stop even now (13.5 m > 10 m): nothing is closed.
-        assert_eq!(
-            open_actions(&HashMap::from([(7, vec![row(10.0, 8.0)])]), &fast, None, 9.0, &ladder(9.0), &cfg),
-            [true; 3]
-        );
+        assert_eq!(open_actions(&HashMap::from([(7, vec![row(10.0, 8.0)])]), None, 9.0, &ladder(9.0), &cfg), [true; 3]);
         // An HV standing inside the zone closes both.
-        let halted = HashMap::from([(7, 0.0)]);
         assert_eq!(
-            open_actions(&HashMap::from([(7, vec![row(15.0, -2.0)])]), &halted, None, 9.0, &ladder(9.0), &cfg),
+            open_actions(&HashMap::from([(7, vec![halted(row(15.0, -2.0))])]), None, 9.0, &ladder(9.0), &cfg),
             [true, false, false]
         );
         // One standing outside it, or one already through, closes nothing.
-        assert_eq!(open_actions(&ahead, &halted, None, 9.0, &ladder(9.0), &cfg), [true; 3]);
+        assert_eq!(
+            open_actions(&HashMap::from([(7, vec![halted(row(15.0, 13.0))])]), None, 9.0, &ladder(9.0), &cfg),
+            [true; 3]
+        );
         let through = ConflictRow { hv_exit: -1.0, ..row(15.0, -9.0) };
-        assert_eq!(open_actions(&HashMap::from([(7, vec![through])]), &fast, None, 9.0, &ladder(9.0), &cfg), [true; 3]);
+        assert_eq!(open_actions(&HashMap::from([(7, vec![through])]), None, 9.0, &ladder(9.0), &cfg), [true; 3]);
         // An HV that would arrive 1.7 s after the AV (in it from 3.3 s) gives way unless committed.
         let later = row(15.0, 30.0);
-        assert_eq!(open_actions(&HashMap::from([(7, vec![later])]), &fast, None, 9.0, &ladder(9.0), &cfg), [true; 3]);
+        assert_eq!(open_actions(&HashMap::from([(7, vec![later])]), None, 9.0, &ladder(9.0), &cfg), [true; 3]);
         let committed = ConflictRow { committed: true, ..later };
         assert_eq!(
-            open_actions(&HashMap::from([(7, vec![committed])]), &fast, None, 9.0, &ladder(9.0), &cfg),
+            open_actions(&HashMap::from([(7, vec![committed])]), None, 9.0, &ladder(9.0), &cfg),
             [true, false, false]
         );
         // Every route the HV may take is checked, not only the one it reaches soonest.
         let two = HashMap::from([(7, vec![row(15.0, 40.0), row(15.0, 13.0)])]);
-        assert_eq!(open_actions(&two, &fast, None, 9.0, &ladder(9.0), &cfg), [true, false, false]);
+        assert_eq!(open_actions(&two, None, 9.0, &ladder(9.0), &cfg), [true, false, false]);
         // A leader 10 m ahead at 4.5 m/s: cruising at 4.5 m/s keeps the gap (2.7 + 3.4 − 3.4 + 2 m),
         // speeding up to 9 m/s does not (5.4 + 13.5 − 3.4 + 2 m).
         let slow = Some(Leader { gap: 10.0, speed: 4.5 });
-        assert_eq!(open_actions(&HashMap::new(), &fast, slow, 4.5, &ladder(4.5), &cfg), [true, true, false]);
+        assert_eq!(open_actions(&HashMap::new(), slow, 4.5, &ladder(4.5), &cfg), [true, true, false]);
         // Standing 30 m out, speeding up to 4.5 m/s leaves a stop possible: open.
         assert_eq!(
-            open_actions(&HashMap::from([(7, vec![row(30.0, 13.0)])]), &fast, None, 0.0, &ladder(0.0), &cfg),
+            open_actions(&HashMap::from([(7, vec![row(30.0, 13.0)])]), None, 0.0, &ladder(0.0), &cfg),
             [true; 3]
         );
     }

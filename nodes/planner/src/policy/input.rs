@@ -65,6 +65,8 @@ pub struct ConflictRow {
     pub av_time: f64,
     /// The HV's time to the entry at its present speed, 0 once inside [s].
     pub hv_time: f64,
+    /// The HV's present speed [m/s].
+    pub hv_speed: f64,
     /// The HV looks committed to crossing (the rule-based AV's judgement).
     pub committed: bool,
 }
@@ -359,6 +361,7 @@ mod tests {
             hv_exit: 4.0,
             av_time: 12.5,
             hv_time: 0.0,
+            hv_speed: 0.0,
             committed: true,
         };
         p.conflicts.insert(7, row);

@@ -179,12 +179,7 @@ impl RosNode {
             .new_node(NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {fqn}: {e}"))?, options)
             .with_context(|| format!("creating node {fqn}"))?;
         let spinner = node.spinner().with_context(|| format!("starting the spinner of {fqn}"))?;
-        let thread_name = format!("spin{fqn}");
-        let spinner = std::thread::Builder::new().name(thread_name).spawn(move || {
-            if let Err(e) = smol::block_on(spinner.spin()) {
-                warn!("node spinner stopped: {e:?}");
-            }
-        })?;
+        let spinner = spawn_initialised_spinner(spinner, format!("spin{fqn}"))?;
         // Remap rules may name the node by its original or its new name.
         let mut args = args.clone();
         for r in &mut args.remaps {
@@ -331,6 +326,30 @@ impl RosNode {
 
 /// A DDS participant: the GUID prefix (first 12 bytes) its endpoints share.
 pub type ParticipantKey = [u8; 12];
+
+/// Runs `spinner` in a thread named `thread_name`, having first polled it once here.
+///
+/// The spinner creates its graph and clock readers on its first poll, before its first
+/// `await`. RustDDS 0.15.1 takes its security-plugins lock and then the participant's lock to
+/// create a reader, but the participant's lock and then the security-plugins lock to create a
+/// topic: a secured node whose spinner created its readers in another thread while this one
+/// created its first topics deadlocked (1 run in 6 of `tests/security.rs`, both threads
+/// waiting for ever). Polled here, the readers exist before this thread creates anything else.
+fn spawn_initialised_spinner(spinner: ros2_client::Spinner, thread_name: String) -> anyhow::Result<JoinHandle<()>> {
+    let mut spin = Box::pin(spinner.spin());
+    let first = spin.as_mut().poll(&mut std::task::Context::from_waker(std::task::Waker::noop()));
+    if let std::task::Poll::Ready(Err(e)) = first {
+        bail!("the node spinner could not start: {e:?}");
+    }
+    let handle = std::thread::Builder::new().name(thread_name).spawn(move || {
+        if first.is_pending() {
+            if let Err(e) = smol::block_on(spin) {
+                warn!("node spinner stopped: {e:?}");
+            }
+        }
+    })?;
+    Ok(handle)
+}
 
 fn participant_key(guid: &rustdds::GUID) -> ParticipantKey {
     let bytes = guid.to_bytes();

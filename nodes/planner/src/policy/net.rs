@@ -217,17 +217,25 @@ impl PolicyNet {
         let e = l("enc.l0", &x)?.relu()?;
         let e = l("enc.l1", &e)?.relu()?; // (B·N, H)
         let ego = e.reshape((b, n, hsz))?.narrow(1, 0, 1)?.reshape((b, hsz))?;
-        let q = l("att.query", &ego)?.reshape((b, heads, 1, dk))?;
-        let split = |t: Tensor| -> Result<Tensor> { t.reshape((b, n, heads, dk))?.transpose(1, 2)?.contiguous() };
-        let k = split(l("att.key", &e)?)?; // (B, heads, N, dk)
-        let v = split(l("att.value", &e)?)?;
-        let scores = (q.matmul(&k.t()?.contiguous()?)? / (dk as f64).sqrt())?; // (B, heads, 1, N)
+        let q = l("att.query", &ego)?.reshape((b, heads, dk))?;
+        let rows = e.reshape((b, n, hsz))?;
+        // Only the ego row queries, so the keys and values of all N rows need not be formed:
+        // q·(W_k e_j) = (W_kᵀ q)·e_j, and Σ_j a_j W_v e_j = W_v Σ_j a_j e_j (neither projection
+        // has a bias). The same function of the same parameters, at a third of the trunk's
+        // multiply-adds (the N·H·A key and value projections were ~70 % of them).
+        let per_head =
+            |name: &str| -> Result<Tensor> { self.var(&format!("{prefix}{name}.weight"))?.reshape((heads, dk, hsz)) };
+        let (w_key, w_value) = (per_head("att.key")?, per_head("att.value")?);
+        let query_in_rows = q.transpose(0, 1)?.contiguous()?.matmul(&w_key)?.transpose(0, 1)?; // (B, heads, H)
+        let scores = (query_in_rows.contiguous()?.matmul(&rows.t()?.contiguous()?)? / (dk as f64).sqrt())?; // (B, heads, N)
         // Absent rows get −1e9 before the softmax: their weight is exactly 0.
-        let bias = ((batch.mask.ones_like()? - &batch.mask)? * -1e9)?.reshape((b, 1, 1, n))?;
-        let att = candle_nn::ops::softmax(&scores.broadcast_add(&bias)?, D::Minus1)?;
-        let out = att.matmul(&v)?.reshape((b, heads * dk))?;
+        let bias = ((batch.mask.ones_like()? - &batch.mask)? * -1e9)?.reshape((b, 1, n))?;
+        let att = candle_nn::ops::softmax(&scores.broadcast_add(&bias)?, D::Minus1)?; // (B, heads, N)
+        let pooled = att.matmul(&rows)?; // (B, heads, H)
+        let out = pooled.transpose(0, 1)?.contiguous()?.matmul(&w_value.t()?.contiguous()?)?; // (heads, B, dk)
+        let out = out.transpose(0, 1)?.contiguous()?.reshape((b, heads * dk))?;
         let z = (l("att.combine", &out)? + ego)?;
-        Ok((z, att.reshape((b, heads, n))?))
+        Ok((z, att))
     }
 
     /// Logits, values and attention for a batch; actions the batch's shield closes get −1e9
@@ -376,5 +384,66 @@ mod tests {
         let logits: Vec<Vec<f32>> = fixed.forward(&batch).unwrap().logits.to_vec2().unwrap();
         assert_eq!(greedy(&probabilities(&logits[0])), 2);
         assert!(PolicyNet::constant(&config, 3, &Device::Cpu).is_err());
+    }
+
+    /// The ego-attention trunk as first written: keys and values of every row, then the ego
+    /// row's query against them.
+    fn trunk_with_every_key_and_value(net: &PolicyNet, batch: &PolicyBatch) -> (Tensor, Tensor) {
+        let (b, n, w) = batch.rows.dims3().unwrap();
+        let c = &net.config;
+        let (hsz, heads) = (c.hidden_size, c.attention_heads);
+        let dk = c.attention_size / heads;
+        let l = |name: &str, x: &Tensor| net.linear(name, x).unwrap();
+        let e = l("enc.l1", &l("enc.l0", &batch.rows.reshape((b * n, w)).unwrap()).relu().unwrap()).relu().unwrap();
+        let ego = e.reshape((b, n, hsz)).unwrap().narrow(1, 0, 1).unwrap().reshape((b, hsz)).unwrap();
+        let q = l("att.query", &ego).reshape((b, heads, 1, dk)).unwrap();
+        let split = |t: Tensor| t.reshape((b, n, heads, dk)).unwrap().transpose(1, 2).unwrap().contiguous().unwrap();
+        let (k, v) = (split(l("att.key", &e)), split(l("att.value", &e)));
+        let scores = (q.matmul(&k.t().unwrap().contiguous().unwrap()).unwrap() / (dk as f64).sqrt()).unwrap();
+        let bias =
+            ((batch.mask.ones_like().unwrap() - &batch.mask).unwrap() * -1e9).unwrap().reshape((b, 1, 1, n)).unwrap();
+        let att = candle_nn::ops::softmax(&scores.broadcast_add(&bias).unwrap(), D::Minus1).unwrap();
+        let out = att.matmul(&v).unwrap().reshape((b, heads * dk)).unwrap();
+        ((l("att.combine", &out) + ego).unwrap(), att.reshape((b, heads, n)).unwrap())
+    }
+
+    #[test]
+    fn the_ego_attention_trunk_equals_its_every_key_and_value_form_in_value_and_gradient() {
+        let config = PolicyConfig { priors: PriorsKind::None, advisor: false, rows: 5, ..Default::default() };
+        let net = PolicyNet::init(&config, 7, &Device::Cpu).unwrap();
+        let width = config.row_width();
+        let inputs: Vec<crate::policy::PolicyInput> = (0..4)
+            .map(|k| crate::policy::PolicyInput {
+                features: (0..5 * width).map(|j| ((j * 37 + k * 11) % 17) as f32 / 8.0 - 1.0).collect(),
+                mask: (0..5).map(|j| f32::from(u8::from(j <= k + 1))).collect(),
+                rows_without_prior: 0,
+                allowed: None,
+            })
+            .collect();
+        let refs: Vec<&crate::policy::PolicyInput> = inputs.iter().collect();
+        let batch = PolicyBatch::new(&config, &refs, &Device::Cpu).unwrap();
+        let (z, att) = net.attention_trunk("", &batch).unwrap();
+        let (z_ref, att_ref) = trunk_with_every_key_and_value(&net, &batch);
+        let largest = |a: &Tensor, b: &Tensor| -> f32 {
+            (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar().unwrap()
+        };
+        assert!(largest(&z, &z_ref) < 1e-5, "features differ by {}", largest(&z, &z_ref));
+        assert!(largest(&att, &att_ref) < 1e-6, "attention differs by {}", largest(&att, &att_ref));
+        // The last row is present in the fourth input only; elsewhere it weighs exactly nothing.
+        let absent: f32 = att.narrow(0, 0, 3).unwrap().narrow(2, 4, 1).unwrap().sum_all().unwrap().to_scalar().unwrap();
+        assert_eq!(absent, 0.0);
+        // The same gradients for every parameter of the trunk.
+        let loss = |t: &Tensor| (t * t).unwrap().sum_all().unwrap();
+        let (g, g_ref) = (loss(&z).backward().unwrap(), loss(&z_ref).backward().unwrap());
+        for name in ["enc.l0.weight", "enc.l1.weight", "att.query.weight", "att.key.weight", "att.value.weight"] {
+            let v = net.vars.get(name).unwrap().as_tensor();
+            let (a, b) = (g.get(v).unwrap(), g_ref.get(v).unwrap());
+            let scale: f32 = b.abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar().unwrap();
+            assert!(
+                largest(a, b) <= 1e-4 * scale.max(1.0),
+                "{name}: gradients differ by {} (scale {scale})",
+                largest(a, b)
+            );
+        }
     }
 }

@@ -5,7 +5,7 @@ use crate::policy_spec::PolicySpec;
 use socialdrive_dpl::DplEncoder;
 use socialdrive_planner::eval::{EpisodeMetrics, Evaluator};
 use socialdrive_planner::learned::LearnedConfig;
-use socialdrive_planner::lockstep::{PipelineMessage, run_pipeline};
+use socialdrive_planner::lockstep::{PipelineMessage, PipelineOptions, run_pipeline_with};
 use socialdrive_sim::SimConfig;
 
 /// Runs `episodes` episodes from `config.seed` with `policy` (greedy actions), calling
@@ -17,23 +17,24 @@ pub fn evaluate(
     episodes: u32,
     on_episode: impl FnMut(&EpisodeMetrics),
 ) -> anyhow::Result<Vec<EpisodeMetrics>> {
-    evaluate_with(config, policy, dpl, episodes, LearnedConfig::default(), on_episode)
+    evaluate_with(config, policy, dpl, episodes, LearnedConfig::default(), PipelineOptions::default(), on_episode)
 }
 
 /// As [`evaluate`], with the learned planner's settings (`Sample` selection: a sampled
-/// evaluation with its seed).
+/// evaluation with its seed) and the pipeline's (the DPL's latent refresh).
 pub fn evaluate_with(
     config: SimConfig,
     policy: &PolicySpec,
     dpl: Option<&DplEncoder>,
     episodes: u32,
     learned: LearnedConfig,
+    pipeline: PipelineOptions,
     mut on_episode: impl FnMut(&EpisodeMetrics),
 ) -> anyhow::Result<Vec<EpisodeMetrics>> {
     let mut planner = policy.planner(&config, learned)?;
     let mut evaluator = Evaluator::new(&config, policy.needs_latents());
     let mut seen = 0;
-    run_pipeline(config, episodes, &mut planner, dpl, |m| {
+    run_pipeline_with(config, episodes, &mut planner, dpl, pipeline, |m| {
         evaluator.observe(&m);
         if let PipelineMessage::Step(s) = &m
             && s.done

@@ -198,20 +198,12 @@ fn run_one(
     }
     let resume = dir.join(STATE_FILE).exists();
     let train = TrainOptions {
-        algo: v.algo,
         priors: v.priors,
-        advisor: crate::train::AdvisorMode::None,
-        initial_cruise_logit: 0.0,
-        interaction_features: false,
-        conflict_features: false,
-        shield: false,
         phi: Some(v.phi),
         steps: Some(options.steps),
         workers: options.workers,
         seed: u64::from(seed),
-        out: dir.to_owned(),
-        dpl_weights: options.dpl_weights.clone(),
-        keep_bags: 1,
+        ..TrainOptions::new(v.algo, dir.to_owned(), options.dpl_weights.clone())
     };
     let started = std::time::Instant::now();
     crate::train::train(&train, sim.clone(), base.clone(), resume, |_| {})?;

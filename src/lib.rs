@@ -2,6 +2,7 @@
 pub mod animate;
 pub mod bench;
 pub mod bench_planner;
+pub mod bench_train;
 pub mod eval;
 pub mod experiment;
 pub mod launch;

@@ -79,6 +79,10 @@ enum Command {
         /// decisions it narrowed.
         #[arg(long)]
         shield: bool,
+        /// Windows messages per DPL encoding (1..=10), as the DPL node's
+        /// `node.refresh_decisions`: in between, each HV keeps its last latent.
+        #[arg(long, default_value_t = 1, conflicts_with = "over_dds")]
+        latent_refresh: u32,
         #[command(flatten)]
         params: ParamsArgs,
     },
@@ -323,6 +327,10 @@ enum Command {
         /// Keep the bags of this many most recent updates (older ones are deleted).
         #[arg(long, default_value_t = 2)]
         keep_bags: usize,
+        /// Windows messages per DPL encoding in the rollouts (1..=10), as the DPL node's
+        /// `node.refresh_decisions`: in between, each HV keeps its last latent.
+        #[arg(long, default_value_t = 1)]
+        latent_refresh: u32,
         /// Trainer params file (default: built-in defaults, as config/trainer.yaml).
         #[arg(long = "trainer-params", value_name = "FILE")]
         trainer_params: Vec<std::path::PathBuf>,
@@ -614,17 +622,21 @@ enum BenchCommand {
         json: bool,
     },
     /// A full PA-PPO training run (rollouts, DPL inference, bag I/O, updates) into a temporary
-    /// folder, with the wall-time split (goal: 10^5 decisions in ≤ 5 minutes on 2 cores).
+    /// folder, with the wall-time split, each part's floor on this machine, and the machine
+    /// (goal: 10^6 decisions in ≤ 6 minutes on 2 cores).
     Train {
         /// Decisions to train on.
-        #[arg(long, default_value_t = 100_000)]
-        steps: u64,
+        #[arg(long, alias = "steps", default_value_t = 100_000)]
+        decisions: u64,
         /// Rollout workers.
         #[arg(long, default_value_t = 2)]
         workers: u32,
         /// DPL weights.
         #[arg(long, default_value = socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS)]
         dpl_weights: std::path::PathBuf,
+        /// Windows messages per DPL encoding (as `train --latent-refresh`).
+        #[arg(long, default_value_t = 1)]
+        latent_refresh: u32,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -867,9 +879,16 @@ fn real_main() -> Result<std::process::ExitCode> {
             sample,
             sample_seed,
             shield,
+            latent_refresh,
             params,
         } => {
             anyhow::ensure!(episodes > 0, "--episodes must be > 0");
+            let max_refresh = socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS;
+            anyhow::ensure!(
+                (1..=max_refresh).contains(&latent_refresh),
+                "--latent-refresh {latent_refresh}: must be in 1..={max_refresh} (windows messages per DPL encoding)"
+            );
+            let pipeline = socialdrive_planner::lockstep::PipelineOptions { latent_refresh, ..Default::default() };
             if over_dds && let Some(code) = isolate(false)? {
                 return Ok(code);
             }
@@ -916,12 +935,21 @@ fn real_main() -> Result<std::process::ExitCode> {
                 }
                 got
             } else {
-                socialdrive::eval::evaluate(config.clone(), &spec, dpl.as_ref(), episodes, |e| {
-                    if !json && !quiet {
-                        lines.push(socialdrive_planner::eval::format_episode(e));
-                    }
-                    bar.inc(1);
-                })?
+                let greedy = socialdrive_planner::LearnedConfig::default();
+                socialdrive::eval::evaluate_with(
+                    config.clone(),
+                    &spec,
+                    dpl.as_ref(),
+                    episodes,
+                    greedy,
+                    pipeline,
+                    |e| {
+                        if !json && !quiet {
+                            lines.push(socialdrive_planner::eval::format_episode(e));
+                        }
+                        bar.inc(1);
+                    },
+                )?
             };
             let sampled = if sample {
                 let learned = socialdrive_planner::LearnedConfig {
@@ -935,6 +963,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                     dpl.as_ref(),
                     episode_count,
                     learned,
+                    pipeline,
                     |_| bar.inc(1),
                 )?;
                 Some(socialdrive_planner::eval::summarize(&format!("{} (sampled)", spec.name()), &got))
@@ -1076,57 +1105,13 @@ fn real_main() -> Result<std::process::ExitCode> {
         Command::Dpl { what: DplCommand::Eval(a) } => socialdrive_dpl::eval_command(a)?,
         Command::Dpl { what: DplCommand::Node { args } } => socialdrive_ros::run_dpl_node(&args)?,
         Command::Bench { what: BenchCommand::Dpl(a) } => socialdrive_dpl::bench_command(a)?,
-        Command::Bench { what: BenchCommand::Train { steps, workers, dpl_weights, json } } => {
-            anyhow::ensure!(steps > 0 && workers > 0, "--steps and --workers must be > 0");
-            let dir = tempfile::tempdir().context("creating a temporary folder")?;
-            let options = socialdrive::train::TrainOptions {
-                algo: socialdrive::train::Algo::PaPpo,
-                priors: None,
-                advisor: socialdrive::train::AdvisorMode::None,
-                initial_cruise_logit: 0.0,
-                interaction_features: false,
-                conflict_features: false,
-                shield: false,
-                phi: None,
-                steps: Some(steps),
-                workers,
-                seed: 0,
-                out: dir.path().join("run"),
-                dpl_weights,
-                keep_bags: 1,
-            };
-            let report = socialdrive::train::train(&options, SimConfig::default(), Default::default(), false, |_| {})?;
-            let goal_s = 300.0 * steps as f64 / 100_000.0;
-            let doc = serde_json::json!({
-                "decisions": report.decisions,
-                "updates": report.updates,
-                "workers": workers,
-                "wall_s": report.wall_s,
-                "decisions_per_s": report.decisions as f64 / report.wall_s,
-                "goal_wall_s": goal_s,
-                "met": report.wall_s <= goal_s,
-                "time_split": report.time,
-                "rayon_threads": std::env::var("RAYON_NUM_THREADS").ok(),
-            });
+        Command::Bench { what: BenchCommand::Train { decisions, workers, dpl_weights, latent_refresh, json } } => {
+            let config = socialdrive::bench_train::BenchTrainConfig { decisions, workers, latent_refresh, dpl_weights };
+            let report = socialdrive::bench_train::bench_train(&config)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&doc)?);
+                println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
-                let t = &report.time;
-                println!(
-                    "PA-PPO, {} decisions, {} updates, {} workers: {:.1} s wall ({:.0} decisions/s; goal ≤ {:.0} s: {})\n  worker-seconds: rollout {:.1}, DPL inference {:.1}, bag write {:.1}\n  trainer: bag read {:.1} s, update {:.1} s",
-                    report.decisions,
-                    report.updates,
-                    workers,
-                    report.wall_s,
-                    report.decisions as f64 / report.wall_s,
-                    goal_s,
-                    if report.wall_s <= goal_s { "met" } else { "not met" },
-                    t.rollout,
-                    t.dpl,
-                    t.bag_write,
-                    t.bag_read,
-                    t.update
-                );
+                print!("{}", socialdrive::bench_train::format_report(&report));
             }
         }
         Command::Bench { what: BenchCommand::Planner { iterations, dpl_weights, json } } => {
@@ -1176,6 +1161,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             resume,
             dpl_weights,
             keep_bags,
+            latent_refresh,
             trainer_params,
             trainer_overrides,
             json,
@@ -1223,6 +1209,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 out,
                 dpl_weights,
                 keep_bags,
+                latent_refresh,
             };
             let report = socialdrive::train::train(&options, sim, base, resume, |row| {
                 if json {

@@ -93,11 +93,18 @@ pub fn rollout(
     let attention = matches!(planner, AvPlanner::Learned(_));
     add_recording_topics(&mut w, RecordingTopics { latents: dpl.is_some(), markers: true, attention })?;
     let mut error = None;
-    let reports = run_pipeline_with(config, episodes, planner, dpl, PipelineOptions { markers: true }, |m| {
-        if error.is_none() {
-            error = write_message(&mut w, &m).err();
-        }
-    })?;
+    let reports = run_pipeline_with(
+        config,
+        episodes,
+        planner,
+        dpl,
+        PipelineOptions { markers: true, ..Default::default() },
+        |m| {
+            if error.is_none() {
+                error = write_message(&mut w, &m).err();
+            }
+        },
+    )?;
     if let Some(e) = error {
         return Err(e).context("writing the bag");
     }

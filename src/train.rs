@@ -14,7 +14,9 @@ use socialdrive_bags::{BagWriter, WriterOptions};
 use socialdrive_dpl::DplEncoder;
 use socialdrive_planner::eval::training_seed;
 use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
-use socialdrive_planner::lockstep::{AvPlanner, PipelineMessage, dpl_seconds, run_episodes};
+use socialdrive_planner::lockstep::{
+    AvPlanner, PipelineMessage, PipelineOptions, dpl_seconds, dpl_windows_encoded, run_episodes_with,
+};
 use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyKind, PolicyNet, PriorsKind};
 use socialdrive_sim::SimConfig;
 use socialdrive_trainer::{
@@ -110,6 +112,39 @@ pub struct TrainOptions {
     /// wherever the policy drives later (`PolicyConfig::shield`).
     #[serde(default)]
     pub shield: bool,
+    /// Windows messages per DPL encoding in the rollouts, as the DPL node's
+    /// `node.refresh_decisions` (1: every message) [-].
+    #[serde(default = "every_message")]
+    pub latent_refresh: u32,
+}
+
+fn every_message() -> u32 {
+    1
+}
+
+impl TrainOptions {
+    /// A run of `algo` into `out`, with the settings' defaults: priors by the algorithm, no
+    /// advisor, φ and the budget from the trainer config, 2 workers, seed 0, the last update's
+    /// bags kept, latents encoded on every message.
+    pub fn new(algo: Algo, out: PathBuf, dpl_weights: PathBuf) -> Self {
+        TrainOptions {
+            algo,
+            priors: None,
+            advisor: AdvisorMode::None,
+            phi: None,
+            steps: None,
+            workers: 2,
+            seed: 0,
+            out,
+            dpl_weights,
+            keep_bags: 1,
+            initial_cruise_logit: 0.0,
+            interaction_features: false,
+            conflict_features: false,
+            shield: false,
+            latent_refresh: every_message(),
+        }
+    }
 }
 
 /// Wall time spent per part of the loop [s] (worker parts summed over workers, so they can
@@ -128,6 +163,15 @@ pub struct TimeSplit {
     pub update: f64,
     /// Wall time of the whole update cycle.
     pub wall: f64,
+}
+
+/// What a worker's rollout did besides taking time.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RolloutWork {
+    /// Simulator sub-steps [-].
+    pub substeps: u64,
+    /// HV windows the DPL encoder encoded [-].
+    pub windows_encoded: u64,
 }
 
 /// One row of `metrics.csv`.
@@ -161,6 +205,8 @@ pub struct TrainReport {
     pub decisions: u64,
     pub wall_s: f64,
     pub time: TimeSplit,
+    /// The rollouts' work, summed over workers and updates.
+    pub work: RolloutWork,
     pub final_version: u32,
     pub last: Option<RolloutStats>,
     pub machine: Machine,
@@ -203,10 +249,13 @@ fn collect(
     worker: u32,
     update: u64,
     quota: usize,
+    latent_refresh: u32,
     dir: &Path,
-) -> anyhow::Result<TimeSplit> {
+) -> anyhow::Result<(TimeSplit, RolloutWork)> {
     let start = Instant::now();
     let dpl_before = dpl_seconds();
+    let windows_before = dpl_windows_encoded();
+    let mut substeps = 0u64;
     let learned = LearnedConfig {
         action_selection: selection,
         seed: run_seed ^ (update << 16) ^ u64::from(worker),
@@ -223,17 +272,20 @@ fn collect(
     let decisions = std::cell::Cell::new(0usize);
     let mut write_s = 0.0;
     let mut error = None;
-    run_episodes(
+    run_episodes_with(
         sim.clone(),
         &mut seeds,
         &mut planner,
         dpl,
+        PipelineOptions { latent_refresh, ..Default::default() },
         |m| {
             if error.is_some() {
                 return;
             }
-            if matches!(m, PipelineMessage::Action(_)) {
-                decisions.set(decisions.get() + 1);
+            match &m {
+                PipelineMessage::Action(_) => decisions.set(decisions.get() + 1),
+                PipelineMessage::Clock(_) => substeps += 1,
+                _ => {}
             }
             let t = Instant::now();
             if let Err(e) = crate::rollout::write_message(&mut w, &m) {
@@ -251,7 +303,9 @@ fn collect(
     write_s += t.elapsed().as_secs_f64();
     let dpl_s = dpl_seconds() - dpl_before;
     let total = start.elapsed().as_secs_f64();
-    Ok(TimeSplit { rollout: (total - write_s - dpl_s).max(0.0), dpl: dpl_s, bag_write: write_s, ..Default::default() })
+    let split =
+        TimeSplit { rollout: (total - write_s - dpl_s).max(0.0), dpl: dpl_s, bag_write: write_s, ..Default::default() };
+    Ok((split, RolloutWork { substeps, windows_encoded: dpl_windows_encoded() - windows_before }))
 }
 
 /// The trainer config with the command line's φ, budget and seed applied.
@@ -282,6 +336,12 @@ pub fn train(
     mut on_update: impl FnMut(&Row),
 ) -> anyhow::Result<TrainReport> {
     use socialdrive_planner::eval::{MAX_EPISODES_PER_UPDATE, MAX_TRAINING_UPDATES, MAX_TRAINING_WORKERS};
+    anyhow::ensure!(
+        (1..=socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS).contains(&options.latent_refresh),
+        "--latent-refresh {}: must be in 1..={} (windows messages per DPL encoding)",
+        options.latent_refresh,
+        socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS
+    );
     anyhow::ensure!(
         (1..=MAX_TRAINING_WORKERS).contains(&options.workers),
         "--workers {}: must be in 1..={MAX_TRAINING_WORKERS} (the episode seeds' worker field)",
@@ -360,6 +420,7 @@ pub fn train(
     let mut rows: Vec<serde_json::Value> = read_rows(&csv_path);
     let run_start = Instant::now();
     let mut total = TimeSplit::default();
+    let mut work = RolloutWork::default();
     let mut last = None;
     let budget = trainer.config().total_decisions;
     let bar = indicatif::ProgressBar::new(budget);
@@ -389,11 +450,14 @@ pub fn train(
                 std::fs::remove_dir_all(d)?; // a resumed run redoes the interrupted rollout
             }
         }
-        let splits: Vec<anyhow::Result<TimeSplit>> = std::thread::scope(|s| {
+        let splits: Vec<anyhow::Result<(TimeSplit, RolloutWork)>> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..options.workers)
                 .map(|k| {
                     let (sim, policy, dpl, dir) = (&sim, &policy, dpls[k as usize].as_ref(), &dirs[k as usize]);
-                    s.spawn(move || collect(sim, policy, dpl, selection, epsilon, options.seed, k, update, quota, dir))
+                    s.spawn(move || {
+                        let refresh = options.latent_refresh;
+                        collect(sim, policy, dpl, selection, epsilon, options.seed, k, update, quota, refresh, dir)
+                    })
                 })
                 .collect();
             handles
@@ -403,7 +467,9 @@ pub fn train(
         });
         let mut split = TimeSplit::default();
         for s in splits {
-            let s = s?;
+            let (s, w) = s?;
+            work.substeps += w.substeps;
+            work.windows_encoded += w.windows_encoded;
             split.rollout += s.rollout;
             split.dpl += s.dpl;
             split.bag_write += s.bag_write;
@@ -467,6 +533,7 @@ pub fn train(
         decisions: trainer.state.decisions,
         wall_s: run_start.elapsed().as_secs_f64(),
         time: total,
+        work,
         final_version: trainer.version(),
         last,
         machine: Machine::here(),

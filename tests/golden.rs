@@ -171,10 +171,12 @@ fn a_dds_launch_recording_equals_the_in_process_pipeline() {
     let (mut vehicles, mut map) = (Vec::new(), Vec::new());
     let config = SimConfig { seed: 3, ..Default::default() };
     let mut planner = AvPlanner::rule(&config, DEFAULT_CRUISE_BAND);
-    run_pipeline_with(config, 2, &mut planner, None, PipelineOptions { markers: true }, |m| match m {
-        PipelineMessage::Markers(x) => vehicles.push(x),
-        PipelineMessage::MapMarkers(x) => map.push(x),
-        _ => {}
+    run_pipeline_with(config, 2, &mut planner, None, PipelineOptions { markers: true, ..Default::default() }, |m| {
+        match m {
+            PipelineMessage::Markers(x) => vehicles.push(x),
+            PipelineMessage::MapMarkers(x) => map.push(x),
+            _ => {}
+        }
     })
     .unwrap();
     assert_eq!(vehicles.len(), want.states.len());

@@ -32,6 +32,21 @@ fn bench_dpl_with_zero_repeats_is_refused() {
 }
 
 #[test]
+fn latent_refreshes_and_training_budgets_out_of_range_are_refused_by_flag() {
+    assert_refused(&socialdrive(&["bench", "train", "--decisions", "0"]), &["--decisions 0"]);
+    assert_refused(&socialdrive(&["bench", "train", "--decisions", "10", "--workers", "0"]), &["--workers 0"]);
+    assert_refused(&socialdrive(&["bench", "train", "--latent-refresh", "0"]), &["--latent-refresh 0", "1..=10"]);
+    assert_refused(
+        &socialdrive(&["eval", "--latent-refresh", "11", "--episodes", "1"]),
+        &["--latent-refresh 11", "1..=10"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let args = ["train", "--latent-refresh", "0", "--steps", "10", "-o", out.to_str().unwrap()];
+    assert_refused(&socialdrive(&args), &["--latent-refresh 0"]);
+}
+
+#[test]
 fn style_weights_summing_to_infinity_are_refused() {
     let out = socialdrive(&["run", "--episodes", "1", "-p", "traffic.style_weights:=[1.0e308, 1.0e308, 1.0]"]);
     assert_refused(&out, &["traffic.style_weights", "finite"]);

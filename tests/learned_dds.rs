@@ -86,14 +86,21 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     let dpl = DplEncoder::from_checkpoint(&dpl_weights()).unwrap();
     let (mut actions, mut latents, mut steps, mut control) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut attention = Vec::new();
-    run_pipeline_with(config, 2, &mut planner, Some(&dpl), PipelineOptions { markers: true }, |m| match m {
-        PipelineMessage::Action(a) => actions.push(a),
-        PipelineMessage::Latents(l) => latents.push(l),
-        PipelineMessage::Step(s) => steps.push(s),
-        PipelineMessage::Control(c) => control.push(c),
-        PipelineMessage::AttentionMarkers(m) => attention.push(m),
-        _ => {}
-    })
+    run_pipeline_with(
+        config,
+        2,
+        &mut planner,
+        Some(&dpl),
+        PipelineOptions { markers: true, ..Default::default() },
+        |m| match m {
+            PipelineMessage::Action(a) => actions.push(a),
+            PipelineMessage::Latents(l) => latents.push(l),
+            PipelineMessage::Step(s) => steps.push(s),
+            PipelineMessage::Control(c) => control.push(c),
+            PipelineMessage::AttentionMarkers(m) => attention.push(m),
+            _ => {}
+        },
+    )
     .unwrap();
 
     let bag = BagReader::open(&bag_dir).unwrap();
@@ -130,6 +137,52 @@ fn a_dds_launch_of_the_learned_planner_equals_the_in_process_pipeline() {
     assert_eq!(a.episodes.len(), 2);
     assert_eq!((a.incomplete_episodes, a.fallback_episodes), (0, 0));
     assert_eq!(a.episodes, b.episodes, "DDS recording and in-process bag give identical transitions");
+}
+
+/// A DPL node that encodes every 4th windows message (and any with a new vehicle) answers
+/// each one as its in-process twin does: the same latents, so the same decisions.
+#[test]
+fn a_dds_dpl_node_that_refreshes_its_latents_equals_the_in_process_pipeline() {
+    if in_loopback_netns("a_dds_dpl_node_that_refreshes_its_latents_equals_the_in_process_pipeline") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let weights = policy_file(dir.path(), 1, 12);
+    let params = dir.path().join("dpl.yaml");
+    std::fs::write(&params, "/dpl:\n  ros__parameters:\n    node:\n      refresh_decisions: 4\n").unwrap();
+    let bag_dir = dir.path().join("launch");
+    let options = socialdrive::launch::LaunchOptions {
+        episodes: 2,
+        seed: Some(6),
+        real_time_factor: 0.0,
+        record: Some(bag_dir.clone()),
+        ros: RosArgs { params_files: vec![params], ..Default::default() },
+        policy: weights.display().to_string(),
+        dpl_weights: Some(dpl_weights()),
+        planner_overrides: Vec::new(),
+    };
+    let report = socialdrive::launch::launch(&options).unwrap();
+    assert_eq!(report.sim.timeouts, 0, "the planner got latents for every decision");
+
+    let config = SimConfig { seed: 6, ..Default::default() };
+    let policy = PolicyFile::load(&weights, &Device::Cpu).unwrap();
+    let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy, LearnedConfig::default())));
+    let dpl = DplEncoder::from_checkpoint(&dpl_weights()).unwrap();
+    let (mut actions, mut latents, mut windows) = (Vec::new(), Vec::new(), Vec::new());
+    let options = PipelineOptions { latent_refresh: 4, ..Default::default() };
+    run_pipeline_with(config, 2, &mut planner, Some(&dpl), options, |m| match m {
+        PipelineMessage::Action(a) => actions.push(a),
+        PipelineMessage::Latents(l) => latents.push(l),
+        PipelineMessage::HvTrajectories(t) => windows.push(t),
+        _ => {}
+    })
+    .unwrap();
+    let bag = BagReader::open(&bag_dir).unwrap();
+    assert_same("/dpl/latents", &topic(&bag, "/dpl/latents"), &latents);
+    assert_same("/planner/action", &topic(&bag, "/planner/action"), &actions);
+    // Refreshed: some latents are carried over, not those of a fresh encoding.
+    let carried = windows.iter().zip(&latents).filter(|(w, l)| dpl.latents(w).unwrap() != **l).count();
+    assert!(carried > 0 && carried < latents.len(), "{carried} of {} latents carried over", latents.len());
 }
 
 #[test]

@@ -24,6 +24,7 @@ pub mod model;
 pub mod overrides;
 pub mod plot;
 pub mod probe;
+pub mod refresh;
 pub mod train;
 pub mod weights;
 pub mod window;

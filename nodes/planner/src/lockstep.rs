@@ -16,6 +16,7 @@ use crate::learned::{LearnedPlanner, learned_messages};
 use crate::markers::{AttentionMarkerConfig, attention_markers};
 use crate::rule_based::{RuleBasedPlanner, command_messages};
 use socialdrive_dpl::DplEncoder;
+use socialdrive_dpl::refresh::LatentRefresh;
 use socialdrive_msgs::msg;
 use socialdrive_msgs::rosgraph_msgs::Clock;
 use socialdrive_msgs::visualization_msgs::MarkerArray;
@@ -49,13 +50,22 @@ fn markers_stamp(m: &MarkerArray) -> u64 {
     m.markers.first().map_or(0, |k| nanos_from_time(&k.header.stamp))
 }
 
-/// What the pipeline emits beyond the messages every run needs.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// What the pipeline emits beyond the messages every run needs, and how its DPL stage runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PipelineOptions {
     /// Emit the scene markers, as the simulator and planner nodes publish them by default
     /// (`node.publish_markers`, `node.publish_attention_markers`). Off for training and
     /// evaluation, which do not look at them.
     pub markers: bool,
+    /// Windows messages per DPL encoding, as the DPL node's `node.refresh_decisions`
+    /// (see `socialdrive_dpl::refresh`); 1: every message [-].
+    pub latent_refresh: u32,
+}
+
+impl Default for PipelineOptions {
+    fn default() -> Self {
+        PipelineOptions { markers: false, latent_refresh: 1 }
+    }
 }
 
 impl PipelineMessage {
@@ -136,6 +146,13 @@ pub fn run_lockstep(
 thread_local! {
     /// Time this thread's pipelines spent in DPL inference [ns] (for time splits).
     static DPL_NANOS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+    /// Windows this thread's pipelines have encoded (for the DPL's floor in `bench train`).
+    static DPL_WINDOWS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// Windows this thread's pipelines have encoded so far: take the difference around a run.
+pub fn dpl_windows_encoded() -> u64 {
+    DPL_WINDOWS.with(|n| n.get())
 }
 
 /// Seconds this thread's pipelines have spent in DPL inference so far: take the difference
@@ -144,20 +161,37 @@ pub fn dpl_seconds() -> f64 {
     DPL_NANOS.with(|n| n.get()) as f64 * 1e-9
 }
 
-/// The DPL node's work in-process: latents for a trajectories message (an encoder failure,
-/// which only a broken model can cause, gives no latents: the planner then falls back).
-fn latents_of(dpl: Option<&DplEncoder>, traj: &msg::HvTrajectoryArray) -> Option<msg::DrivingPriorArray> {
+/// The DPL node's work in-process: latents for a trajectories message, encoded when `refresh`
+/// says so (an encoder failure, which only a broken model can cause, gives no latents: the
+/// planner then falls back).
+fn latents_of(
+    dpl: Option<&DplEncoder>,
+    refresh: &mut LatentRefresh,
+    traj: &msg::HvTrajectoryArray,
+) -> Option<msg::DrivingPriorArray> {
     let enc = dpl?;
     let start = std::time::Instant::now();
-    let out = enc.latents(traj);
+    let out = refresh.latents(enc, traj);
     DPL_NANOS.with(|n| n.set(n.get() + start.elapsed().as_nanos() as u64));
     match out {
-        Ok(l) => Some(l),
+        Ok((l, encoded)) => {
+            if encoded {
+                DPL_WINDOWS.with(|n| n.set(n.get() + traj.trajectories.len() as u64));
+            }
+            Some(l)
+        }
         Err(e) => {
             tracing::warn!(error = %e, "DPL encoder failed: no latents for this step");
             None
         }
     }
+}
+
+/// The pipeline's DPL node: its encoder (none for a policy without latents) and when it
+/// encodes.
+struct DplStage<'a> {
+    encoder: Option<&'a DplEncoder>,
+    refresh: &'a mut LatentRefresh,
 }
 
 /// Runs `episodes` episodes from `config.seed` (episode k: seed + k) with `planner`, and with
@@ -222,12 +256,15 @@ pub fn run_episodes_with(
     let mut reports = Vec::new();
     let mut next = Some(first);
     let mut episode = 0u32;
+    // One stream of windows across episodes, as the DPL node sees it.
+    let mut refresh = LatentRefresh::new(options.latent_refresh);
     while let Some(seed) = next.take() {
         if episode > 0 {
             sim.reset(seed);
         }
         episode += 1;
-        let report = run_episode(&mut sim, seed, offset, planner, dpl, options, &mut sink, |sim, cmd, _| {
+        let stage = DplStage { encoder: dpl, refresh: &mut refresh };
+        let report = run_episode(&mut sim, seed, offset, planner, stage, options, &mut sink, |sim, cmd, _| {
             sim.substep(cmd);
             true
         })
@@ -251,11 +288,12 @@ fn run_episode(
     seed: u64,
     offset: f64,
     planner: &mut AvPlanner,
-    dpl: Option<&DplEncoder>,
+    dpl: DplStage,
     options: PipelineOptions,
     sink: &mut impl FnMut(PipelineMessage),
     mut advance: impl FnMut(&mut Simulator, Option<AvCommand>, u64) -> bool,
 ) -> Option<EpisodeReport> {
+    let DplStage { encoder: dpl, refresh } = dpl;
     let (scene, attention) = (MarkerConfig::default(), AttentionMarkerConfig::default());
     let spp = sim.config().substeps_per_step() as u64;
     let dt = sim.config().dt();
@@ -268,7 +306,7 @@ fn run_episode(
     let mut trajectories = convert::hv_trajectories(sim, begin.clone());
     sink(PipelineMessage::HvTrajectories(trajectories.clone()));
     sink(PipelineMessage::GroundTruth(convert::ground_truth(sim, begin)));
-    let mut latents = latents_of(dpl, &trajectories);
+    let mut latents = latents_of(dpl, refresh, &trajectories);
     if let Some(l) = &latents {
         sink(PipelineMessage::Latents(l.clone()));
     }
@@ -317,7 +355,7 @@ fn run_episode(
             trajectories = convert::hv_trajectories(sim, end.clone());
             sink(PipelineMessage::HvTrajectories(trajectories.clone()));
             sink(PipelineMessage::GroundTruth(convert::ground_truth(sim, end)));
-            latents = latents_of(dpl, &trajectories);
+            latents = latents_of(dpl, refresh, &trajectories);
             if let Some(l) = &latents {
                 sink(PipelineMessage::Latents(l.clone()));
             }
@@ -397,18 +435,28 @@ fn replay(
     if reactive {
         sim.release_log_hvs();
         let mut substeps = 0;
-        let report =
-            run_episode(&mut sim, seed, offset, planner, dpl, PipelineOptions::default(), &mut sink, |sim, cmd, k| {
+        let stage = DplStage { encoder: dpl, refresh: &mut LatentRefresh::new(1) };
+        let report = run_episode(
+            &mut sim,
+            seed,
+            offset,
+            planner,
+            stage,
+            PipelineOptions::default(),
+            &mut sink,
+            |sim, cmd, k| {
                 sim.substep(cmd);
                 substeps = k + 1;
                 true
-            });
+            },
+        );
         return Ok(ReplayReport { report, collisions_with_log_hvs: 0, substeps });
     }
     let mut substeps = 0;
     let dt = sim.config().dt();
+    let stage = DplStage { encoder: dpl, refresh: &mut LatentRefresh::new(1) };
     let report =
-        run_episode(&mut sim, seed, offset, planner, dpl, PipelineOptions::default(), &mut sink, |sim, cmd, k| {
+        run_episode(&mut sim, seed, offset, planner, stage, PipelineOptions::default(), &mut sink, |sim, cmd, k| {
             let next = match log.get(k as usize + 1) {
                 Some(next) => next.hvs.clone(),
                 // A recording holds no states after its last sub-step (the episode ended there):
@@ -462,7 +510,15 @@ mod tests {
         run_lockstep(config.clone(), 1, 0.1, |m| plain.push(m)).unwrap();
         let mut planner = AvPlanner::rule(&config, 0.1);
         let mut with = Vec::new();
-        run_pipeline_with(config, 1, &mut planner, None, PipelineOptions { markers: true }, |m| with.push(m)).unwrap();
+        run_pipeline_with(
+            config,
+            1,
+            &mut planner,
+            None,
+            PipelineOptions { markers: true, ..Default::default() },
+            |m| with.push(m),
+        )
+        .unwrap();
         let (markers, rest): (Vec<_>, Vec<_>) = with.into_iter().partition(|m| m.topic().contains("markers"));
         assert_eq!(rest, plain, "markers change nothing else");
         let count = |t: &str| markers.iter().filter(|m| m.topic() == t).count();

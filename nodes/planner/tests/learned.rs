@@ -217,7 +217,10 @@ fn the_pipeline_draws_the_attention_of_every_decision() {
     let mut planner =
         AvPlanner::Learned(Box::new(LearnedPlanner::new(&config, policy(1, 9, PriorsKind::None), Default::default())));
     let mut msgs = Vec::new();
-    run_pipeline_with(config, 1, &mut planner, None, PipelineOptions { markers: true }, |m| msgs.push(m)).unwrap();
+    run_pipeline_with(config, 1, &mut planner, None, PipelineOptions { markers: true, ..Default::default() }, |m| {
+        msgs.push(m)
+    })
+    .unwrap();
     let (mut drawn, mut total_lines) = (0, 0);
     for (k, m) in msgs.iter().enumerate() {
         let PipelineMessage::AttentionMarkers(a) = m else { continue };

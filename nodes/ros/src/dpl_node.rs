@@ -14,6 +14,7 @@ use crate::shutdown::Shutdown;
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use socialdrive_dpl::encoder::DplEncoder;
+use socialdrive_dpl::refresh::{LatentRefresh, MAX_REFRESH_DECISIONS};
 use socialdrive_msgs::msg::{DrivingPriorArray, HvTrajectoryArray};
 use socialdrive_params::{Validate, Validator};
 use std::path::PathBuf;
@@ -31,6 +32,10 @@ pub struct DplNodeConfig {
     pub weights: PathBuf,
     /// The simulator's `HvTrajectoryArray` topic.
     pub trajectories_topic: String,
+    /// Windows messages per encoding: between encodings each HV keeps its last latent, and a
+    /// message with a vehicle the last encoding lacked is encoded at once
+    /// (`socialdrive_dpl::refresh`); 1: every message [-].
+    pub refresh_decisions: u32,
 }
 
 impl Default for DplNodeConfig {
@@ -38,6 +43,7 @@ impl Default for DplNodeConfig {
         Self {
             weights: PathBuf::from(socialdrive_dpl::config::SHIPPED_WEIGHTS),
             trajectories_topic: "/simulator/hv_trajectories".into(),
+            refresh_decisions: 1,
         }
     }
 }
@@ -46,6 +52,11 @@ impl Validate for DplNodeConfig {
     fn validate(&self, v: &mut Validator) {
         v.check("weights", !self.weights.as_os_str().is_empty(), "must name a safetensors file");
         v.check("trajectories_topic", !self.trajectories_topic.is_empty(), "must not be empty");
+        v.check(
+            "refresh_decisions",
+            (1..=MAX_REFRESH_DECISIONS).contains(&self.refresh_decisions),
+            format!("must be in 1..={MAX_REFRESH_DECISIONS} (windows messages per encoding)"),
+        );
     }
 }
 
@@ -74,6 +85,8 @@ pub struct DplRunReport {
     pub messages: u64,
     /// Priors published (one per HV).
     pub priors: u64,
+    /// Messages encoded (the others answered with the HVs' last latents).
+    pub encodings: u64,
     /// Messages the encoder failed on (logged and skipped).
     pub failures: u64,
 }
@@ -81,6 +94,7 @@ pub struct DplRunReport {
 /// The DPL node.
 pub struct DplNode {
     encoder: DplEncoder,
+    refresh: LatentRefresh,
     trajectories: RosSubscription<HvTrajectoryArray>,
     latents: RosPublisher<DrivingPriorArray>,
     /// Its parameters, read-only, on the parameter services.
@@ -112,18 +126,20 @@ impl DplNode {
         let trajectories = node.subscription(&config.trajectories_topic, &qos::state())?;
         let latents = node.publisher("~/latents", &qos::state())?;
         info!(node = %node.fqn(), weights = %config.weights.display(), input = %trajectories.topic(), "DPL node ready");
-        Ok(Self { encoder, trajectories, latents, _params: services, _node: node })
+        let refresh = LatentRefresh::new(config.refresh_decisions);
+        Ok(Self { encoder, refresh, trajectories, latents, _params: services, _node: node })
     }
 
     /// Answers trajectories until `shutdown`.
-    pub fn run(self, shutdown: &Shutdown) -> anyhow::Result<DplRunReport> {
+    pub fn run(mut self, shutdown: &Shutdown) -> anyhow::Result<DplRunReport> {
         let mut report = DplRunReport::default();
         while !shutdown.requested() {
             let Some(msg) = self.trajectories.recv_timeout(Duration::from_millis(50)) else { continue };
-            match self.encoder.latents(&msg) {
-                Ok(priors) => {
+            match self.refresh.latents(&self.encoder, &msg) {
+                Ok((priors, encoded)) => {
                     report.messages += 1;
                     report.priors += priors.priors.len() as u64;
+                    report.encodings += u64::from(encoded);
                     self.latents.publish(priors)?;
                 }
                 Err(e) => {
@@ -188,5 +204,15 @@ mod tests {
         assert!(e.contains("weights"), "{e}");
         let e = load(&[("model.hidden_size", "8")]).unwrap_err();
         assert!(e.contains("model"), "{e}");
+    }
+
+    #[test]
+    fn the_latent_refresh_is_bounded_and_named_when_refused() {
+        assert_eq!(load(&[]).unwrap().node.refresh_decisions, 1, "every message by default");
+        assert_eq!(load(&[("node.refresh_decisions", "10")]).unwrap().node.refresh_decisions, 10);
+        for bad in ["0", "11"] {
+            let e = load(&[("node.refresh_decisions", bad)]).unwrap_err();
+            assert!(e.contains("node.refresh_decisions") && e.contains("1..=10"), "{e}");
+        }
     }
 }

@@ -143,7 +143,8 @@ pub enum HvMode {
 }
 
 /// Replays every episode of `log` (episode k with seed `config.seed + k`, placing the AV when
-/// the log has none) with `planner`; hands every message to `sink` (e.g. a bag writer).
+/// the log has none) with `planner`; hands every message to `sink` (e.g. a bag writer) with the
+/// index of the episode it belongs to.
 pub fn replay(
     config: &SimConfig,
     log: &[LogEpisode],
@@ -151,7 +152,7 @@ pub fn replay(
     planner: &mut AvPlanner,
     dpl: Option<&DplEncoder>,
     expects_latents: bool,
-    mut sink: impl FnMut(&PipelineMessage),
+    mut sink: impl FnMut(usize, &PipelineMessage),
 ) -> anyhow::Result<Vec<ReplayedEpisode>> {
     let mut out = Vec::new();
     let bar = indicatif::ProgressBar::new(log.len() as u64);
@@ -164,7 +165,7 @@ pub fn replay(
         };
         let r = run(episode_config, &episode.instants, episode.start_ns as f64 * 1e-9, planner, dpl, |m| {
             evaluator.observe(&m);
-            sink(&m);
+            sink(k, &m);
         })?;
         let metrics = r.report.as_ref().and_then(|_| evaluator.episodes().first().cloned());
         out.push(ReplayedEpisode {
@@ -179,6 +180,14 @@ pub fn replay(
     Ok(out)
 }
 
+/// The scenario parameters (provenance, else `fallback`) and the logged episodes of `bag`.
+pub fn open_scenarios(bag: &Path, fallback: SimConfig) -> anyhow::Result<(SimConfig, Vec<LogEpisode>)> {
+    let reader = BagReader::open(bag).with_context(|| format!("opening {} as a bag", bag.display()))?;
+    let config = scenario_of(&reader, fallback)?;
+    let log = read_log(&reader, STATES_TOPIC, config.dt())?;
+    Ok((config, log))
+}
+
 /// Replays `bag` and, with `record`, writes the run to a new bag there.
 pub fn replay_bag(
     bag: &Path,
@@ -188,9 +197,7 @@ pub fn replay_bag(
     dpl: Option<&DplEncoder>,
     record: Option<&Path>,
 ) -> anyhow::Result<Vec<ReplayedEpisode>> {
-    let reader = BagReader::open(bag).with_context(|| format!("opening {}", bag.display()))?;
-    let config = scenario_of(&reader, fallback)?;
-    let log = read_log(&reader, STATES_TOPIC, config.dt())?;
+    let (config, log) = open_scenarios(bag, fallback)?;
     let mut planner = spec.planner(&config, socialdrive_planner::LearnedConfig::default())?;
     let mut writer = match record {
         Some(dir) => {
@@ -202,7 +209,7 @@ pub fn replay_bag(
         None => None,
     };
     let mut error = None;
-    let episodes = replay(&config, &log, mode, &mut planner, dpl, spec.needs_latents(), |m| {
+    let episodes = replay(&config, &log, mode, &mut planner, dpl, spec.needs_latents(), |_, m| {
         if let Some(w) = writer.as_mut()
             && error.is_none()
         {

@@ -18,5 +18,6 @@ pub mod report_plot;
 pub mod reward_audit;
 pub mod rollout;
 pub mod run;
+pub mod score;
 pub mod train;
 pub mod train_plot;

@@ -396,6 +396,46 @@ enum Command {
         #[command(flatten)]
         params: ParamsArgs,
     },
+    /// Score a planner closed-loop on each bag's episodes (scenarios), the way nuPlan scores
+    /// planners: at-fault collisions, time to collision, progress against the logged AV,
+    /// comfort, arrival, returns, one score per scenario and their mean (README, "Scoring a
+    /// planner"); with `--against`, paired differences and exit 1 when the mean score falls by
+    /// more than `--max-drop`.
+    Score {
+        /// Bags with `socialdrive_msgs/msg/VehicleStateArray` on /simulator/vehicle_states.
+        #[arg(required = true)]
+        bags: Vec<std::path::PathBuf>,
+        /// `rule`, `advisor`, `slow-down` / `cruise` / `speed-up` or learned policy weights.
+        #[arg(long)]
+        policy: String,
+        /// The baseline to compare with, scored on the same scenarios (same forms as --policy).
+        #[arg(long, value_name = "POLICY")]
+        against: Option<String>,
+        /// DPL weights for a policy with latent priors (default: those its file names, else
+        /// models/dpl/dpl.safetensors).
+        #[arg(long)]
+        dpl_weights: Option<std::path::PathBuf>,
+        /// How the HVs move: `log` (as recorded, non-reactive) or `reactive` (as recorded at the
+        /// episode's start, then driven by their models).
+        #[arg(long, value_enum, default_value = "log")]
+        hv: HvMode,
+        /// With --against: exit 1 when the mean score falls by more than this (scores are in
+        /// [0, 1]).
+        #[arg(long, default_value_t = socialdrive::score::report::DEFAULT_MAX_DROP)]
+        max_drop: f64,
+        /// Log replay: an HV further than this from where the log has it flags its scenario [m].
+        #[arg(long, default_value_t = socialdrive::score::ScoreConfig::default().divergence_tolerance)]
+        divergence_tolerance: f64,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Also write JUnit XML to FILE, one test case per scenario.
+        #[arg(long, value_name = "FILE")]
+        junit: Option<std::path::PathBuf>,
+        /// Parameters for a bag that does not record its own (this suite's bags do).
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
     /// Inspect and repair bags (rosbag2 MCAP).
     Bag {
         #[command(subcommand)]
@@ -1374,6 +1414,76 @@ fn real_main() -> Result<std::process::ExitCode> {
                 println!(
                     "collisions with log-replayed HVs (which could not react): {log_collisions}; episodes cut by the log's end: {unfinished}"
                 );
+            }
+        }
+        Command::Score {
+            bags,
+            policy,
+            against,
+            dpl_weights,
+            hv,
+            max_drop,
+            divergence_tolerance,
+            json,
+            junit,
+            params,
+        } => {
+            use socialdrive::score::{self, report};
+            let max_drop = report::check_max_drop(max_drop)?;
+            anyhow::ensure!(
+                divergence_tolerance.is_finite() && divergence_tolerance >= 0.0,
+                "--divergence-tolerance {divergence_tolerance}: must be a finite distance ≥ 0 m"
+            );
+            let fallback: SimConfig = params.load("/simulator")?;
+            let config = score::ScoreConfig { divergence_tolerance, ..Default::default() };
+            let ttc_horizon = config.ttc_horizon;
+            let mode = match hv {
+                HvMode::Log => socialdrive::replay::HvMode::Log,
+                HvMode::Reactive => socialdrive::replay::HvMode::Reactive,
+            };
+            let options = score::ScoreOptions { mode, fallback: fallback.clone(), config };
+            let run = |arg: &str, flag: &str| -> Result<(String, Vec<score::ScenarioScore>)> {
+                let spec = PolicySpec::load(arg, &fallback).with_context(|| format!("{flag} {arg}"))?;
+                let dpl = spec.dpl(dpl_weights.as_deref())?;
+                Ok((spec.name(), score::score_bags(&bags, &spec, dpl.as_ref(), &options)?))
+            };
+            let (name, scores) = run(&policy, "--policy")?;
+            let summary = report::summarize(&name, &scores);
+            let baseline = against.as_deref().map(|q| run(q, "--against")).transpose()?;
+            let comparison = match &baseline {
+                Some((base_name, base_scores)) => Some(report::compare(
+                    summary.clone(),
+                    &scores,
+                    report::summarize(base_name, base_scores),
+                    base_scores,
+                    max_drop,
+                    ttc_horizon,
+                )?),
+                None => None,
+            };
+            if json {
+                let doc = serde_json::json!({
+                    "summary": summary,
+                    "scenarios": scores,
+                    "comparison": comparison,
+                    "baseline_scenarios": baseline.as_ref().map(|(_, b)| b),
+                });
+                println!("{}", serde_json::to_string_pretty(&doc)?);
+            } else {
+                for s in &scores {
+                    println!("{}", report::format_scenario(s));
+                }
+                match &comparison {
+                    Some(c) => print!("{}", report::format_comparison(c)),
+                    None => print!("{}", report::format_summary(&summary)),
+                }
+            }
+            if let Some(file) = &junit {
+                let xml = report::junit(&name, &scores, baseline.as_ref().map(|(_, b)| (b.as_slice(), max_drop)))?;
+                std::fs::write(file, xml).with_context(|| format!("--junit: writing {}", file.display()))?;
+            }
+            if comparison.as_ref().is_some_and(|c| c.regressed) {
+                return Ok(std::process::ExitCode::from(1));
             }
         }
         Command::Regress { golden, policy, dpl_weights, tolerance, json, junit, update } => {

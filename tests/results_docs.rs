@@ -310,3 +310,15 @@ fn the_probe_table_quotes_each_probe() {
     }
     assert_eq!(rows, 6, "the shipped policy and five tries");
 }
+
+/// The README's scoring example, as `socialdrive score` wrote it.
+#[test]
+fn the_readme_quotes_the_golden_bags_score_as_measured() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let doc = json("score/golden-pa-ppo-vs-rule.json");
+    let policy = doc["summary"]["score"]["mean"].as_f64().unwrap();
+    let baseline = doc["comparison"]["baseline"]["score"]["mean"].as_f64().unwrap();
+    let w = format!("score {:.3} each", policy);
+    assert!(readme.contains(&w), "README.md should quote `{w}` (docs/results/score/golden-pa-ppo-vs-rule.json)");
+    assert_eq!(format!("{baseline:.3}"), format!("{policy:.3}"), "`each`: the rule-based AV scores the same");
+}

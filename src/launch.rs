@@ -110,7 +110,7 @@ fn launch_provenance(
             _ => {}
         }
     }
-    crate::provenance::scenario_provenance(
+    let mut p = crate::provenance::scenario_provenance(
         "launch",
         &config,
         options.episodes,
@@ -118,7 +118,15 @@ fn launch_provenance(
         &spec,
         &learned,
         options.dpl_weights.as_deref(),
-    )
+    )?;
+    if options.dpl_weights.is_some() {
+        // Recorded only when it is not every message, so older recordings read the same.
+        let dpl: socialdrive_ros::dpl_node::DplNodeParams =
+            socialdrive_params::load(&options.ros.params_files, &options.ros.param_overrides, "/dpl")
+                .map_err(|e| anyhow::anyhow!("the DPL node's parameters: {e}"))?;
+        p.dpl_refresh_decisions = (dpl.node.refresh_decisions != 1).then_some(dpl.node.refresh_decisions);
+    }
+    Ok(p)
 }
 
 /// Runs the nodes (and the recorder); returns the simulator's report and the bag's summary.

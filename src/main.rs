@@ -329,7 +329,7 @@ enum Command {
         keep_bags: usize,
         /// Windows messages per DPL encoding in the rollouts (1..=10), as the DPL node's
         /// `node.refresh_decisions`: in between, each HV keeps its last latent.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = socialdrive::train::TRAINING_LATENT_REFRESH)]
         latent_refresh: u32,
         /// Trainer params file (default: built-in defaults, as config/trainer.yaml).
         #[arg(long = "trainer-params", value_name = "FILE")]
@@ -675,7 +675,7 @@ enum BenchCommand {
         #[arg(long, default_value = socialdrive::policy_spec::DEFAULT_DPL_WEIGHTS)]
         dpl_weights: std::path::PathBuf,
         /// Windows messages per DPL encoding (as `train --latent-refresh`).
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = socialdrive::train::TRAINING_LATENT_REFRESH)]
         latent_refresh: u32,
         /// Print JSON instead of text.
         #[arg(long)]

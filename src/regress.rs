@@ -187,10 +187,13 @@ fn remake(
         }
     }
     let mut planner = spec.planner(&config, learned.clone())?;
-    let remade =
+    let mut remade =
         scenario_provenance("rollout", &config, p.episodes, &policy_arg, &spec, &learned, dpl_path.as_deref())?;
+    // The recording's DPL encoded every k-th windows message: so does the remake.
+    remade.dpl_refresh_decisions = p.dpl_refresh_decisions;
+    let refresh = p.dpl_refresh_decisions.unwrap_or(1);
     let writer = WriterOptions { custom_data: remade.to_custom_data(), ..Default::default() };
-    crate::rollout::rollout(config, p.episodes, &mut planner, dpl.as_ref(), out, writer)
+    crate::rollout::rollout_with(config, p.episodes, &mut planner, dpl.as_ref(), refresh, out, writer)
         .with_context(|| format!("remaking {}", golden.display()))?;
     Ok((spec.name(), notes))
 }

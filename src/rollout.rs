@@ -89,22 +89,30 @@ pub fn rollout(
     out: &Path,
     options: WriterOptions,
 ) -> anyhow::Result<(Vec<EpisodeReport>, BagSummary)> {
+    rollout_with(config, episodes, planner, dpl, 1, out, options)
+}
+
+/// [`rollout`] with the DPL encoding every `latent_refresh` windows messages, as a DPL node
+/// with that `node.refresh_decisions` does.
+pub fn rollout_with(
+    config: SimConfig,
+    episodes: u32,
+    planner: &mut AvPlanner,
+    dpl: Option<&DplEncoder>,
+    latent_refresh: u32,
+    out: &Path,
+    options: WriterOptions,
+) -> anyhow::Result<(Vec<EpisodeReport>, BagSummary)> {
     let mut w = BagWriter::create(out, options).with_context(|| format!("creating the bag {}", out.display()))?;
     let attention = matches!(planner, AvPlanner::Learned(_));
     add_recording_topics(&mut w, RecordingTopics { latents: dpl.is_some(), markers: true, attention })?;
     let mut error = None;
-    let reports = run_pipeline_with(
-        config,
-        episodes,
-        planner,
-        dpl,
-        PipelineOptions { markers: true, ..Default::default() },
-        |m| {
+    let reports =
+        run_pipeline_with(config, episodes, planner, dpl, PipelineOptions { markers: true, latent_refresh }, |m| {
             if error.is_none() {
                 error = write_message(&mut w, &m).err();
             }
-        },
-    )?;
+        })?;
     if let Some(e) = error {
         return Err(e).context("writing the bag");
     }

@@ -118,14 +118,21 @@ pub struct TrainOptions {
     pub latent_refresh: u32,
 }
 
+/// Runs written before the setting existed encoded every message.
 fn every_message() -> u32 {
     1
 }
 
+/// The rollouts' latent refresh unless asked otherwise: every 5th windows message (and any
+/// with a new vehicle). Measured on validation seeds (`docs/results/latent_refresh/`): the
+/// shipped policy's outcomes at 1 and 5 are equivalent within ±2 points, a policy trained at 5
+/// drives as its twin trained at 1 on every seed, and the DPL's worker-seconds fall by 3/4.
+pub const TRAINING_LATENT_REFRESH: u32 = 5;
+
 impl TrainOptions {
     /// A run of `algo` into `out`, with the settings' defaults: priors by the algorithm, no
     /// advisor, φ and the budget from the trainer config, 2 workers, seed 0, the last update's
-    /// bags kept, latents encoded on every message.
+    /// bags kept, latents refreshed every [`TRAINING_LATENT_REFRESH`] messages.
     pub fn new(algo: Algo, out: PathBuf, dpl_weights: PathBuf) -> Self {
         TrainOptions {
             algo,
@@ -142,7 +149,7 @@ impl TrainOptions {
             interaction_features: false,
             conflict_features: false,
             shield: false,
-            latent_refresh: every_message(),
+            latent_refresh: TRAINING_LATENT_REFRESH,
         }
     }
 }

@@ -183,6 +183,9 @@ fn a_dds_dpl_node_that_refreshes_its_latents_equals_the_in_process_pipeline() {
     // Refreshed: some latents are carried over, not those of a fresh encoding.
     let carried = windows.iter().zip(&latents).filter(|(w, l)| dpl.latents(w).unwrap() != **l).count();
     assert!(carried > 0 && carried < latents.len(), "{carried} of {} latents carried over", latents.len());
+    // The recording says its DPL refreshed every 4, and `regress` remakes it so.
+    let report = socialdrive::regress::regress(&bag_dir, &Default::default()).unwrap();
+    assert!(report.passed(), "{}", socialdrive::regress::format_report(&report));
 }
 
 #[test]

@@ -322,3 +322,97 @@ fn the_readme_quotes_the_golden_bags_score_as_measured() {
     assert!(readme.contains(&w), "README.md should quote `{w}` (docs/results/score/golden-pa-ppo-vs-rule.json)");
     assert_eq!(format!("{baseline:.3}"), format!("{policy:.3}"), "`each`: the rule-based AV scores the same");
 }
+
+/// docs/results/latent_refresh/README.md: its tables and the paired comparison, recomputed
+/// from the evaluations beside it.
+#[test]
+fn the_latent_refresh_figures_are_those_of_their_files() {
+    let doc = std::fs::read_to_string(repo().join("docs/results/latent_refresh/README.md")).unwrap();
+    let eval = |name: &str| json(&format!("latent_refresh/{name}"));
+    let summary_row = |k: u32, e: &serde_json::Value| {
+        let s = &e["summary"];
+        format!("| {k} | {} of 300 | {} | {} |", s["success"]["count"], s["collision"]["count"], s["timeout"]["count"])
+    };
+    for k in [1, 3, 5] {
+        let e = eval(&format!("eval_k{k}.json"));
+        let row = summary_row(k, &e);
+        let travel = format!("{row} {:.2} s |", e["summary"]["travel_time"]["mean"].as_f64().unwrap());
+        assert!(doc.contains(&travel), "the README should have `{travel}`");
+    }
+    // Paired by seed: K = 5 against K = 1.
+    let (a, b) = (eval("eval_k1.json"), eval("eval_k5.json"));
+    let outcomes = |e: &serde_json::Value| -> Vec<String> {
+        e["episodes"].as_array().unwrap().iter().map(|x| x["outcome"].as_str().unwrap().to_owned()).collect()
+    };
+    let (oa, ob) = (outcomes(&a), outcomes(&b));
+    let same = oa.iter().zip(&ob).filter(|(x, y)| x == y).count();
+    assert!(doc.contains(&format!("{same} of 300 episodes end the same way")), "{same} alike");
+    let won = |o: &str| f64::from(u8::from(o == "arrived"));
+    let d: Vec<f64> = oa.iter().zip(&ob).map(|(x, y)| won(y) - won(x)).collect();
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let half = 1.645 * sd / n.sqrt();
+    let pct = |v: f64| format!("{:+.2}", 100.0 * v).replace('-', "−");
+    let quoted = format!(
+        "+{:.2} points, 90 % interval [{}, {}] points, inside ±2 points",
+        100.0 * mean,
+        pct(mean - half),
+        pct(mean + half)
+    );
+    assert!(doc.contains(&quoted), "the README should say `{quoted}`");
+    assert!(mean - half > -0.02 && mean + half < 0.02, "equivalent within ±2 points");
+    // The policies trained at 1 and at 5 decide alike on every seed.
+    let (t1, t5) = (eval("lzc_k1_eval.json"), eval("lzc_k5_eval.json"));
+    assert_eq!(t1["episodes"], t5["episodes"]);
+    for (k, t) in [(1, &t1), (5, &t5)] {
+        let report = eval(&format!("lzc_k{k}_train_report.json"));
+        let row = format!(
+            "{} {:.1} s | {:.1} | {} |",
+            summary_row(k, t),
+            report["wall_s"].as_f64().unwrap(),
+            report["time"]["dpl"].as_f64().unwrap(),
+            group(report["work"]["windows_encoded"].as_u64().unwrap())
+        );
+        assert!(doc.contains(&row), "the README should have `{row}`");
+    }
+}
+
+/// `1234567` as `1,234,567`.
+fn group(n: u64) -> String {
+    let s = n.to_string();
+    s.as_bytes().rchunks(3).rev().map(|c| std::str::from_utf8(c).unwrap()).collect::<Vec<_>>().join(",")
+}
+
+/// The throughput table of docs/results/latent_refresh/README.md and the README's comparison,
+/// from the three `bench train` JSONs of that sitting.
+#[test]
+fn the_training_throughput_comparison_is_that_of_its_files() {
+    let doc = std::fs::read_to_string(repo().join("docs/results/latent_refresh/README.md")).unwrap();
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    for (name, file) in
+        [("before", "bench_train_base.json"), ("K = 1", "bench_train_k1.json"), ("K = 5", "bench_train_k5.json")]
+    {
+        let b = json(&format!("latent_refresh/{file}"));
+        let t = &b["time_split"];
+        let f = |k: &str| format!("{:.1}", t[k].as_f64().unwrap());
+        let row = format!(
+            "| {name} ({file}) | {:.1} s | {:.0} | {} | {} | {} | {} |",
+            b["wall_s"].as_f64().unwrap(),
+            b["decisions_per_s"].as_f64().unwrap(),
+            f("dpl"),
+            f("rollout"),
+            f("bag_write"),
+            f("update")
+        );
+        assert!(doc.contains(&row), "docs/results/latent_refresh/README.md should have `{row}`");
+    }
+    let (base, k1) = (json("latent_refresh/bench_train_base.json"), json("latent_refresh/bench_train_k1.json"));
+    let w = format!(
+        "took {:.1} s and this one with latents at every decision {:.1} s",
+        base["wall_s"].as_f64().unwrap(),
+        k1["wall_s"].as_f64().unwrap()
+    );
+    assert!(readme.contains(&w), "README.md should say `{w}`");
+    assert_eq!(json("bench_train.json"), json("latent_refresh/bench_train_k5.json"), "the README's row is K = 5's");
+}

@@ -51,6 +51,9 @@ pub struct Provenance {
     pub dpl_weights: Option<String>,
     /// SHA-256 of the DPL weights file, lower-case hex.
     pub dpl_sha256: Option<String>,
+    /// Windows messages per DPL encoding (the DPL node's `node.refresh_decisions`); absent:
+    /// every message, as before the setting existed.
+    pub dpl_refresh_decisions: Option<u32>,
 }
 
 /// A bag's `custom_data` does not say how to remake it.
@@ -98,6 +101,7 @@ impl Provenance {
         opt("sample_seed", self.sample_seed.map(|v| v.to_string()));
         opt("dpl_weights", self.dpl_weights.clone());
         opt("dpl_sha256", self.dpl_sha256.clone());
+        opt("dpl_refresh_decisions", self.dpl_refresh_decisions.map(|v| v.to_string()));
         m
     }
 
@@ -129,6 +133,9 @@ impl Provenance {
             sample_seed: optional("sample_seed").map(|v| number("sample_seed", v)).transpose()?,
             dpl_weights: optional("dpl_weights"),
             dpl_sha256: optional("dpl_sha256"),
+            dpl_refresh_decisions: optional("dpl_refresh_decisions")
+                .map(|v| number("dpl_refresh_decisions", v))
+                .transpose()?,
         })
     }
 }
@@ -151,6 +158,7 @@ mod tests {
             sample_seed: Some(11),
             dpl_weights: None,
             dpl_sha256: None,
+            dpl_refresh_decisions: Some(5),
         }
     }
 

@@ -57,7 +57,17 @@ fn every_executable_of_the_launch_file_is_a_working_socialdrive_command() {
                 )
                 .unwrap();
             }
-            "record" => assert!(words.contains(&"/simulator/step") && words.contains(&"/dpl/latents")),
+            "record" => {
+                // Every topic `socialdrive launch` records with a learned policy, the DPL node
+                // and the scene markers on.
+                let launch = socialdrive::launch::RECORDED_TOPICS
+                    .iter()
+                    .chain(socialdrive::launch::SCENE_TOPICS)
+                    .chain(&["/dpl/latents", "/planner/attention_markers"]);
+                for t in launch {
+                    assert!(words.contains(t), "{name}: the recorder leaves out {t}");
+                }
+            }
             "dpl" => {
                 assert_eq!(words[2], "node", "{name}");
                 let params: socialdrive_ros::params::NodeParams<socialdrive_ros::DplNodeConfig> =
@@ -70,4 +80,7 @@ fn every_executable_of_the_launch_file_is_a_working_socialdrive_command() {
     }
     seen.sort();
     assert_eq!(seen, ["dpl", "planner", "record", "simulator"]);
+    // The example in the file's comment names weights that exist.
+    let example = text.split_whitespace().find_map(|w| w.strip_prefix("policy:=")).expect("an example policy:=");
+    assert!(repo().join(example).is_file(), "the comment's policy:={example} does not exist");
 }

@@ -416,3 +416,27 @@ fn the_training_throughput_comparison_is_that_of_its_files() {
     assert!(readme.contains(&w), "README.md should say `{w}`");
     assert_eq!(json("bench_train.json"), json("latent_refresh/bench_train_k5.json"), "the README's row is K = 5's");
 }
+
+/// docs/results/ppo_minibatch/README.md: each row from its train report and evaluation, and
+/// the claim that the three policies decide alike.
+#[test]
+fn the_minibatch_table_is_that_of_its_files() {
+    let doc = std::fs::read_to_string(repo().join("docs/results/ppo_minibatch/README.md")).unwrap();
+    let mut episodes = Vec::new();
+    for m in [64, 128, 256] {
+        let r = json(&format!("ppo_minibatch/mb{m}_train_report.json"));
+        let e = json(&format!("ppo_minibatch/mb{m}_eval.json"));
+        let s = &e["summary"];
+        let row = format!(
+            "| {m} | {:.1} s | {:.1} s | {} of 300 | {} | {} |",
+            r["time"]["update"].as_f64().unwrap(),
+            r["wall_s"].as_f64().unwrap(),
+            s["success"]["count"],
+            s["collision"]["count"],
+            s["timeout"]["count"]
+        );
+        assert!(doc.contains(&row), "the README should have `{row}`");
+        episodes.push(e["episodes"].clone());
+    }
+    assert!(episodes.windows(2).all(|w| w[0] == w[1]), "the same decisions on every seed");
+}

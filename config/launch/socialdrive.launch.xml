@@ -3,7 +3,7 @@
      (rule-based or a learned policy) and a recorder, as separate processes (what
      `socialdrive launch` runs in one process). Run from the repository root with the
      `socialdrive` binary on PATH:
-       ros2 launch config/launch/socialdrive.launch.xml episodes:=3 policy:=models/policy/policy.safetensors
+       ros2 launch config/launch/socialdrive.launch.xml episodes:=3 policy:=models/policy/pa-ppo/policy.safetensors
      Watch with `ros2 topic echo /simulator/step`; the bag lands in $(var bag). -->
 <launch>
   <arg name="config" default="config" description="directory holding sim.yaml, simulator.yaml, planner.yaml"/>
@@ -19,7 +19,7 @@
   <executable name="planner" output="screen"
       cmd="socialdrive planner --ros-args --params-file $(var config)/sim.yaml --params-file $(var config)/planner.yaml -p node.policy:=$(var policy)"/>
   <executable name="recorder" output="screen"
-      cmd="socialdrive record -o $(var bag) /clock /simulator/vehicle_states /simulator/hv_trajectories /simulator/step /simulator/ground_truth /planner/control /planner/action /dpl/latents"/>
+      cmd="socialdrive record -o $(var bag) /clock /simulator/vehicle_states /simulator/hv_trajectories /simulator/step /simulator/ground_truth /planner/control /planner/action /dpl/latents /simulator/markers /simulator/map_markers /planner/attention_markers"/>
   <executable name="simulator" output="screen"
       cmd="socialdrive simulator --ros-args --params-file $(var config)/sim.yaml --params-file $(var config)/simulator.yaml -p seed:=$(var seed) -p node.episodes:=$(var episodes) -p node.real_time_factor:=$(var real_time_factor)"/>
 </launch>

@@ -226,8 +226,11 @@ impl PolicyNet {
         let per_head =
             |name: &str| -> Result<Tensor> { self.var(&format!("{prefix}{name}.weight"))?.reshape((heads, dk, hsz)) };
         let (w_key, w_value) = (per_head("att.key")?, per_head("att.value")?);
-        let query_in_rows = q.transpose(0, 1)?.contiguous()?.matmul(&w_key)?.transpose(0, 1)?; // (B, heads, H)
-        let scores = (query_in_rows.contiguous()?.matmul(&rows.t()?.contiguous()?)? / (dk as f64).sqrt())?; // (B, heads, N)
+        let query_in_rows = q.transpose(0, 1)?.contiguous()?.matmul(&w_key)?; // (heads, B, H)
+        // Rows times queries, then the small result transposed: the (B, N, H) rows are never
+        // copied into a transposed layout.
+        let scores = rows.matmul(&query_in_rows.permute((1, 2, 0))?.contiguous()?)?; // (B, N, heads)
+        let scores = (scores.transpose(1, 2)?.contiguous()? / (dk as f64).sqrt())?; // (B, heads, N)
         // Absent rows get −1e9 before the softmax: their weight is exactly 0.
         let bias = ((batch.mask.ones_like()? - &batch.mask)? * -1e9)?.reshape((b, 1, n))?;
         let att = candle_nn::ops::softmax(&scores.broadcast_add(&bias)?, D::Minus1)?; // (B, heads, N)

@@ -205,17 +205,36 @@ impl PolicyNet {
         self.linear(&format!("{head}.out"), &h)
     }
 
+    /// The row encoder's output for every row, (B·N, H): the present rows encoded, the absent
+    /// ones zero. Absent rows get attention weight exactly 0, so their encoding never reached
+    /// the output; encoding only the present ones (about half of the 15 rows in the default
+    /// traffic) saves the rest of the trunk's largest products, forward and backward.
+    fn encode_present_rows(&self, prefix: &str, batch: &PolicyBatch) -> Result<Tensor> {
+        let (b, n, w) = batch.rows.dims3()?;
+        let l = |name: &str, x: &Tensor| self.linear(&format!("{prefix}{name}"), x);
+        let mask: Vec<f32> = batch.mask.flatten_all()?.to_vec1()?;
+        let present: Vec<u32> = (0..b * n).filter(|&k| mask[k] > 0.5).map(|k| k as u32).collect();
+        let hsz = self.config.hidden_size;
+        let all = Tensor::zeros((b * n, hsz), batch.rows.dtype(), batch.rows.device())?;
+        if present.is_empty() {
+            return Ok(all);
+        }
+        let count = present.len();
+        let index = Tensor::from_vec(present, count, batch.rows.device())?;
+        let x = batch.rows.reshape((b * n, w))?.index_select(&index, 0)?;
+        let e = l("enc.l1", &l("enc.l0", &x)?.relu()?)?.relu()?; // (P, H)
+        all.index_add(&index, &e, 0)
+    }
+
     /// The ego-attention trunk whose parameters start with `prefix` ("" for the actor's,
     /// "critic." for a separate critic's): (B, H) features and (B, heads, N) attention.
     fn attention_trunk(&self, prefix: &str, batch: &PolicyBatch) -> Result<(Tensor, Tensor)> {
-        let (b, n, w) = batch.rows.dims3()?;
+        let (b, n, _) = batch.rows.dims3()?;
         let hsz = self.config.hidden_size;
         let heads = self.config.attention_heads;
         let dk = self.config.attention_size / heads;
         let l = |name: &str, x: &Tensor| self.linear(&format!("{prefix}{name}"), x);
-        let x = batch.rows.reshape((b * n, w))?;
-        let e = l("enc.l0", &x)?.relu()?;
-        let e = l("enc.l1", &e)?.relu()?; // (B·N, H)
+        let e = self.encode_present_rows(prefix, batch)?; // (B·N, H)
         let ego = e.reshape((b, n, hsz))?.narrow(1, 0, 1)?.reshape((b, hsz))?;
         let q = l("att.query", &ego)?.reshape((b, heads, dk))?;
         let rows = e.reshape((b, n, hsz))?;

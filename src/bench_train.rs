@@ -121,9 +121,9 @@ pub fn bench_train(config: &BenchTrainConfig) -> anyhow::Result<BenchTrainReport
     let report = crate::train::train(&options, SimConfig::default(), trainer.clone(), false, |_| {})?;
     let load_average_end = socialdrive_dpl::bench::load_average();
     let machine = MachineFacts {
-        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        cores: report.machine.cpus,
         avx: avx_level(),
-        cpu_model: crate::train::Machine::here().cpu_model,
+        cpu_model: report.machine.cpu_model.clone(),
         load_average_start,
         load_average_end,
         matmul_gflops: socialdrive_dpl::bench::matmul_gflops(&candle_core::Device::Cpu)?,

@@ -923,11 +923,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             params,
         } => {
             anyhow::ensure!(episodes > 0, "--episodes must be > 0");
-            let max_refresh = socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS;
-            anyhow::ensure!(
-                (1..=max_refresh).contains(&latent_refresh),
-                "--latent-refresh {latent_refresh}: must be in 1..={max_refresh} (windows messages per DPL encoding)"
-            );
+            socialdrive::train::check_latent_refresh(latent_refresh)?;
             let pipeline = socialdrive_planner::lockstep::PipelineOptions { latent_refresh, ..Default::default() };
             if over_dds && let Some(code) = isolate(false)? {
                 return Ok(code);

@@ -129,6 +129,18 @@ fn every_message() -> u32 {
 /// drives as its twin trained at 1 on every seed, and the DPL's worker-seconds fall by 3/4.
 pub const TRAINING_LATENT_REFRESH: u32 = 5;
 
+/// Refuses `--latent-refresh` outside 1..=[`MAX_REFRESH_DECISIONS`], naming the flag.
+///
+/// [`MAX_REFRESH_DECISIONS`]: socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS
+pub fn check_latent_refresh(latent_refresh: u32) -> anyhow::Result<()> {
+    let max = socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS;
+    anyhow::ensure!(
+        (1..=max).contains(&latent_refresh),
+        "--latent-refresh {latent_refresh}: must be in 1..={max} (windows messages per DPL encoding)"
+    );
+    Ok(())
+}
+
 impl TrainOptions {
     /// A run of `algo` into `out`, with the settings' defaults: priors by the algorithm, no
     /// advisor, φ and the budget from the trainer config, 2 workers, seed 0, the last update's
@@ -343,12 +355,7 @@ pub fn train(
     mut on_update: impl FnMut(&Row),
 ) -> anyhow::Result<TrainReport> {
     use socialdrive_planner::eval::{MAX_EPISODES_PER_UPDATE, MAX_TRAINING_UPDATES, MAX_TRAINING_WORKERS};
-    anyhow::ensure!(
-        (1..=socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS).contains(&options.latent_refresh),
-        "--latent-refresh {}: must be in 1..={} (windows messages per DPL encoding)",
-        options.latent_refresh,
-        socialdrive_dpl::refresh::MAX_REFRESH_DECISIONS
-    );
+    check_latent_refresh(options.latent_refresh)?;
     anyhow::ensure!(
         (1..=MAX_TRAINING_WORKERS).contains(&options.workers),
         "--workers {}: must be in 1..={MAX_TRAINING_WORKERS} (the episode seeds' worker field)",

@@ -84,16 +84,15 @@ impl LatentRefresh {
 
     /// The latents of `msg`, stamped with its stamp: encoded when due, else each HV's latent
     /// from the last encoding; and whether it was encoded. An encoder failure is returned and
-    /// the message counts as not encoded, so the next one is tried again.
+    /// makes the next message due, so it is tried again.
     pub fn latents(
         &mut self,
         encoder: &DplEncoder,
         msg: &HvTrajectoryArray,
     ) -> candle_core::Result<(DrivingPriorArray, bool)> {
         if self.due(msg) {
-            let out = encoder.latents(msg);
-            self.record(msg, out.is_ok());
-            let out = out?;
+            let out = encoder.latents(msg).inspect_err(|_| self.since = None)?;
+            self.record(msg, true);
             self.cache = out.priors.iter().map(|p| (p.id, p.clone())).collect();
             return Ok((out, true));
         }

@@ -161,37 +161,35 @@ pub fn dpl_seconds() -> f64 {
     DPL_NANOS.with(|n| n.get()) as f64 * 1e-9
 }
 
-/// The DPL node's work in-process: latents for a trajectories message, encoded when `refresh`
-/// says so (an encoder failure, which only a broken model can cause, gives no latents: the
-/// planner then falls back).
-fn latents_of(
-    dpl: Option<&DplEncoder>,
-    refresh: &mut LatentRefresh,
-    traj: &msg::HvTrajectoryArray,
-) -> Option<msg::DrivingPriorArray> {
-    let enc = dpl?;
-    let start = std::time::Instant::now();
-    let out = refresh.latents(enc, traj);
-    DPL_NANOS.with(|n| n.set(n.get() + start.elapsed().as_nanos() as u64));
-    match out {
-        Ok((l, encoded)) => {
-            if encoded {
-                DPL_WINDOWS.with(|n| n.set(n.get() + traj.trajectories.len() as u64));
-            }
-            Some(l)
-        }
-        Err(e) => {
-            tracing::warn!(error = %e, "DPL encoder failed: no latents for this step");
-            None
-        }
-    }
-}
-
 /// The pipeline's DPL node: its encoder (none for a policy without latents) and when it
 /// encodes.
 struct DplStage<'a> {
     encoder: Option<&'a DplEncoder>,
     refresh: &'a mut LatentRefresh,
+}
+
+impl DplStage<'_> {
+    /// The DPL node's work in-process: latents for a trajectories message, encoded when the
+    /// refresh says so (an encoder failure, which only a broken model can cause, gives no
+    /// latents: the planner then falls back).
+    fn latents(&mut self, traj: &msg::HvTrajectoryArray) -> Option<msg::DrivingPriorArray> {
+        let enc = self.encoder?;
+        let start = std::time::Instant::now();
+        let out = self.refresh.latents(enc, traj);
+        DPL_NANOS.with(|n| n.set(n.get() + start.elapsed().as_nanos() as u64));
+        match out {
+            Ok((l, encoded)) => {
+                if encoded {
+                    DPL_WINDOWS.with(|n| n.set(n.get() + traj.trajectories.len() as u64));
+                }
+                Some(l)
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "DPL encoder failed: no latents for this step");
+                None
+            }
+        }
+    }
 }
 
 /// Runs `episodes` episodes from `config.seed` (episode k: seed + k) with `planner`, and with
@@ -288,12 +286,11 @@ fn run_episode(
     seed: u64,
     offset: f64,
     planner: &mut AvPlanner,
-    dpl: DplStage,
+    mut dpl: DplStage,
     options: PipelineOptions,
     sink: &mut impl FnMut(PipelineMessage),
     mut advance: impl FnMut(&mut Simulator, Option<AvCommand>, u64) -> bool,
 ) -> Option<EpisodeReport> {
-    let DplStage { encoder: dpl, refresh } = dpl;
     let (scene, attention) = (MarkerConfig::default(), AttentionMarkerConfig::default());
     let spp = sim.config().substeps_per_step() as u64;
     let dt = sim.config().dt();
@@ -306,7 +303,7 @@ fn run_episode(
     let mut trajectories = convert::hv_trajectories(sim, begin.clone());
     sink(PipelineMessage::HvTrajectories(trajectories.clone()));
     sink(PipelineMessage::GroundTruth(convert::ground_truth(sim, begin)));
-    let mut latents = latents_of(dpl, refresh, &trajectories);
+    let mut latents = dpl.latents(&trajectories);
     if let Some(l) = &latents {
         sink(PipelineMessage::Latents(l.clone()));
     }
@@ -355,7 +352,7 @@ fn run_episode(
             trajectories = convert::hv_trajectories(sim, end.clone());
             sink(PipelineMessage::HvTrajectories(trajectories.clone()));
             sink(PipelineMessage::GroundTruth(convert::ground_truth(sim, end)));
-            latents = latents_of(dpl, refresh, &trajectories);
+            latents = dpl.latents(&trajectories);
             if let Some(l) = &latents {
                 sink(PipelineMessage::Latents(l.clone()));
             }

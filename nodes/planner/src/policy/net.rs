@@ -22,6 +22,9 @@ pub struct PolicyBatch {
     pub rows: Tensor,
     /// (B, rows): 1 present, 0 padding.
     pub mask: Tensor,
+    /// (P,) u32: the flat indices (sample · rows + row) of the present rows, the rows the
+    /// row encoder encodes.
+    pub present: Tensor,
     /// (B, 3): 1 for an action the shield leaves open, 0 for a closed one; `None` when no
     /// input of the batch is shielded.
     pub allowed: Option<Tensor>,
@@ -36,6 +39,7 @@ impl PolicyBatch {
             rows.extend_from_slice(&i.features);
             mask.extend_from_slice(&i.mask);
         }
+        let present: Vec<u32> = (0..mask.len() as u32).filter(|&k| mask[k as usize] > 0.5).collect();
         let allowed = inputs.iter().any(|i| i.allowed.is_some()).then(|| {
             let flags: Vec<f32> = inputs
                 .iter()
@@ -46,6 +50,7 @@ impl PolicyBatch {
         Ok(Self {
             rows: Tensor::from_vec(rows, (inputs.len(), n, w), device)?,
             mask: Tensor::from_vec(mask, (inputs.len(), n), device)?,
+            present: Tensor::new(present, device)?,
             allowed: allowed.transpose()?,
         })
     }
@@ -212,18 +217,13 @@ impl PolicyNet {
     fn encode_present_rows(&self, prefix: &str, batch: &PolicyBatch) -> Result<Tensor> {
         let (b, n, w) = batch.rows.dims3()?;
         let l = |name: &str, x: &Tensor| self.linear(&format!("{prefix}{name}"), x);
-        let mask: Vec<f32> = batch.mask.flatten_all()?.to_vec1()?;
-        let present: Vec<u32> = (0..b * n).filter(|&k| mask[k] > 0.5).map(|k| k as u32).collect();
-        let hsz = self.config.hidden_size;
-        let all = Tensor::zeros((b * n, hsz), batch.rows.dtype(), batch.rows.device())?;
-        if present.is_empty() {
+        let all = Tensor::zeros((b * n, self.config.hidden_size), batch.rows.dtype(), batch.rows.device())?;
+        if batch.present.dim(0)? == 0 {
             return Ok(all);
         }
-        let count = present.len();
-        let index = Tensor::from_vec(present, count, batch.rows.device())?;
-        let x = batch.rows.reshape((b * n, w))?.index_select(&index, 0)?;
+        let x = batch.rows.reshape((b * n, w))?.index_select(&batch.present, 0)?;
         let e = l("enc.l1", &l("enc.l0", &x)?.relu()?)?.relu()?; // (P, H)
-        all.index_add(&index, &e, 0)
+        all.index_add(&batch.present, &e, 0)
     }
 
     /// The ego-attention trunk whose parameters start with `prefix` ("" for the actor's,

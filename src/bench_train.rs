@@ -158,8 +158,12 @@ fn floors(
     let dpl = socialdrive_dpl::DplEncoder::from_checkpoint(&options.dpl_weights)?;
     let dpl_flop =
         socialdrive_dpl::bench::encoder_gflop(&dpl.model().weights, report.work.windows_encoded as usize) * 1e9;
-    let policy =
-        PolicyConfig { latent_size: dpl.model().config.latent_size, separate_critic: true, ..Default::default() };
+    // The network the run trained, as its weights file records it.
+    let weights = options.out.join(crate::train::POLICY_FILE);
+    let policy = socialdrive_planner::policy::PolicyFile::load(&weights, &candle_core::Device::Cpu)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", weights.display()))?
+        .net
+        .config;
     let update_flop = 3.0 * policy_forward_flop(&policy) * report.decisions as f64 * trainer.ppo.epochs as f64;
     Ok(Floors {
         rollout: report.work.substeps as f64 / machine.simulator_substeps_per_s,

@@ -50,20 +50,30 @@ fn assert_same<M: PartialEq + std::fmt::Debug>(what: &str, got: &[M], want: &[M]
     }
 }
 
-fn launch(bag_dir: &Path, weights: &Path, episodes: u32, seed: u64, rtf: f64) -> socialdrive::launch::LaunchReport {
-    let options = socialdrive::launch::LaunchOptions {
+/// A recorded launch of `weights` with the DPL node, as the tests here run it.
+fn launch_options(bag_dir: &Path, weights: &Path, episodes: u32, seed: u64) -> socialdrive::launch::LaunchOptions {
+    socialdrive::launch::LaunchOptions {
         episodes,
         seed: Some(seed),
-        real_time_factor: rtf,
+        real_time_factor: 0.0,
         record: Some(bag_dir.to_path_buf()),
         ros: RosArgs::default(),
         policy: weights.display().to_string(),
         dpl_weights: Some(dpl_weights()),
+        planner_overrides: Vec::new(),
+    }
+}
+
+/// A launch whose planner samples its actions (seed 5) and checks its weights every 0.1 s.
+fn launch(bag_dir: &Path, weights: &Path, episodes: u32, seed: u64, rtf: f64) -> socialdrive::launch::LaunchReport {
+    let options = socialdrive::launch::LaunchOptions {
+        real_time_factor: rtf,
         planner_overrides: vec![
             ("node.action_selection".into(), "sample".into()),
             ("node.seed".into(), "5".into()),
             ("node.reload_period".into(), "0.1".into()),
         ],
+        ..launch_options(bag_dir, weights, episodes, seed)
     };
     socialdrive::launch::launch(&options).unwrap()
 }
@@ -152,14 +162,8 @@ fn a_dds_dpl_node_that_refreshes_its_latents_equals_the_in_process_pipeline() {
     std::fs::write(&params, "/dpl:\n  ros__parameters:\n    node:\n      refresh_decisions: 4\n").unwrap();
     let bag_dir = dir.path().join("launch");
     let options = socialdrive::launch::LaunchOptions {
-        episodes: 2,
-        seed: Some(6),
-        real_time_factor: 0.0,
-        record: Some(bag_dir.clone()),
         ros: RosArgs { params_files: vec![params], ..Default::default() },
-        policy: weights.display().to_string(),
-        dpl_weights: Some(dpl_weights()),
-        planner_overrides: Vec::new(),
+        ..launch_options(&bag_dir, &weights, 2, 6)
     };
     let report = socialdrive::launch::launch(&options).unwrap();
     assert_eq!(report.sim.timeouts, 0, "the planner got latents for every decision");

@@ -87,6 +87,10 @@
       advisor_coef_end: 0.0
       # Decisions over which the weight decays [-].
       advisor_decay_decisions: 50000
+      # Weight of the shield head's loss: the binary cross-entropy of its odds that each
+      # action is open against the shield's choice (only with `socialdrive train
+      # --shield-teacher`; the other modes set it to 0) [-].
+      shield_coef: 1.0
     a2c:
       # Adam step size (SB3's A2C default) [-].
       learning_rate: 0.0007
@@ -106,6 +110,8 @@
       normalize_advantages: false
       # Decisions per (single-step) update [-].
       rollout_decisions: 128
+      # Weight of the shield head's loss, as ppo.shield_coef [-].
+      shield_coef: 1.0
     dqn:
       # Adam step size [-].
       learning_rate: 0.0005

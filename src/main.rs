@@ -303,6 +303,11 @@ enum Command {
         /// (probability 0), in the rollouts and wherever the policy drives later.
         #[arg(long)]
         shield: bool,
+        /// Train behind the shield and drive without it: the rollouts are shielded, and a head
+        /// of the network learns the shield's closures (`ppo.shield_coef`) to close what it
+        /// predicts the shield would. PPO and A2C.
+        #[arg(long, conflicts_with = "shield")]
+        shield_teacher: bool,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -1189,6 +1194,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             interaction_features,
             conflict_features,
             shield,
+            shield_teacher,
             priors,
             steps,
             workers,
@@ -1238,6 +1244,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 interaction_features,
                 conflict_features,
                 shield,
+                shield_teacher,
                 phi,
                 steps,
                 workers,

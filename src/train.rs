@@ -112,6 +112,11 @@ pub struct TrainOptions {
     /// wherever the policy drives later (`PolicyConfig::shield`).
     #[serde(default)]
     pub shield: bool,
+    /// The rollouts run behind the shield, and the network's shield head learns its closures
+    /// (`PolicyConfig::learned_shield`, weighted by the trainer config's `shield_coef`): the
+    /// policy drives without the shield, its head closing what it predicts the shield would.
+    #[serde(default)]
+    pub shield_teacher: bool,
     /// Windows messages per DPL encoding in the rollouts, as the DPL node's
     /// `node.refresh_decisions` (1: every message) [-].
     #[serde(default = "every_message")]
@@ -161,6 +166,7 @@ impl TrainOptions {
             interaction_features: false,
             conflict_features: false,
             shield: false,
+            shield_teacher: false,
             latent_refresh: TRAINING_LATENT_REFRESH,
         }
     }
@@ -252,6 +258,7 @@ fn policy_config(options: &TrainOptions, dpl: Option<&DplEncoder>) -> PolicyConf
         interaction_features: options.interaction_features,
         conflict_features: options.conflict_features,
         shield: options.shield,
+        learned_shield: options.shield_teacher,
         ..Default::default()
     }
 }
@@ -343,6 +350,11 @@ pub fn trainer_config(base: TrainerConfig, options: &TrainOptions) -> TrainerCon
         c.ppo.advisor_coef = 0.0;
         c.ppo.advisor_coef_end = 0.0;
     }
+    if !options.shield_teacher {
+        // Only a network with a shield head learns from it.
+        c.ppo.shield_coef = 0.0;
+        c.a2c.shield_coef = 0.0;
+    }
     c
 }
 
@@ -356,6 +368,11 @@ pub fn train(
 ) -> anyhow::Result<TrainReport> {
     use socialdrive_planner::eval::{MAX_EPISODES_PER_UPDATE, MAX_TRAINING_UPDATES, MAX_TRAINING_WORKERS};
     check_latent_refresh(options.latent_refresh)?;
+    anyhow::ensure!(
+        !(options.shield_teacher && options.algo == Algo::Dqn),
+        "--shield-teacher: the shield head learns beside PPO's or A2C's loss (--algo pa-ppo, ppo or a2c); DQN \
+         has none"
+    );
     anyhow::ensure!(
         (1..=MAX_TRAINING_WORKERS).contains(&options.workers),
         "--workers {}: must be in 1..={MAX_TRAINING_WORKERS} (the episode seeds' worker field)",
@@ -449,6 +466,10 @@ pub fn train(
         let mut policy = trainer.policy_file(dpl_name.clone())?;
         policy.reward = Some(sim.reward);
         policy.save(&policy_path)?;
+        // The teacher's shield stands in front of the rollouts only, not in the policy file.
+        let mut rollout_policy = policy.clone();
+        rollout_policy.net.config.shield |= options.shield_teacher;
+        let policy = rollout_policy;
         let quota = trainer.config().rollout_decisions().div_ceil(options.workers as usize);
         // Each episode has at least one decision, so a worker runs at most `quota` episodes.
         anyhow::ensure!(

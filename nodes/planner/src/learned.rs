@@ -464,9 +464,19 @@ impl LearnedPlanner {
     ) -> candle_core::Result<Decision> {
         let batch = PolicyBatch::new(&self.policy.net.config, &[input], &self.device)?;
         let out = self.policy.net.forward(&batch)?;
-        let logits: Vec<f32> = out.logits.squeeze(0)?.to_vec1()?;
+        let mut logits: Vec<f32> = out.logits.squeeze(0)?.to_vec1()?;
         let value: f32 = out.value.squeeze(0)?.to_scalar()?;
-        let open = input.allowed.unwrap_or([true; net::ACTIONS]);
+        let mut open = input.allowed.unwrap_or([true; net::ACTIONS]);
+        // Without the shield itself, the network's own shield head closes what it predicts
+        // the shield would (closed actions at probability exactly 0, as behind the shield).
+        if let (None, Some(s)) = (input.allowed, &out.shield_logits) {
+            open = net::learned_open(&s.squeeze(0)?.to_vec1::<f32>()?);
+            for (l, o) in logits.iter_mut().zip(open) {
+                if !o {
+                    *l -= 1e9;
+                }
+            }
+        }
         let p = net::probabilities(&logits);
         let action = match self.config.action_selection {
             ActionSelection::Greedy => net::greedy(&p),

@@ -4,6 +4,7 @@
 use candle_core::{D, Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use socialdrive_planner::policy::net::learned_open;
 use socialdrive_planner::policy::{
     PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyKind, PolicyNet, PriorsKind,
 };
@@ -137,6 +138,44 @@ fn every_parameter_gets_a_gradient_from_a_ppo_loss() {
             assert!(norm > 0.0 && norm.is_finite(), "{kind:?}: gradient of `{name}` is {norm}");
         }
     }
+}
+
+fn flat(v: &candle_core::Var) -> Vec<f32> {
+    v.as_tensor().flatten_all().unwrap().to_vec1().unwrap()
+}
+
+#[test]
+fn a_shielded_batch_masks_the_closed_actions_and_the_shield_head_adds_weights_not_changes() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let cfg = config(PolicyKind::Attention);
+    let net = PolicyNet::init(&cfg, 9, &Device::Cpu).unwrap();
+    let open = [[true, true, false], [true, false, false], [true, true, true]];
+    let inputs: Vec<PolicyInput> =
+        open.iter().map(|&a| PolicyInput { allowed: Some(a), ..input(&cfg, 2, 0.0, &mut rng) }).collect();
+    let unshielded: Vec<PolicyInput> = inputs.iter().map(|i| PolicyInput { allowed: None, ..i.clone() }).collect();
+    let batch = |v: &[PolicyInput]| PolicyBatch::new(&cfg, &v.iter().collect::<Vec<_>>(), &Device::Cpu).unwrap();
+    let actions = Tensor::new(&[0u32, 0, 2], &Device::Cpu).unwrap();
+    let p: Vec<Vec<f32>> = net.evaluation(&batch(&unshielded), &actions).unwrap().log_probs.exp().unwrap().to_vec2().unwrap();
+    let masked: Vec<Vec<f32>> = net.evaluation(&batch(&inputs), &actions).unwrap().log_probs.exp().unwrap().to_vec2().unwrap();
+    for (k, allowed) in open.iter().enumerate() {
+        let mass: f32 = (0..3).filter(|&a| allowed[a]).map(|a| p[k][a]).sum();
+        for a in 0..3 {
+            let want = if allowed[a] { p[k][a] / mass } else { 0.0 };
+            assert!((masked[k][a] - want).abs() < 1e-5, "row {k}, action {a}: {} against {want}", masked[k][a]);
+        }
+    }
+    // The shield head's weights come after every other's: the rest initialises as without it.
+    let with_head = PolicyNet::init(&PolicyConfig { learned_shield: true, ..cfg.clone() }, 9, &Device::Cpu).unwrap();
+    assert!(net.evaluation(&batch(&unshielded), &actions).unwrap().shield_logits.is_none());
+    for (name, var) in &with_head.vars {
+        match net.vars.get(name) {
+            Some(v) => assert_eq!(flat(v), flat(var), "`{name}`"),
+            None => assert!(name.starts_with("shield."), "only the head is new: `{name}`"),
+        }
+    }
+    let out = with_head.forward(&batch(&unshielded)).unwrap();
+    assert_eq!(out.shield_logits.unwrap().dims(), &[3, 3]);
+    assert_eq!(learned_open(&[-5.0, -0.1, 0.0]), [true, false, true], "SLOW_DOWN is never closed; odds ½ open");
 }
 
 #[test]

@@ -7,7 +7,7 @@ use crate::episode::{Episode, Transition};
 use crate::error::TrainerError;
 use crate::metrics::{UpdateMetrics, explained_variance};
 use crate::optim::Adam;
-use crate::rollout::{batch_of, gather_f32, normalised, prepare};
+use crate::rollout::{batch_of, gather_f32, normalised, prepare, shield_lesson};
 use candle_core::{Device, Tensor};
 use socialdrive_planner::policy::PolicyNet;
 
@@ -24,7 +24,8 @@ pub fn a2c_update(
     let idx: Vec<usize> = (0..r.len()).collect();
     let b = batch_of(net, &r.inputs, &idx)?;
     let actions = Tensor::from_vec(r.actions.clone(), r.len(), &Device::Cpu)?;
-    let (logp, entropy, value) = net.evaluate(&b, &actions)?;
+    let e = net.evaluation(&b, &actions)?;
+    let (logp, entropy, value) = (e.log_prob, e.entropy, e.value);
     let adv = if config.normalize_advantages {
         gather_f32(&normalised(&r.advantages, &idx), &idx)?
     } else {
@@ -33,7 +34,13 @@ pub fn a2c_update(
     let policy_loss = (logp * adv)?.mean_all()?.neg()?;
     let value_loss = (value - gather_f32(&r.returns, &idx)?)?.sqr()?.mean_all()?;
     let entropy = entropy.mean_all()?;
-    let loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
+    let mut loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
+    let shield = shield_lesson(e.shield_logits.as_ref(), &r.inputs, &idx)?;
+    if let Some(lesson) = &shield
+        && config.shield_coef > 0.0
+    {
+        loss = (loss + (&lesson.loss * config.shield_coef)?)?;
+    }
     let norms = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
     Ok(UpdateMetrics {
         decisions: r.len(),
@@ -46,6 +53,8 @@ pub fn a2c_update(
         grad_norm: Some(norms.actor),
         grad_norm_critic: norms.critic,
         clipped_share: Some(f64::from(u8::from(norms.actor > config.max_grad_norm))),
+        shield_loss: shield.as_ref().map(|l| l.loss.to_scalar::<f32>().map(f64::from)).transpose()?,
+        shield_missed: shield.filter(|l| l.closures > 0).map(|l| l.missed as f64 / l.closures as f64),
         ..Default::default()
     })
 }

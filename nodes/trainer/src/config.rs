@@ -101,6 +101,12 @@ pub struct PpoConfig {
     /// Decisions over which the weight goes from `advisor_coef` to `advisor_coef_end` (chosen:
     /// half of N_t). The advisor's action is the policy config's (`advice_brake`) [-].
     pub advisor_decay_decisions: u64,
+    /// Weight of the shield head's loss (`rollout::shield_lesson`: the binary cross-entropy of
+    /// its odds that each action is open against the shield's choice). Only `socialdrive train
+    /// --shield-teacher` uses it (the other modes set it to 0): the rollouts run behind the
+    /// shield and the head learns to stand in for it (chosen: 1, as the advisor term's
+    /// weight) [-].
+    pub shield_coef: f64,
 }
 
 impl PpoConfig {
@@ -133,6 +139,7 @@ impl Default for PpoConfig {
             advisor_coef: 1.0,
             advisor_coef_end: 0.0,
             advisor_decay_decisions: 50_000,
+            shield_coef: 1.0,
         }
     }
 }
@@ -153,6 +160,7 @@ impl Validate for PpoConfig {
         v.positive_int("rollout_decisions", self.rollout_decisions as u64);
         v.non_negative("advisor_coef", self.advisor_coef, "");
         v.non_negative("advisor_coef_end", self.advisor_coef_end, "");
+        v.non_negative("shield_coef", self.shield_coef, "");
     }
 }
 
@@ -182,6 +190,8 @@ pub struct A2cConfig {
     pub normalize_advantages: bool,
     /// Decisions collected before each (single-step) update [-].
     pub rollout_decisions: usize,
+    /// Weight of the shield head's loss, as PPO's `shield_coef` [-].
+    pub shield_coef: f64,
 }
 
 impl Default for A2cConfig {
@@ -196,6 +206,7 @@ impl Default for A2cConfig {
             max_grad_norm: 0.5,
             normalize_advantages: false,
             rollout_decisions: 128,
+            shield_coef: 1.0,
         }
     }
 }
@@ -210,6 +221,7 @@ impl Validate for A2cConfig {
         v.non_negative("entropy_coef", self.entropy_coef, "");
         v.positive("max_grad_norm", self.max_grad_norm, "");
         v.positive_int("rollout_decisions", self.rollout_decisions as u64);
+        v.non_negative("shield_coef", self.shield_coef, "");
     }
 }
 

@@ -48,6 +48,14 @@ pub struct UpdateMetrics {
     pub grad_norm_critic: Option<f64>,
     /// Share of gradient steps whose (actor's) norm was above the clip [-].
     pub clipped_share: Option<f64>,
+    /// Mean binary cross-entropy of the shield head against the shield's open actions
+    /// (`rollout::shield_lesson`; networks with a shield head) [nats].
+    #[serde(rename = "losses/shield")]
+    pub shield_loss: Option<f64>,
+    /// Share of the shield's closures that the head, before the step, gave odds of at least
+    /// one half of being open: the closures it would have missed driving alone [-].
+    #[serde(rename = "shield/missed_closures")]
+    pub shield_missed: Option<f64>,
     /// λ, the safety multiplier this update's rewards were penalised with [reward units per
     /// cost unit].
     #[serde(rename = "safety/multiplier")]

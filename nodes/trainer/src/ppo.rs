@@ -1,14 +1,15 @@
 //! PPO-clip (Schulman et al. 2017): `epochs` passes over one rollout of the current policy
 //! version in shuffled minibatches, maximising the clipped surrogate
 //! min(r·A, clip(r, 1 − ε, 1 + ε)·A) with r = π(a|s) / π_behaviour(a|s), minus c_v times the
-//! critic's squared error, plus c_e times the entropy.
+//! critic's squared error, plus c_e times the entropy (and, for a network with a shield head,
+//! `shield_coef` times its lesson, `rollout::shield_lesson`).
 
 use crate::config::PpoConfig;
 use crate::episode::{Episode, Transition};
 use crate::error::TrainerError;
 use crate::metrics::{Means, UpdateMetrics, explained_variance};
 use crate::optim::Adam;
-use crate::rollout::{batch_of, gather_f32, minibatches, normalised, prepare};
+use crate::rollout::{batch_of, gather_f32, minibatches, normalised, prepare, shield_lesson};
 use candle_core::{Device, Tensor};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -44,6 +45,9 @@ pub fn ppo_update(
         .map(|t| t.advice.map_or((2, 0.0), |a| (a.action(net.config.advice_brake), 1.0)))
         .collect();
     let mut means = Means::default();
+    let mut shield_means = Means::default();
+    // The shield head's misses and the shield's closures, over every minibatch.
+    let mut closures = (0usize, 0usize);
     let mut order: Vec<usize> = (0..r.len()).collect();
     for _ in 0..config.epochs {
         order.shuffle(rng);
@@ -51,7 +55,8 @@ pub fn ppo_update(
             let b = batch_of(net, &r.inputs, idx)?;
             let actions =
                 Tensor::from_vec(idx.iter().map(|&i| r.actions[i]).collect::<Vec<u32>>(), idx.len(), &Device::Cpu)?;
-            let (logp, entropy, value, all_logp) = net.evaluate_all(&b, &actions)?;
+            let e = net.evaluation(&b, &actions)?;
+            let (logp, entropy, value, all_logp) = (e.log_prob, e.entropy, e.value, e.log_probs);
             let old = Tensor::from_vec(
                 idx.iter().map(|&i| r.old_log_probs[i]).collect::<Vec<f32>>(),
                 idx.len(),
@@ -78,6 +83,12 @@ pub fn ppo_update(
                 let ce = (all_logp.gather(&a, 1)?.squeeze(1)? * w)?.sum_all()?.neg()? / (advised_rows as f64);
                 loss = (loss + (ce? * advisor_coef)?)?;
             }
+            let shield = shield_lesson(e.shield_logits.as_ref(), &r.inputs, idx)?;
+            if let Some(lesson) = &shield
+                && config.shield_coef > 0.0
+            {
+                loss = (loss + (&lesson.loss * config.shield_coef)?)?;
+            }
             let norms = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
             let ratios: Vec<f32> = ratio.detach().to_vec1()?;
             let n = ratios.len() as f64;
@@ -94,6 +105,11 @@ pub fn ppo_update(
                 norms.critic.unwrap_or(f64::NAN),
                 f64::from(u8::from(norms.actor > config.max_grad_norm)),
             ]);
+            if let Some(lesson) = shield {
+                shield_means.add(&[f64::from(lesson.loss.to_scalar::<f32>()?)]);
+                closures.0 += lesson.missed;
+                closures.1 += lesson.closures;
+            }
         }
     }
     Ok(UpdateMetrics {
@@ -108,6 +124,8 @@ pub fn ppo_update(
         grad_norm: means.get(5),
         grad_norm_critic: means.get(6).filter(|x| x.is_finite()),
         clipped_share: means.get(7),
+        shield_loss: shield_means.get(0),
+        shield_missed: (closures.1 > 0).then(|| closures.0 as f64 / closures.1 as f64),
         explained_variance: Some(explained_variance(&r.values, &r.returns)),
         ..Default::default()
     })

@@ -61,6 +61,54 @@ pub fn batch_of(net: &PolicyNet, inputs: &[&PolicyInput], idx: &[usize]) -> cand
     PolicyBatch::new(&net.config, &chosen, &Device::Cpu)
 }
 
+/// The shield head's lesson on one batch: the binary cross-entropy of its odds that CRUISE
+/// and SPEED_UP are open against what the shield left open at each of `inputs[idx]` (a
+/// decision recorded with nothing closed: both open; SLOW_DOWN is never closed, so it is not
+/// learnt), and how many of the shield's closures the head would have left open.
+///
+/// Why a head of its own: behind the shield the closed actions' logits get no gradient from
+/// the returns (their probability is exactly 0), so a policy that learns only from the
+/// returns would drive unsafely without the shield. Teaching the action logits the closures
+/// instead (−ln P(open) in the loss) was tried and pulls the whole policy towards SLOW_DOWN
+/// (`docs/results/learning/`); a separate head learns the closures as a supervised problem,
+/// beside an actor that learns exactly as behind the shield.
+pub fn shield_lesson(
+    shield_logits: Option<&Tensor>,
+    inputs: &[&PolicyInput],
+    idx: &[usize],
+) -> candle_core::Result<Option<ShieldLesson>> {
+    let Some(logits) = shield_logits else { return Ok(None) };
+    let open: Vec<[bool; 3]> = idx.iter().map(|&i| inputs[i].allowed.unwrap_or([true; 3])).collect();
+    let labels: Vec<f32> = open.iter().flat_map(|a| [f32::from(u8::from(a[1])), f32::from(u8::from(a[2]))]).collect();
+    let y = Tensor::from_vec(labels, (idx.len(), 2), logits.device())?;
+    let l = logits.narrow(1, 1, 2)?;
+    // BCE with logits, stable form: max(l, 0) − l·y + ln(1 + e^−|l|).
+    let bce = ((l.relu()? - (&l * &y)?)? + ((l.abs()?.neg()?.exp()? + 1.0)?.log()?))?;
+    let predicted: Vec<Vec<f32>> = l.detach().to_vec2()?;
+    let mut closures = 0;
+    let mut missed = 0;
+    for (a, p) in open.iter().zip(&predicted) {
+        for k in 0..2 {
+            if !a[k + 1] {
+                closures += 1;
+                missed += usize::from(p[k] >= 0.0);
+            }
+        }
+    }
+    Ok(Some(ShieldLesson { loss: bce.mean_all()?, closures, missed }))
+}
+
+/// One batch's shield-head loss and its misses.
+#[derive(Debug)]
+pub struct ShieldLesson {
+    /// Mean binary cross-entropy [nats].
+    pub loss: Tensor,
+    /// Actions the shield closed in the batch [-].
+    pub closures: usize,
+    /// Of those, the ones the head gives odds of at least one half of being open [-].
+    pub missed: usize,
+}
+
 /// V(s) of every input under `net`, without gradients.
 pub fn values_of(net: &PolicyNet, inputs: &[&PolicyInput]) -> candle_core::Result<Vec<f64>> {
     let mut out = Vec::with_capacity(inputs.len());
@@ -145,6 +193,22 @@ pub fn minibatches(order: &[usize], size: usize) -> Vec<&[usize]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shield_lesson_is_the_cross_entropy_of_the_two_closable_actions() {
+        let input = |allowed| PolicyInput { features: vec![], mask: vec![], rows_without_prior: 0, allowed };
+        let inputs = [input(Some([true, true, false])), input(None)];
+        let refs: Vec<&PolicyInput> = inputs.iter().collect();
+        // Row 0: CRUISE open at odds σ(2), SPEED_UP (closed) at σ(1): a miss. Row 1: σ(0), σ(−1).
+        let logits = Tensor::new(&[[5.0f32, 2.0, 1.0], [-3.0, 0.0, -1.0]], &Device::Cpu).unwrap();
+        let lesson = shield_lesson(Some(&logits), &refs, &[0, 1]).unwrap().unwrap();
+        let sig = |x: f64| 1.0 / (1.0 + (-x).exp());
+        let want = -(sig(2.0).ln() + (1.0 - sig(1.0)).ln() + sig(0.0).ln() + sig(-1.0).ln()) / 4.0;
+        let got = f64::from(lesson.loss.to_scalar::<f32>().unwrap());
+        assert!((got - want).abs() < 1e-6, "{got} against {want}");
+        assert_eq!((lesson.closures, lesson.missed), (1, 1));
+        assert!(shield_lesson(None, &refs, &[0, 1]).unwrap().is_none(), "no head: no lesson");
+    }
 
     #[test]
     fn minibatches_cover_every_index_once_in_near_equal_parts() {

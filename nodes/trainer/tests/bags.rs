@@ -104,8 +104,8 @@ fn evaluate_with_the_pipelines_network(
     let actions =
         Tensor::from_vec(transitions.iter().map(|t| t.action).collect::<Vec<u32>>(), inputs.len(), &Device::Cpu)
             .unwrap();
-    let (logp, entropy, value, all) = net.evaluate_all(&batch, &actions).unwrap();
-    (logp.to_vec1().unwrap(), entropy.to_vec1().unwrap(), value.to_vec1().unwrap(), all.to_vec2().unwrap())
+    let e = net.evaluation(&batch, &actions).unwrap();
+    (e.log_prob.to_vec1().unwrap(), e.entropy.to_vec1().unwrap(), e.value.to_vec1().unwrap(), e.log_probs.to_vec2().unwrap())
 }
 
 fn sim() -> SimConfig {

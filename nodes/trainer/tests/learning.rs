@@ -7,7 +7,7 @@
 use candle_core::Device;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use socialdrive_planner::policy::net::{greedy, probabilities, sample};
+use socialdrive_planner::policy::net::{greedy, learned_open, probabilities, sample};
 use socialdrive_planner::policy::{
     Advice, PolicyBatch, PolicyConfig, PolicyFile, PolicyInput, PolicyKind, PolicyNet, PriorsKind, RowFrame,
 };
@@ -359,6 +359,86 @@ fn the_advisor_weight_decays_linearly_then_stays() {
     }
     c.advisor_decay_decisions = 0;
     assert_eq!(c.advisor_coef_at(0), 0.2, "no decay: the end weight throughout");
+}
+
+// ---- the shield head -------------------------------------------------------------------------
+
+/// Bandit episodes behind a shield that closes SPEED_UP where x > 0: SPEED_UP pays 1 where it
+/// is open, CRUISE where it is not (the rest 0). Sampled from the masked policy, as the planner
+/// does behind the shield.
+fn shielded_rollout(trainer: &Trainer, n: usize, seed: u64) -> Vec<Episode> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let xs: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let inputs: Vec<PolicyInput> = xs.iter().map(|&x| shielded_input(x)).collect();
+    let (logits, values) = forward(trainer.net(), &inputs);
+    inputs
+        .into_iter()
+        .enumerate()
+        .map(|(k, input)| {
+            let a = sample(&probabilities(&logits[k]), &mut rng);
+            let best = if xs[k] > 0.0 { 1 } else { 2 };
+            let reward = f64::from(u8::from(a == best));
+            Episode {
+                index: k as u32,
+                transitions: vec![transition(input, a, &logits[k], values[k], trainer.version(), reward)],
+                end: EpisodeEnd::Terminal,
+                collided: false,
+                arrived: reward > 0.0,
+            }
+        })
+        .collect()
+}
+
+fn shielded_input(x: f32) -> PolicyInput {
+    PolicyInput { allowed: Some([true, true, x <= 0.0]), ..bandit_input(x) }
+}
+
+/// Over 200 contexts each side of x = 0: the share where the network's shield head closes
+/// SPEED_UP (x > 0) and where it leaves it open (x < 0), and the unmasked actor's mean
+/// P(SPEED_UP) where the shield closes it.
+fn learned_closures(net: &PolicyNet) -> (f64, f64, f64) {
+    let xs = |sign: f32| -> Vec<PolicyInput> {
+        (0..200).map(|k| bandit_input(sign * (0.01 + 0.98 * k as f32 / 199.0))).collect()
+    };
+    let head = |inputs: &[PolicyInput]| -> Vec<[bool; 3]> {
+        let refs: Vec<&PolicyInput> = inputs.iter().collect();
+        let out = net.forward(&PolicyBatch::new(&net.config, &refs, &Device::Cpu).unwrap()).unwrap();
+        out.shield_logits.unwrap().to_vec2::<f32>().unwrap().iter().map(|l| learned_open(l)).collect()
+    };
+    let (closed_side, open_side) = (xs(1.0), xs(-1.0));
+    let closed = head(&closed_side).iter().filter(|o| !o[2]).count() as f64 / 200.0;
+    let open = head(&open_side).iter().filter(|o| o[2]).count() as f64 / 200.0;
+    let (logits, _) = forward(net, &closed_side);
+    let actor: f64 = logits.iter().map(|l| probabilities(l)[2]).sum::<f64>() / 200.0;
+    (closed, open, actor)
+}
+
+#[test]
+fn the_shield_head_learns_the_closures_the_actor_never_sees_and_only_while_it_weighs() {
+    let run = |coef: f64| {
+        let mut config = bandit_config(Algorithm::Ppo);
+        config.ppo.shield_coef = coef;
+        let net = PolicyConfig { learned_shield: true, ..small(PolicyKind::Attention, 3) };
+        let mut trainer = Trainer::new(config, &policy(&net, 4)).unwrap();
+        let mut last = None;
+        for u in 0..30 {
+            let episodes = shielded_rollout(&trainer, 256, 700 + u);
+            last = Some(trainer.update(&episodes).unwrap());
+        }
+        let m = last.unwrap();
+        (learned_closures(trainer.net()), m.shield_loss.unwrap(), m.shield_missed.unwrap())
+    };
+    let ((closed, open, actor), loss, missed) = run(1.0);
+    let ((closed_0, open_0, _), loss_0, _) = run(0.0);
+    eprintln!(
+        "shield head: closes SPEED_UP where the shield does in {closed:.3}, leaves it open elsewhere in \
+         {open:.3} (loss {loss:.4}, missed {missed:.3}); the actor's unmasked P(SPEED_UP) there {actor:.3}; \
+         untaught: {closed_0:.3} / {open_0:.3} (loss {loss_0:.4})"
+    );
+    assert!(closed >= 0.95 && open >= 0.95, "the head stands in for the shield");
+    assert!(loss < 0.1 && missed < 0.05, "loss {loss}, missed {missed}");
+    assert!(actor > 0.5, "the returns alone teach the actor nothing where the shield closes ({actor})");
+    assert!(loss_0 > 0.3, "without its weight the head learns nothing ({loss_0})");
 }
 
 // ---- the risky chain: the fast path carries cost ----------------------------------------------

@@ -163,6 +163,13 @@ pub struct PolicyConfig {
     /// probability 0. Set for policies trained behind it; not part of the network. Files
     /// written before this key existed have none.
     pub shield: bool,
+    /// The network has a shield head (`shield.*`): for each action, the odds that the shield
+    /// leaves it open, learnt from shielded rollouts (`socialdrive train --shield-teacher`).
+    /// Where the planner runs without the shield, the actions this head predicts closed
+    /// (probability below one half) get probability 0, and the decision counts as one the
+    /// shield narrowed; SLOW_DOWN is never closed. Files written before this key existed have
+    /// none.
+    pub learned_shield: bool,
 }
 
 impl PolicyConfig {
@@ -203,6 +210,7 @@ impl Default for PolicyConfig {
             conflict_features: false,
             conflict_horizon: 10.0,
             shield: false,
+            learned_shield: false,
         }
     }
 }

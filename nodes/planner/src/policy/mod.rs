@@ -9,4 +9,4 @@ pub mod net;
 pub use config::{ADVICE_WIDTH, CONFLICT_WIDTH, PolicyConfig, PolicyKind, PriorsKind, RowFrame};
 pub use file::{PolicyFile, PolicyFileError};
 pub use input::{Advice, AvSelf, ConflictRow, PolicyInput, Priors, build_input, observation_from_states};
-pub use net::{ACTIONS, PolicyBatch, PolicyNet, PolicyOutput};
+pub use net::{ACTIONS, Evaluation, PolicyBatch, PolicyNet, PolicyOutput};

@@ -73,6 +73,23 @@ pub struct PolicyOutput {
     pub value: Tensor,
     /// (B, heads, rows) attention of the AV's query over the rows (attention kind only).
     pub attention: Option<Tensor>,
+    /// (B, 3) the shield head's logits of each action being open (`learned_shield` only).
+    pub shield_logits: Option<Tensor>,
+}
+
+/// One batch evaluated for an update rule.
+#[derive(Debug)]
+pub struct Evaluation {
+    /// (B,) ln π(a|s) of the actions taken, under the shield's mask where there is one.
+    pub log_prob: Tensor,
+    /// (B,) entropy of each (masked) distribution [nats].
+    pub entropy: Tensor,
+    /// (B,) the critic's values.
+    pub value: Tensor,
+    /// (B, 3) log-probabilities of every action (masked).
+    pub log_probs: Tensor,
+    /// (B, 3) the shield head's logits (`learned_shield` only).
+    pub shield_logits: Option<Tensor>,
 }
 
 /// Every parameter of a network of `config`, with its shape, in a fixed order.
@@ -109,6 +126,11 @@ pub fn parameter_shapes(config: &PolicyConfig) -> Vec<(String, Vec<usize>)> {
         linear(&format!("{head}.l0"), h, input, true);
         linear(&format!("{head}.l1"), h, h, true);
         linear(&format!("{head}.out"), if head == "pi" { ACTIONS } else { 1 }, h, true);
+    }
+    if config.learned_shield {
+        linear("shield.l0", h, input, true);
+        linear("shield.l1", h, h, true);
+        linear("shield.out", ACTIONS, h, true);
     }
     out
 }
@@ -289,7 +311,8 @@ impl PolicyNet {
         };
         let logits = self.mlp_head("pi", &features)?;
         let value = self.mlp_head("v", critic_features.as_ref().unwrap_or(&features))?.squeeze(1)?;
-        Ok(PolicyOutput { logits, value, attention })
+        let shield_logits = self.config.learned_shield.then(|| self.mlp_head("shield", &features)).transpose()?;
+        Ok(PolicyOutput { logits, value, attention, shield_logits })
     }
 
     /// Whether parameter `name` belongs to the critic alone (its head, and its trunk when
@@ -311,22 +334,23 @@ impl PolicyNet {
             logits: Tensor::from_vec(logits, (b, ACTIONS), batch.rows.device())?,
             value: Tensor::zeros(b, candle_core::DType::F32, batch.rows.device())?,
             attention: None,
+            shield_logits: None,
         })
     }
 
     /// Log-probabilities of `actions` (B,) u32, the entropy of each distribution and the values.
     pub fn evaluate(&self, batch: &PolicyBatch, actions: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
-        let (chosen, entropy, value, _) = self.evaluate_all(batch, actions)?;
-        Ok((chosen, entropy, value))
+        let e = self.evaluation(batch, actions)?;
+        Ok((e.log_prob, e.entropy, e.value))
     }
 
-    /// As [`PolicyNet::evaluate`], plus the (B, 3) log-probabilities of every action.
-    pub fn evaluate_all(&self, batch: &PolicyBatch, actions: &Tensor) -> Result<(Tensor, Tensor, Tensor, Tensor)> {
+    /// Everything an update rule reads of one batch, `actions` (B,) u32 being those taken.
+    pub fn evaluation(&self, batch: &PolicyBatch, actions: &Tensor) -> Result<Evaluation> {
         let out = self.forward(batch)?;
-        let logp = candle_nn::ops::log_softmax(&out.logits, D::Minus1)?;
-        let chosen = logp.gather(&actions.unsqueeze(1)?, 1)?.squeeze(1)?;
-        let entropy = (logp.exp()? * &logp)?.sum(1)?.neg()?;
-        Ok((chosen, entropy, out.value, logp))
+        let log_probs = candle_nn::ops::log_softmax(&out.logits, D::Minus1)?;
+        let log_prob = log_probs.gather(&actions.unsqueeze(1)?, 1)?.squeeze(1)?;
+        let entropy = (log_probs.exp()? * &log_probs)?.sum(1)?.neg()?;
+        Ok(Evaluation { log_prob, entropy, value: out.value, log_probs, shield_logits: out.shield_logits })
     }
 
     /// The number of scalars in the network.
@@ -342,6 +366,16 @@ impl PolicyNet {
         }
         Ok(Self { config: self.config.clone(), vars })
     }
+}
+
+/// The actions a shield head's logits leave open: those it gives odds of at least one half,
+/// and SLOW_DOWN always (as the shield itself never closes it).
+pub fn learned_open(shield_logits: &[f32]) -> [bool; ACTIONS] {
+    let mut open = [false; ACTIONS];
+    for (k, o) in open.iter_mut().enumerate() {
+        *o = k == 0 || shield_logits.get(k).is_some_and(|&l| l >= 0.0);
+    }
+    open
 }
 
 /// Softmax probabilities of one row of logits, in f64 for sampling.

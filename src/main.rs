@@ -79,6 +79,10 @@ enum Command {
         /// decisions it narrowed.
         #[arg(long)]
         shield: bool,
+        /// For a policy with a shield head (`train --shield-teacher`): the odds of being open
+        /// below which the head closes an action (default: the policy file's, 0.5 unless set).
+        #[arg(long)]
+        learned_shield_open: Option<f64>,
         /// Windows messages per DPL encoding (1..=10), as the DPL node's
         /// `node.refresh_decisions`: in between, each HV keeps its last latent.
         #[arg(long, default_value_t = 1, conflicts_with = "over_dds")]
@@ -924,6 +928,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             sample,
             sample_seed,
             shield,
+            learned_shield_open,
             latent_refresh,
             params,
         } => {
@@ -945,6 +950,13 @@ fn real_main() -> Result<std::process::ExitCode> {
             if shield {
                 anyhow::ensure!(!over_dds, "--shield: not with --over-dds (the planner node reads its policy file)");
                 spec.put_shield()?;
+            }
+            if let Some(p) = learned_shield_open {
+                anyhow::ensure!(
+                    !over_dds,
+                    "--learned-shield-open: not with --over-dds (the planner node reads its policy file)"
+                );
+                spec.set_learned_shield_open(p)?;
             }
             spec.apply_scoring_phi(&mut config, params.overrides.iter().any(|(k, _)| k == "reward.phi"));
             let dpl = spec.dpl(dpl_weights.as_deref())?;

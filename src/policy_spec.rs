@@ -146,6 +146,25 @@ impl PolicySpec {
         }
     }
 
+    /// Sets the odds of being open below which a learned policy's shield head closes an
+    /// action (`eval --learned-shield-open`).
+    pub fn set_learned_shield_open(&mut self, open_probability: f64) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            open_probability > 0.0 && open_probability < 1.0,
+            "--learned-shield-open {open_probability}: must be in (0, 1) [-]"
+        );
+        match self {
+            PolicySpec::Learned { policy, .. } if policy.net.config.learned_shield => {
+                policy.net.config.learned_shield_open = open_probability;
+                Ok(())
+            }
+            _ => anyhow::bail!(
+                "--learned-shield-open: the policy has no shield head (train one with `socialdrive train \
+                 --shield-teacher`)"
+            ),
+        }
+    }
+
     /// The pipeline's planner for `sim`.
     pub fn planner(&self, sim: &SimConfig, learned: LearnedConfig) -> anyhow::Result<AvPlanner> {
         Ok(match self {

@@ -155,8 +155,10 @@ fn a_shielded_batch_masks_the_closed_actions_and_the_shield_head_adds_weights_no
     let unshielded: Vec<PolicyInput> = inputs.iter().map(|i| PolicyInput { allowed: None, ..i.clone() }).collect();
     let batch = |v: &[PolicyInput]| PolicyBatch::new(&cfg, &v.iter().collect::<Vec<_>>(), &Device::Cpu).unwrap();
     let actions = Tensor::new(&[0u32, 0, 2], &Device::Cpu).unwrap();
-    let p: Vec<Vec<f32>> = net.evaluation(&batch(&unshielded), &actions).unwrap().log_probs.exp().unwrap().to_vec2().unwrap();
-    let masked: Vec<Vec<f32>> = net.evaluation(&batch(&inputs), &actions).unwrap().log_probs.exp().unwrap().to_vec2().unwrap();
+    let p: Vec<Vec<f32>> =
+        net.evaluation(&batch(&unshielded), &actions).unwrap().log_probs.exp().unwrap().to_vec2().unwrap();
+    let masked: Vec<Vec<f32>> =
+        net.evaluation(&batch(&inputs), &actions).unwrap().log_probs.exp().unwrap().to_vec2().unwrap();
     for (k, allowed) in open.iter().enumerate() {
         let mass: f32 = (0..3).filter(|&a| allowed[a]).map(|a| p[k][a]).sum();
         for a in 0..3 {
@@ -175,7 +177,9 @@ fn a_shielded_batch_masks_the_closed_actions_and_the_shield_head_adds_weights_no
     }
     let out = with_head.forward(&batch(&unshielded)).unwrap();
     assert_eq!(out.shield_logits.unwrap().dims(), &[3, 3]);
-    assert_eq!(learned_open(&[-5.0, -0.1, 0.0]), [true, false, true], "SLOW_DOWN is never closed; odds ½ open");
+    assert_eq!(learned_open(&[-5.0, -0.1, 0.0], 0.5), [true, false, true], "SLOW_DOWN is never closed; odds ½ open");
+    // σ(1.3) = 0.786, σ(1.4) = 0.802.
+    assert_eq!(learned_open(&[-5.0, 1.3, 1.4], 0.8), [true, false, true], "odds of 0.8 asked");
 }
 
 #[test]

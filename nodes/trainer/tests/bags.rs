@@ -105,7 +105,12 @@ fn evaluate_with_the_pipelines_network(
         Tensor::from_vec(transitions.iter().map(|t| t.action).collect::<Vec<u32>>(), inputs.len(), &Device::Cpu)
             .unwrap();
     let e = net.evaluation(&batch, &actions).unwrap();
-    (e.log_prob.to_vec1().unwrap(), e.entropy.to_vec1().unwrap(), e.value.to_vec1().unwrap(), e.log_probs.to_vec2().unwrap())
+    (
+        e.log_prob.to_vec1().unwrap(),
+        e.entropy.to_vec1().unwrap(),
+        e.value.to_vec1().unwrap(),
+        e.log_probs.to_vec2().unwrap(),
+    )
 }
 
 fn sim() -> SimConfig {

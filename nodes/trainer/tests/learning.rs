@@ -403,7 +403,7 @@ fn learned_closures(net: &PolicyNet) -> (f64, f64, f64) {
     let head = |inputs: &[PolicyInput]| -> Vec<[bool; 3]> {
         let refs: Vec<&PolicyInput> = inputs.iter().collect();
         let out = net.forward(&PolicyBatch::new(&net.config, &refs, &Device::Cpu).unwrap()).unwrap();
-        out.shield_logits.unwrap().to_vec2::<f32>().unwrap().iter().map(|l| learned_open(l)).collect()
+        out.shield_logits.unwrap().to_vec2::<f32>().unwrap().iter().map(|l| learned_open(l, 0.5)).collect()
     };
     let (closed_side, open_side) = (xs(1.0), xs(-1.0));
     let closed = head(&closed_side).iter().filter(|o| !o[2]).count() as f64 / 200.0;

@@ -170,6 +170,10 @@ pub struct PolicyConfig {
     /// shield narrowed; SLOW_DOWN is never closed. Files written before this key existed have
     /// none.
     pub learned_shield: bool,
+    /// The shield head keeps an action open only at odds of at least this of it being open:
+    /// above one half, it closes where it is unsure (a missed closure can crash, a false one
+    /// only slows) [-].
+    pub learned_shield_open: f64,
 }
 
 impl PolicyConfig {
@@ -211,6 +215,7 @@ impl Default for PolicyConfig {
             conflict_horizon: 10.0,
             shield: false,
             learned_shield: false,
+            learned_shield_open: 0.5,
         }
     }
 }
@@ -282,6 +287,11 @@ impl Validate for PolicyConfig {
             "attention_size",
             self.attention_heads > 0 && self.attention_size.is_multiple_of(self.attention_heads),
             format!("= {}: must be a multiple of attention_heads ({})", self.attention_size, self.attention_heads),
+        );
+        v.check(
+            "learned_shield_open",
+            self.learned_shield_open > 0.0 && self.learned_shield_open < 1.0,
+            format!("= {}: must be in (0, 1) [-]", self.learned_shield_open),
         );
     }
 }

@@ -368,12 +368,14 @@ impl PolicyNet {
     }
 }
 
-/// The actions a shield head's logits leave open: those it gives odds of at least one half,
-/// and SLOW_DOWN always (as the shield itself never closes it).
-pub fn learned_open(shield_logits: &[f32]) -> [bool; ACTIONS] {
+/// The actions a shield head's logits leave open: those it gives odds of at least
+/// `open_probability` of being open, and SLOW_DOWN always (as the shield itself never closes
+/// it).
+pub fn learned_open(shield_logits: &[f32], open_probability: f64) -> [bool; ACTIONS] {
+    let threshold = (open_probability / (1.0 - open_probability)).ln();
     let mut open = [false; ACTIONS];
     for (k, o) in open.iter_mut().enumerate() {
-        *o = k == 0 || shield_logits.get(k).is_some_and(|&l| l >= 0.0);
+        *o = k == 0 || shield_logits.get(k).is_some_and(|&l| f64::from(l) >= threshold);
     }
     open
 }

@@ -312,6 +312,11 @@ enum Command {
         /// predicts the shield would. PPO and A2C.
         #[arg(long, conflicts_with = "shield")]
         shield_teacher: bool,
+        /// With --shield-teacher: the share of the budget after which every second worker
+        /// drives with the shield head alone (DAgger), the head still learning the shield's
+        /// choice on the states reached; 1: never.
+        #[arg(long, default_value_t = 1.0, requires = "shield_teacher")]
+        shield_handover: f64,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -1207,6 +1212,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             conflict_features,
             shield,
             shield_teacher,
+            shield_handover,
             priors,
             steps,
             workers,
@@ -1257,6 +1263,7 @@ fn real_main() -> Result<std::process::ExitCode> {
                 conflict_features,
                 shield,
                 shield_teacher,
+                shield_handover,
                 phi,
                 steps,
                 workers,

@@ -117,10 +117,21 @@ pub struct TrainOptions {
     /// policy drives without the shield, its head closing what it predicts the shield would.
     #[serde(default)]
     pub shield_teacher: bool,
+    /// With `shield_teacher`: once this share of the budget is done, the odd-numbered workers
+    /// drive with the network's shield head instead of the shield (DAgger, Ross et al. 2011:
+    /// the head then learns on the states its own mistakes lead to; every decision is
+    /// labelled with the shield's choice recomputed from the recorded states). 1: never [-].
+    #[serde(default = "never")]
+    pub shield_handover: f64,
     /// Windows messages per DPL encoding in the rollouts, as the DPL node's
     /// `node.refresh_decisions` (1: every message) [-].
     #[serde(default = "every_message")]
     pub latent_refresh: u32,
+}
+
+/// Runs written before the setting existed drove behind the shield throughout.
+fn never() -> f64 {
+    1.0
 }
 
 /// Runs written before the setting existed encoded every message.
@@ -167,6 +178,7 @@ impl TrainOptions {
             conflict_features: false,
             shield: false,
             shield_teacher: false,
+            shield_handover: 1.0,
             latent_refresh: TRAINING_LATENT_REFRESH,
         }
     }
@@ -374,6 +386,11 @@ pub fn train(
          has none"
     );
     anyhow::ensure!(
+        (0.0..=1.0).contains(&options.shield_handover) && (options.shield_teacher || options.shield_handover == 1.0),
+        "--shield-handover {}: a share of the budget in [0, 1], with --shield-teacher",
+        options.shield_handover
+    );
+    anyhow::ensure!(
         (1..=MAX_TRAINING_WORKERS).contains(&options.workers),
         "--workers {}: must be in 1..={MAX_TRAINING_WORKERS} (the episode seeds' worker field)",
         options.workers
@@ -440,7 +457,11 @@ pub fn train(
     // The stored R_global then equals the trainer's.
     let mut sim = sim;
     sim.reward.phi = trainer.config().phi;
-    let transitions = TransitionConfig::new(trainer.config(), &pc, &sim);
+    let mut transitions = TransitionConfig::new(trainer.config(), &pc, &sim);
+    if options.shield_teacher {
+        // The head learns the rollouts' shield, recomputed on whatever states were reached.
+        transitions.shield_labels = Some(LearnedConfig::default().shield);
+    }
     let selection = match trainer.config().algorithm {
         Algorithm::Dqn => ActionSelection::EpsilonGreedy,
         _ => ActionSelection::Sample,
@@ -466,10 +487,13 @@ pub fn train(
         let mut policy = trainer.policy_file(dpl_name.clone())?;
         policy.reward = Some(sim.reward);
         policy.save(&policy_path)?;
-        // The teacher's shield stands in front of the rollouts only, not in the policy file.
-        let mut rollout_policy = policy.clone();
-        rollout_policy.net.config.shield |= options.shield_teacher;
-        let policy = rollout_policy;
+        // The teacher's shield stands in front of the rollouts only, not in the policy file;
+        // after the handover the odd-numbered workers drive with the head alone.
+        let mut shielded = policy.clone();
+        shielded.net.config.shield |= options.shield_teacher;
+        let handed_over =
+            trainer.state.decisions as f64 >= options.shield_handover * trainer.config().total_decisions as f64;
+        let head_drives = |k: u32| options.shield_teacher && options.shield_handover < 1.0 && handed_over && k % 2 == 1;
         let quota = trainer.config().rollout_decisions().div_ceil(options.workers as usize);
         // Each episode has at least one decision, so a worker runs at most `quota` episodes.
         anyhow::ensure!(
@@ -488,7 +512,8 @@ pub fn train(
         let splits: Vec<anyhow::Result<(TimeSplit, RolloutWork)>> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..options.workers)
                 .map(|k| {
-                    let (sim, policy, dpl, dir) = (&sim, &policy, dpls[k as usize].as_ref(), &dirs[k as usize]);
+                    let policy = if head_drives(k) { &policy } else { &shielded };
+                    let (sim, dpl, dir) = (&sim, dpls[k as usize].as_ref(), &dirs[k as usize]);
                     s.spawn(move || {
                         let refresh = options.latent_refresh;
                         collect(sim, policy, dpl, selection, epsilon, options.seed, k, update, quota, refresh, dir)

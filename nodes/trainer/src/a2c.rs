@@ -35,7 +35,7 @@ pub fn a2c_update(
     let value_loss = (value - gather_f32(&r.returns, &idx)?)?.sqr()?.mean_all()?;
     let entropy = entropy.mean_all()?;
     let mut loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
-    let shield = shield_lesson(e.shield_logits.as_ref(), &r.inputs, &idx)?;
+    let shield = shield_lesson(e.shield_logits.as_ref(), &r.shield_labels, &idx)?;
     if let Some(lesson) = &shield
         && config.shield_coef > 0.0
     {

@@ -43,6 +43,9 @@ pub struct Transition {
     /// The learner's shaping reward for the states this decision led to (the near-miss
     /// penalty, ≤ 0; 0 for an episode's last decision) [reward units].
     pub shaping: f64,
+    /// The shield's open actions on the decision's states, recomputed from the bag whatever
+    /// drove (`TransitionConfig::shield_labels`): what a shield head learns [-].
+    pub shield_open: Option<[bool; 3]>,
 }
 
 /// One episode's decisions, in order.

@@ -59,6 +59,9 @@ pub struct TransitionConfig {
     pub decision_period: f64,
     /// The near-miss penalty each transition gets for the states it led to.
     pub shaping: crate::shaping::ShapingConfig,
+    /// With a shield's settings, each transition carries that shield's open actions on its
+    /// states (`Transition::shield_open`), as the planner would have computed them.
+    pub shield_labels: Option<socialdrive_planner::shield::ShieldConfig>,
 }
 
 impl TransitionConfig {
@@ -78,6 +81,7 @@ impl TransitionConfig {
             advisor: RuleBasedPlanner::new(sim),
             decision_period: 1.0 / sim.policy_rate_hz,
             shaping: crate::shaping::ShapingConfig::default(),
+            shield_labels: None,
         }
     }
 
@@ -441,6 +445,11 @@ fn transition(
     // A shielded decision learns the distribution it was sampled from: the closed actions'
     // logits are masked in every update as they were in the rollout.
     input.allowed = socialdrive_planner::policy::PolicyInput::allowed_from_probabilities(&action.probabilities);
+    let shield_open = config.shield_labels.map(|cfg| {
+        let av_speed = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map_or(0.0, |v| v.speed);
+        let (crossings, leader) = (config.advisor.crossings(states), config.advisor.leader(states));
+        socialdrive_planner::shield::open_actions(&crossings, leader, av_speed, ladder, &cfg)
+    });
     if let Some(a) = socialdrive_sim::HighLevelAction::from_index(usize::from(action.action)) {
         ladder.apply(a);
     }
@@ -458,5 +467,6 @@ fn transition(
         advice,
         cost: f64::from(u8::from(step.collided)),
         shaping: 0.0,
+        shield_open,
     }))
 }

@@ -73,6 +73,7 @@ mod tests {
             advice: None,
             cost: 0.0,
             shaping: 0.0,
+            shield_open: None,
         };
         Episode {
             index: 0,

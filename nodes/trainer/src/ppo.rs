@@ -83,7 +83,7 @@ pub fn ppo_update(
                 let ce = (all_logp.gather(&a, 1)?.squeeze(1)? * w)?.sum_all()?.neg()? / (advised_rows as f64);
                 loss = (loss + (ce? * advisor_coef)?)?;
             }
-            let shield = shield_lesson(e.shield_logits.as_ref(), &r.inputs, idx)?;
+            let shield = shield_lesson(e.shield_logits.as_ref(), &r.shield_labels, idx)?;
             if let Some(lesson) = &shield
                 && config.shield_coef > 0.0
             {

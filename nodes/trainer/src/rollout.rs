@@ -23,6 +23,9 @@ pub struct Rollout<'a> {
     pub advantages: Vec<f64>,
     /// Critic targets A + V [reward units].
     pub returns: Vec<f64>,
+    /// What a shield head learns at each decision: the shield's open actions recomputed from
+    /// the states where there are some, else those it recorded (nothing closed: all) [-].
+    pub shield_labels: Vec<[bool; 3]>,
 }
 
 impl Rollout<'_> {
@@ -62,9 +65,9 @@ pub fn batch_of(net: &PolicyNet, inputs: &[&PolicyInput], idx: &[usize]) -> cand
 }
 
 /// The shield head's lesson on one batch: the binary cross-entropy of its odds that CRUISE
-/// and SPEED_UP are open against what the shield left open at each of `inputs[idx]` (a
-/// decision recorded with nothing closed: both open; SLOW_DOWN is never closed, so it is not
-/// learnt), and how many of the shield's closures the head would have left open.
+/// and SPEED_UP are open against `labels[idx]`, the shield's open actions (SLOW_DOWN is never
+/// closed, so it is not learnt), and how many of the shield's closures the head would have
+/// left open.
 ///
 /// Why a head of its own: behind the shield the closed actions' logits get no gradient from
 /// the returns (their probability is exactly 0), so a policy that learns only from the
@@ -74,11 +77,11 @@ pub fn batch_of(net: &PolicyNet, inputs: &[&PolicyInput], idx: &[usize]) -> cand
 /// beside an actor that learns exactly as behind the shield.
 pub fn shield_lesson(
     shield_logits: Option<&Tensor>,
-    inputs: &[&PolicyInput],
+    labels: &[[bool; 3]],
     idx: &[usize],
 ) -> candle_core::Result<Option<ShieldLesson>> {
     let Some(logits) = shield_logits else { return Ok(None) };
-    let open: Vec<[bool; 3]> = idx.iter().map(|&i| inputs[i].allowed.unwrap_or([true; 3])).collect();
+    let open: Vec<[bool; 3]> = idx.iter().map(|&i| labels[i]).collect();
     let labels: Vec<f32> = open.iter().flat_map(|a| [f32::from(u8::from(a[1])), f32::from(u8::from(a[2]))]).collect();
     let y = Tensor::from_vec(labels, (idx.len(), 2), logits.device())?;
     let l = logits.narrow(1, 1, 2)?;
@@ -151,6 +154,7 @@ pub fn prepare<'a>(
     Ok(Rollout {
         actions: transitions().map(|t| t.action).collect(),
         old_log_probs: transitions().map(|t| t.log_prob).collect(),
+        shield_labels: transitions().map(|t| t.shield_open.or(t.input.allowed).unwrap_or([true; 3])).collect(),
         inputs,
         values,
         advantages,
@@ -196,9 +200,7 @@ mod tests {
 
     #[test]
     fn the_shield_lesson_is_the_cross_entropy_of_the_two_closable_actions() {
-        let input = |allowed| PolicyInput { features: vec![], mask: vec![], rows_without_prior: 0, allowed };
-        let inputs = [input(Some([true, true, false])), input(None)];
-        let refs: Vec<&PolicyInput> = inputs.iter().collect();
+        let refs = [[true, true, false], [true; 3]];
         // Row 0: CRUISE open at odds σ(2), SPEED_UP (closed) at σ(1): a miss. Row 1: σ(0), σ(−1).
         let logits = Tensor::new(&[[5.0f32, 2.0, 1.0], [-3.0, 0.0, -1.0]], &Device::Cpu).unwrap();
         let lesson = shield_lesson(Some(&logits), &refs, &[0, 1]).unwrap().unwrap();

@@ -209,6 +209,16 @@ fn a_shielded_bag_gives_back_the_masks_its_decisions_were_sampled_under() {
             assert_eq!(all[k][a] < -1e8, closed, "decision {k}, action {a}: {:?}", all[k]);
         }
     }
+    assert!(transitions.iter().all(|t| t.shield_open.is_none()), "no labels unless asked");
+    // Recomputed from the recorded states, the shield's choice is the one the planner made.
+    let labelled = TransitionConfig {
+        shield_labels: Some(socialdrive_planner::LearnedConfig::default().shield),
+        ..transition_config(&sim, sim.reward.phi)
+    };
+    let read = read_bag(&bag, &labelled).unwrap();
+    for (k, t) in read.episodes.iter().flat_map(|e| &e.transitions).enumerate() {
+        assert_eq!(t.shield_open, Some(t.input.allowed.unwrap_or([true; 3])), "decision {k}");
+    }
 }
 
 #[test]

@@ -60,6 +60,7 @@ fn transition(input: PolicyInput, action: usize, logits: &[f32], value: f32, ver
         advice: None,
         cost: 0.0,
         shaping: 0.0,
+        shield_open: None,
     }
 }
 

@@ -35,6 +35,7 @@ fn episodes(config: &PolicyConfig, decisions: usize, seed: u64) -> Vec<Episode> 
                     advice: None,
                     cost: 0.0,
                     shaping: 0.0,
+                    shield_open: None,
                 }
             })
             .collect();

@@ -105,29 +105,37 @@ pub fn parameter_shapes(config: &PolicyConfig) -> Vec<(String, Vec<usize>)> {
             out.push((format!("{name}.bias"), vec![o]));
         }
     };
-    let input = match config.kind {
-        PolicyKind::Attention => {
-            let a = config.attention_size;
-            let trunks: &[&str] = if config.separate_critic { &["", "critic."] } else { &[""] };
-            for t in trunks {
-                linear(&format!("{t}enc.l0"), h, config.row_width(), true);
-                linear(&format!("{t}enc.l1"), h, h, true);
-                linear(&format!("{t}att.query"), a, h, false);
-                linear(&format!("{t}att.key"), a, h, false);
-                linear(&format!("{t}att.value"), a, h, false);
-                linear(&format!("{t}att.combine"), h, a, true);
-            }
-            h
+    let trunk = |linear: &mut dyn FnMut(&str, usize, usize, bool), t: &str| {
+        let a = config.attention_size;
+        linear(&format!("{t}enc.l0"), h, config.row_width(), true);
+        linear(&format!("{t}enc.l1"), h, h, true);
+        linear(&format!("{t}att.query"), a, h, false);
+        linear(&format!("{t}att.key"), a, h, false);
+        linear(&format!("{t}att.value"), a, h, false);
+        linear(&format!("{t}att.combine"), h, a, true);
+    };
+    let attention = config.kind == PolicyKind::Attention;
+    let input = if attention {
+        trunk(&mut linear, "");
+        if config.separate_critic {
+            trunk(&mut linear, "critic.");
         }
+        h
+    } else {
         // The flat observation: every row's features plus its presence.
-        PolicyKind::Mlp | PolicyKind::Rule | PolicyKind::Advisor => config.rows * (config.row_width() + 1),
+        config.rows * (config.row_width() + 1)
     };
     for head in ["pi", "v"] {
         linear(&format!("{head}.l0"), h, input, true);
         linear(&format!("{head}.l1"), h, h, true);
         linear(&format!("{head}.out"), if head == "pi" { ACTIONS } else { 1 }, h, true);
     }
+    // Last, so that the rest initialises as in a network without it. With attention the head
+    // has its own trunk: learning the closures is not to bend the actor's.
     if config.learned_shield {
+        if attention {
+            trunk(&mut linear, "shield.");
+        }
         linear("shield.l0", h, input, true);
         linear("shield.l1", h, h, true);
         linear("shield.out", ACTIONS, h, true);
@@ -295,23 +303,30 @@ impl PolicyNet {
 
     fn forward_unshielded(&self, batch: &PolicyBatch) -> Result<PolicyOutput> {
         let (b, n, w) = batch.rows.dims3()?;
-        let (features, critic_features, attention) = match self.config.kind {
+        let (features, critic_features, shield_features, attention) = match self.config.kind {
             PolicyKind::Attention => {
                 let (z, att) = self.attention_trunk("", batch)?;
-                let zv =
-                    if self.config.separate_critic { Some(self.attention_trunk("critic.", batch)?.0) } else { None };
-                (z, zv, Some(att))
+                let trunk = |on: bool, prefix: &str| -> Result<Option<Tensor>> {
+                    on.then(|| Ok(self.attention_trunk(prefix, batch)?.0)).transpose()
+                };
+                let zv = trunk(self.config.separate_critic, "critic.")?;
+                let zs = trunk(self.config.learned_shield, "shield.")?;
+                (z, zv, zs, Some(att))
             }
             PolicyKind::Advisor => return self.advisor_veto(batch),
             PolicyKind::Mlp | PolicyKind::Rule => {
                 let presence = batch.mask.unsqueeze(2)?;
                 let flat = Tensor::cat(&[&presence, &batch.rows], 2)?.reshape((b, n * (w + 1)))?;
-                (flat, None, None)
+                (flat, None, None, None)
             }
         };
         let logits = self.mlp_head("pi", &features)?;
         let value = self.mlp_head("v", critic_features.as_ref().unwrap_or(&features))?.squeeze(1)?;
-        let shield_logits = self.config.learned_shield.then(|| self.mlp_head("shield", &features)).transpose()?;
+        let shield_logits = self
+            .config
+            .learned_shield
+            .then(|| self.mlp_head("shield", shield_features.as_ref().unwrap_or(&features)))
+            .transpose()?;
         Ok(PolicyOutput { logits, value, attention, shield_logits })
     }
 

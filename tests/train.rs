@@ -6,8 +6,13 @@ use std::path::Path;
 use std::process::Command;
 
 fn train(out: &Path, steps: u64, extra: &[&str]) -> std::process::Output {
+    train_with_workers(out, steps, 1, extra)
+}
+
+fn train_with_workers(out: &Path, steps: u64, workers: u32, extra: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_socialdrive"))
-        .args(["train", "--algo", "pa-ppo", "--workers", "1", "--seed", "3", "--steps", &steps.to_string()])
+        .args(["train", "--algo", "pa-ppo", "--workers", &workers.to_string(), "--seed", "3"])
+        .args(["--steps", &steps.to_string()])
         .args(["-t", "ppo.rollout_decisions:=150", "-t", "ppo.epochs:=2", "-o"])
         .arg(out)
         .args(extra)
@@ -152,6 +157,8 @@ fn bad_train_flags_are_refused_by_name() {
         (&["-t", "safety.cost_budget:=-0.1"][..], "safety.cost_budget"),
         (&["-t", "safety.multiplier_lr:=0"][..], "safety.multiplier_lr"),
         (&["--advisor", "sometimes"][..], "none, input, imitation"),
+        (&["--shield-teacher", "--shield-handover", "1.5"][..], "--shield-handover 1.5"),
+        (&["--shield-teacher", "-t", "ppo.shield_coef:=-1"][..], "ppo.shield_coef"),
     ] {
         let out = train(&dir.path().join("x"), 100, args);
         assert!(!out.status.success(), "{args:?}");
@@ -189,4 +196,31 @@ fn a_resumed_run_with_other_safety_settings_is_refused() {
     assert_eq!(reward.collision_reward, socialdrive_sim::reward::RewardConfig::default().collision_reward);
     // Without the advisor (the default) the policy reads no advice and has its own critic.
     assert!(!policy.net.config.advisor && policy.net.config.separate_critic);
+}
+
+#[test]
+fn after_the_handover_every_second_worker_drives_with_the_shield_head_alone() {
+    use socialdrive_planner::policy::PolicyFile;
+    use socialdrive_trainer::{TransitionConfig, read_bag};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let args = ["--shield-teacher", "--shield-handover", "0", "--conflict-features", "--keep-bags", "1"];
+    let run = train_with_workers(&out, 150, 2, &args);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let policy = PolicyFile::load(&out.join("policy.safetensors"), &candle_core::Device::Cpu).unwrap();
+    assert!(policy.net.config.learned_shield && !policy.net.config.shield, "the file drives with its head alone");
+    let sim = socialdrive_sim::SimConfig::default();
+    let labelled = TransitionConfig {
+        shield_labels: Some(socialdrive_planner::LearnedConfig::default().shield),
+        ..TransitionConfig::for_scenario(sim.reward.phi, &policy.net.config, 1e-9, &sim)
+    };
+    // Decisions whose recorded mask is not the shield's choice on the same states.
+    let disagreements = |worker: u32| {
+        let bag = read_bag(&out.join("bags").join(format!("u00000_w{worker}")), &labelled).unwrap();
+        let t: Vec<_> = bag.episodes.iter().flat_map(|e| &e.transitions).collect();
+        assert!(!t.is_empty());
+        t.iter().filter(|t| t.shield_open != Some(t.input.allowed.unwrap_or([true; 3]))).count()
+    };
+    assert_eq!(disagreements(0), 0, "worker 0 drives behind the shield");
+    assert!(disagreements(1) > 0, "worker 1 drives with the untrained head, which closes otherwise");
 }

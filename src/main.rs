@@ -79,6 +79,10 @@ enum Command {
         /// decisions it narrowed.
         #[arg(long)]
         shield: bool,
+        /// Drive a policy trained behind the shield without it (the control for a shield
+        /// head: what the actor alone does).
+        #[arg(long, conflicts_with = "shield")]
+        no_shield: bool,
         /// For a policy with a shield head (`train --shield-teacher`): the odds of being open
         /// below which the head closes an action (default: the policy file's, 0.5 unless set).
         #[arg(long)]
@@ -317,6 +321,10 @@ enum Command {
         /// choice on the states reached; 1: never.
         #[arg(long, default_value_t = 1.0, requires = "shield_teacher")]
         shield_handover: f64,
+        /// The shield's time from an action to the braking the next decisions can ask for
+        /// (default: the planner's, 0.6) [s]; longer widens the band of decisions it closes.
+        #[arg(long)]
+        shield_reaction: Option<f64>,
         /// Per-HV priors instead of the algorithm's: none, latent, features, latent+features.
         #[arg(long)]
         priors: Option<String>,
@@ -933,6 +941,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             sample,
             sample_seed,
             shield,
+            no_shield,
             learned_shield_open,
             latent_refresh,
             params,
@@ -955,6 +964,10 @@ fn real_main() -> Result<std::process::ExitCode> {
             if shield {
                 anyhow::ensure!(!over_dds, "--shield: not with --over-dds (the planner node reads its policy file)");
                 spec.put_shield()?;
+            }
+            if no_shield {
+                anyhow::ensure!(!over_dds, "--no-shield: not with --over-dds (the planner node reads its policy file)");
+                spec.remove_shield()?;
             }
             if let Some(p) = learned_shield_open {
                 anyhow::ensure!(
@@ -1213,6 +1226,7 @@ fn real_main() -> Result<std::process::ExitCode> {
             shield,
             shield_teacher,
             shield_handover,
+            shield_reaction,
             priors,
             steps,
             workers,
@@ -1264,6 +1278,18 @@ fn real_main() -> Result<std::process::ExitCode> {
                 shield,
                 shield_teacher,
                 shield_handover,
+                shield_settings: {
+                    let mut s = socialdrive_planner::shield::ShieldConfig::default();
+                    if let Some(r) = shield_reaction {
+                        anyhow::ensure!(
+                            shield || shield_teacher,
+                            "--shield-reaction: with --shield or --shield-teacher (there is no shield otherwise)"
+                        );
+                        anyhow::ensure!(r.is_finite() && r >= 0.0, "--shield-reaction {r}: must be ≥ 0 [s]");
+                        s.reaction = r;
+                    }
+                    s
+                },
                 phi,
                 steps,
                 workers,

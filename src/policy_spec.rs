@@ -146,6 +146,17 @@ impl PolicySpec {
         }
     }
 
+    /// Takes the shield away from a learned policy trained behind it (`eval --no-shield`).
+    pub fn remove_shield(&mut self) -> anyhow::Result<()> {
+        match self {
+            PolicySpec::Learned { policy, .. } if policy.net.config.shield => {
+                policy.net.config.shield = false;
+                Ok(())
+            }
+            _ => anyhow::bail!("--no-shield: the policy does not drive behind the shield (nothing to take away)"),
+        }
+    }
+
     /// Sets the odds of being open below which a learned policy's shield head closes an
     /// action (`eval --learned-shield-open`).
     pub fn set_learned_shield_open(&mut self, open_probability: f64) -> anyhow::Result<()> {

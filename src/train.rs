@@ -18,6 +18,7 @@ use socialdrive_planner::lockstep::{
     AvPlanner, PipelineMessage, PipelineOptions, dpl_seconds, dpl_windows_encoded, run_episodes_with,
 };
 use socialdrive_planner::policy::{PolicyConfig, PolicyFile, PolicyKind, PolicyNet, PriorsKind};
+use socialdrive_planner::shield::ShieldConfig;
 use socialdrive_sim::SimConfig;
 use socialdrive_trainer::{
     Algorithm, RolloutStats, Trainer, TrainerConfig, TrainerState, TransitionConfig, UpdateMetrics,
@@ -123,6 +124,10 @@ pub struct TrainOptions {
     /// labelled with the shield's choice recomputed from the recorded states). 1: never [-].
     #[serde(default = "never")]
     pub shield_handover: f64,
+    /// The settings of the shield the rollouts run behind and the head learns (`--shield`,
+    /// `--shield-teacher`); the planner's defaults unless asked.
+    #[serde(default)]
+    pub shield_settings: socialdrive_planner::shield::ShieldConfig,
     /// Windows messages per DPL encoding in the rollouts, as the DPL node's
     /// `node.refresh_decisions` (1: every message) [-].
     #[serde(default = "every_message")]
@@ -179,6 +184,7 @@ impl TrainOptions {
             shield: false,
             shield_teacher: false,
             shield_handover: 1.0,
+            shield_settings: Default::default(),
             latent_refresh: TRAINING_LATENT_REFRESH,
         }
     }
@@ -288,6 +294,7 @@ fn collect(
     update: u64,
     quota: usize,
     latent_refresh: u32,
+    shield: ShieldConfig,
     dir: &Path,
 ) -> anyhow::Result<(TimeSplit, RolloutWork)> {
     let start = Instant::now();
@@ -298,6 +305,7 @@ fn collect(
         action_selection: selection,
         seed: run_seed ^ (update << 16) ^ u64::from(worker),
         epsilon,
+        shield,
         ..Default::default()
     };
     let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy.clone(), learned)));
@@ -460,7 +468,7 @@ pub fn train(
     let mut transitions = TransitionConfig::new(trainer.config(), &pc, &sim);
     if options.shield_teacher {
         // The head learns the rollouts' shield, recomputed on whatever states were reached.
-        transitions.shield_labels = Some(LearnedConfig::default().shield);
+        transitions.shield_labels = Some(options.shield_settings);
     }
     let selection = match trainer.config().algorithm {
         Algorithm::Dqn => ActionSelection::EpsilonGreedy,
@@ -516,7 +524,21 @@ pub fn train(
                     let (sim, dpl, dir) = (&sim, dpls[k as usize].as_ref(), &dirs[k as usize]);
                     s.spawn(move || {
                         let refresh = options.latent_refresh;
-                        collect(sim, policy, dpl, selection, epsilon, options.seed, k, update, quota, refresh, dir)
+                        let shield = options.shield_settings;
+                        collect(
+                            sim,
+                            policy,
+                            dpl,
+                            selection,
+                            epsilon,
+                            options.seed,
+                            k,
+                            update,
+                            quota,
+                            refresh,
+                            shield,
+                            dir,
+                        )
                     })
                 })
                 .collect();

@@ -244,6 +244,43 @@ fn the_learning_tries_table_quotes_each_tries_evaluation() {
     assert!(table.contains(&quoted), "docs/results/learning/README.md should quote the shield alone: `{quoted}`");
 }
 
+/// The learning tries' test-block paragraph quotes the two evaluations of the same 1,000 seeds.
+#[test]
+fn the_learning_test_block_paragraph_quotes_its_evaluations() {
+    let dir = repo().join("docs/results/learning");
+    let text = std::fs::read_to_string(dir.join("README.md")).unwrap();
+    let flat = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    let summary = |n: &str| -> serde_json::Value {
+        let path = dir.join("test-block").join(format!("{n}.json"));
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(path).unwrap()).unwrap()["summary"].clone()
+    };
+    let (lkd, rule) = (summary("lKd"), summary("rule"));
+    for s in [&lkd, &rule] {
+        assert_eq!(s["first_seed"], 1u64 << 42, "the test block");
+        assert_eq!(s["episodes"], 1000);
+        let phrase = format!(
+            "{} (95 % interval {:.1}–{:.1} %), collisions {} ({:.1}–{:.1} %), time-outs {}, travel {:.2} s, PET p5 {:.1} s",
+            pct(&s["success"]["rate"]),
+            100.0 * s["success"]["low"].as_f64().unwrap(),
+            100.0 * s["success"]["high"].as_f64().unwrap(),
+            pct(&s["collision"]["rate"]),
+            100.0 * s["collision"]["low"].as_f64().unwrap(),
+            100.0 * s["collision"]["high"].as_f64().unwrap(),
+            pct(&s["timeout"]["rate"]),
+            s["travel_time"]["mean"].as_f64().unwrap(),
+            s["pet"]["p5"].as_f64().unwrap(),
+        );
+        assert!(flat.contains(&phrase), "docs/results/learning/README.md should quote `{phrase}`");
+    }
+    let ratio = lkd["travel_time"]["mean"].as_f64().unwrap() / rule["travel_time"]["mean"].as_f64().unwrap();
+    assert!(flat.contains(&format!("{ratio:.2} × the rule-based AV's")), "the travel ratio {ratio:.2}");
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("lZc-no-shield-eval.json")).unwrap()).unwrap();
+    let s = &e["summary"];
+    let quoted = format!("success {}, collisions {}", pct(&s["success"]["rate"]), pct(&s["collision"]["rate"]));
+    assert!(flat.contains(&format!("is always-SPEED_UP again ({quoted})")), "lZc without its shield: `{quoted}`");
+}
+
 /// "Where learning stands" in the README quotes the tries' and the controls' evaluations.
 #[test]
 fn the_readme_quotes_where_learning_stands_from_the_evaluations() {
@@ -256,7 +293,19 @@ fn the_readme_quotes_where_learning_stands_from_the_evaluations() {
     let travel = |s: &serde_json::Value| format!("{:.2} s", s["travel_time"]["mean"].as_f64().unwrap());
     let (lzc, shield, rule, ls) =
         (summary("lZc/eval.json"), summary("shield-eval.json"), summary("rule-eval.json"), summary("lS/eval.json"));
+    let outcome = |s: &serde_json::Value| {
+        format!(
+            "{} success, {} collisions, travel {}",
+            pct(&s["success"]["rate"]),
+            pct(&s["collision"]["rate"]),
+            travel(s)
+        )
+    };
+    let (lkd, lkd_test, rule_test) =
+        (summary("lKd/eval.json"), summary("test-block/lKd.json"), summary("test-block/rule.json"));
     for want in [
+        format!("no shield running: {} on the same validation seeds", outcome(&lkd)),
+        format!("from 2^42 {} against the rule-based AV's {}", outcome(&lkd_test), outcome(&rule_test)),
         format!("{} success, {} collisions, try lS", pct(&ls["success"]["rate"]), pct(&ls["collision"]["rate"])),
         format!(
             "try lZc: {} success, {} collisions, travel {}",

@@ -102,3 +102,14 @@ fn the_shield_teacher_is_refused_for_dqn_and_beside_the_shield() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot be used with"));
 }
+
+#[test]
+fn a_policy_trained_behind_the_shield_drives_without_it_on_request() {
+    let lzc = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/results/learning/lZc/policy.safetensors");
+    let base = ["eval", "--policy", lzc, "--episodes", "4", "--seed", "2199023255552", "--json"];
+    let behind = summary(&base);
+    let without = summary(&[&base[..], &["--no-shield"]].concat());
+    assert!(behind["shield_interventions"].as_u64().unwrap() > 0, "its file puts the shield in front");
+    assert_eq!(without["shield_interventions"], 0, "nothing narrowed without it");
+    assert_ne!(behind["action_share"], without["action_share"]);
+}

@@ -199,11 +199,22 @@ fn conflict_row(config: &PolicyConfig, d: &RecordedDecision, conflict_time: f64)
         .map(|(r, _)| r)
 }
 
-/// Softmax probability of SPEED_UP for each input.
+/// Softmax probability of SPEED_UP for each input, as the planner would drive it: behind the
+/// shield's recorded mask, or its own shield head's where it has one and no shield ran.
 fn p_speed_up(policy: &PolicyFile, inputs: &[&socialdrive_planner::policy::PolicyInput]) -> anyhow::Result<Vec<f64>> {
+    use socialdrive_planner::policy::net::{close_by_head, probabilities};
     let batch = PolicyBatch::new(&policy.net.config, inputs, &candle_core::Device::Cpu)?;
-    let logits: Vec<Vec<f32>> = policy.net.forward(&batch)?.logits.to_vec2()?;
-    Ok(logits.iter().map(|l| socialdrive_planner::policy::net::probabilities(l)[SPEED_UP]).collect())
+    let out = policy.net.forward(&batch)?;
+    let mut logits: Vec<Vec<f32>> = out.logits.to_vec2()?;
+    if let Some(s) = out.shield_logits {
+        let threshold = policy.net.config.learned_shield_open;
+        for ((l, s), input) in logits.iter_mut().zip(s.to_vec2::<f32>()?).zip(inputs) {
+            if input.allowed.is_none() {
+                close_by_head(l, &s, threshold);
+            }
+        }
+    }
+    Ok(logits.iter().map(|l| probabilities(l)[SPEED_UP]).collect())
 }
 
 /// The counterfactual over `decisions` (tagged with their episode index).

@@ -357,7 +357,7 @@ fn the_probe_table_quotes_each_probe() {
         assert!(line.contains(&format!("{} in {} episodes", c["decisions"], c["episodes"])));
         rows += 1;
     }
-    assert_eq!(rows, 6, "the shipped policy and five tries");
+    assert_eq!(rows, 9, "the shipped policy and eight tries");
 }
 
 /// The README's scoring example, as `socialdrive score` wrote it.

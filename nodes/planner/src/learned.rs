@@ -470,12 +470,8 @@ impl LearnedPlanner {
         // Without the shield itself, the network's own shield head closes what it predicts
         // the shield would (closed actions at probability exactly 0, as behind the shield).
         if let (None, Some(s)) = (input.allowed, &out.shield_logits) {
-            open = net::learned_open(&s.squeeze(0)?.to_vec1::<f32>()?, self.policy.net.config.learned_shield_open);
-            for (l, o) in logits.iter_mut().zip(open) {
-                if !o {
-                    *l -= 1e9;
-                }
-            }
+            let threshold = self.policy.net.config.learned_shield_open;
+            open = net::close_by_head(&mut logits, &s.squeeze(0)?.to_vec1::<f32>()?, threshold);
         }
         let p = net::probabilities(&logits);
         let action = match self.config.action_selection {

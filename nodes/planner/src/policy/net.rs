@@ -395,6 +395,19 @@ pub fn learned_open(shield_logits: &[f32], open_probability: f64) -> [bool; ACTI
     open
 }
 
+/// Closes, in one row of action `logits`, what the shield head's `shield_logits` predict the
+/// shield would ([`learned_open`]): a closed action's logit falls by 10^9, so its probability
+/// is exactly 0. Returns the open actions.
+pub fn close_by_head(logits: &mut [f32], shield_logits: &[f32], open_probability: f64) -> [bool; ACTIONS] {
+    let open = learned_open(shield_logits, open_probability);
+    for (l, o) in logits.iter_mut().zip(open) {
+        if !o {
+            *l -= 1e9;
+        }
+    }
+    open
+}
+
 /// Softmax probabilities of one row of logits, in f64 for sampling.
 pub fn probabilities(logits: &[f32]) -> [f64; ACTIONS] {
     let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);

@@ -159,6 +159,8 @@ fn bad_train_flags_are_refused_by_name() {
         (&["--advisor", "sometimes"][..], "none, input, imitation"),
         (&["--shield-teacher", "--shield-handover", "1.5"][..], "--shield-handover 1.5"),
         (&["--shield-teacher", "-t", "ppo.shield_coef:=-1"][..], "ppo.shield_coef"),
+        (&["--shield-teacher", "--shield-reaction=-1"][..], "--shield-reaction -1: must be ≥ 0"),
+        (&["--shield-reaction", "1"][..], "--shield-reaction: with --shield or --shield-teacher"),
     ] {
         let out = train(&dir.path().join("x"), 100, args);
         assert!(!out.status.success(), "{args:?}");

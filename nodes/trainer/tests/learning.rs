@@ -88,16 +88,28 @@ fn best_action(x: f32) -> usize {
 
 /// One rollout of `n` one-decision episodes, acting by sampling from the trainer's policy.
 fn bandit_rollout(trainer: &Trainer, n: usize, seed: u64) -> Vec<Episode> {
+    contextual_rollout(trainer, n, seed, bandit_input, best_action)
+}
+
+/// `n` one-decision episodes on contexts x uniform in [−1, 1), each the input `input_of(x)`,
+/// acting by sampling from the trainer's (masked) policy; reward 1 for `best_of(x)`, else 0.
+fn contextual_rollout(
+    trainer: &Trainer,
+    n: usize,
+    seed: u64,
+    input_of: fn(f32) -> PolicyInput,
+    best_of: fn(f32) -> usize,
+) -> Vec<Episode> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let xs: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let inputs: Vec<PolicyInput> = xs.iter().map(|&x| bandit_input(x)).collect();
+    let inputs: Vec<PolicyInput> = xs.iter().map(|&x| input_of(x)).collect();
     let (logits, values) = forward(trainer.net(), &inputs);
     inputs
         .into_iter()
         .enumerate()
         .map(|(k, input)| {
             let a = sample(&probabilities(&logits[k]), &mut rng);
-            let reward = f64::from(u8::from(a == best_action(xs[k])));
+            let reward = f64::from(u8::from(a == best_of(xs[k])));
             Episode {
                 index: k as u32,
                 transitions: vec![transition(input, a, &logits[k], values[k], trainer.version(), reward)],
@@ -368,26 +380,7 @@ fn the_advisor_weight_decays_linearly_then_stays() {
 /// is open, CRUISE where it is not (the rest 0). Sampled from the masked policy, as the planner
 /// does behind the shield.
 fn shielded_rollout(trainer: &Trainer, n: usize, seed: u64) -> Vec<Episode> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let xs: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let inputs: Vec<PolicyInput> = xs.iter().map(|&x| shielded_input(x)).collect();
-    let (logits, values) = forward(trainer.net(), &inputs);
-    inputs
-        .into_iter()
-        .enumerate()
-        .map(|(k, input)| {
-            let a = sample(&probabilities(&logits[k]), &mut rng);
-            let best = if xs[k] > 0.0 { 1 } else { 2 };
-            let reward = f64::from(u8::from(a == best));
-            Episode {
-                index: k as u32,
-                transitions: vec![transition(input, a, &logits[k], values[k], trainer.version(), reward)],
-                end: EpisodeEnd::Terminal,
-                collided: false,
-                arrived: reward > 0.0,
-            }
-        })
-        .collect()
+    contextual_rollout(trainer, n, seed, shielded_input, |x| if x > 0.0 { 1 } else { 2 })
 }
 
 fn shielded_input(x: f32) -> PolicyInput {

@@ -272,6 +272,29 @@ fn the_learning_test_block_paragraph_quotes_its_evaluations() {
         );
         assert!(flat.contains(&phrase), "docs/results/learning/README.md should quote `{phrase}`");
     }
+    // Every training seed of the recipe on the same test seeds, and their mean.
+    let seeds: Vec<(u32, serde_json::Value)> =
+        [11, 12, 13, 14, 15].map(|k| (k, summary(&if k == 11 { "lKd".into() } else { format!("lKd{k}") }))).into();
+    for (k, s) in &seeds {
+        assert_eq!(s["first_seed"], 1u64 << 42, "seed {k}: the test block");
+        let row = format!(
+            "| {k} | {} | {} | {} | {:.2} s | {:.1} s |",
+            pct(&s["success"]["rate"]),
+            pct(&s["collision"]["rate"]),
+            pct(&s["timeout"]["rate"]),
+            s["travel_time"]["mean"].as_f64().unwrap(),
+            s["pet"]["p5"].as_f64().unwrap()
+        );
+        assert!(text.lines().any(|l| l == row), "the five-seed table should have `{row}`");
+    }
+    let mean = |k: &str| seeds.iter().map(|(_, s)| s[k]["rate"].as_f64().unwrap()).sum::<f64>() / 5.0;
+    let (success, collisions) = (mean("success"), mean("collision"));
+    let means = format!("mean success {:.1} %, mean collisions {:.1} %", 100.0 * success, 100.0 * collisions);
+    assert!(flat.contains(&means), "`{means}`");
+    let readme =
+        std::fs::read_to_string(repo().join("README.md")).unwrap().split_whitespace().collect::<Vec<_>>().join(" ");
+    let quoted = format!("arrives in {:.1} % with {:.1} % collisions on average", 100.0 * success, 100.0 * collisions);
+    assert!(readme.contains(&quoted), "README.md should quote `{quoted}`");
     let ratio = lkd["travel_time"]["mean"].as_f64().unwrap() / rule["travel_time"]["mean"].as_f64().unwrap();
     assert!(flat.contains(&format!("{ratio:.2} × the rule-based AV's")), "the travel ratio {ratio:.2}");
     let e: serde_json::Value =

@@ -1,6 +1,7 @@
 //! The `socialdrive` command line: one binary with a subcommand per job.
 pub mod animate;
 pub mod bench;
+pub mod bench_bags;
 pub mod bench_planner;
 pub mod bench_train;
 pub mod eval;

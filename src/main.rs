@@ -656,6 +656,22 @@ enum SecurityCommand {
 
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
+    /// What rollout bags cost to write, keep and read back, per zstd level and chunk size:
+    /// the same training rollout's messages written with each, read back by the trainer.
+    Bags {
+        /// Episodes of the rollout (the shipped policy's).
+        #[arg(long, default_value_t = 12)]
+        episodes: u32,
+        /// Writes and reads per setting (the median is reported).
+        #[arg(long, default_value_t = 7)]
+        repeats: usize,
+        /// Learned policy weights the rollout drives with and the bags are read back for.
+        #[arg(long, default_value = socialdrive::policy_spec::SHIPPED_POLICY)]
+        policy: String,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Simulator throughput in policy steps per second, one thread, random AV actions.
     Sim {
         /// Policy steps per run.
@@ -1183,6 +1199,15 @@ fn real_main() -> Result<std::process::ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{}", socialdrive::bench_train::format_report(&report));
+            }
+        }
+        Command::Bench { what: BenchCommand::Bags { episodes, repeats, policy, json } } => {
+            let scratch = tempfile::tempdir()?;
+            let report = socialdrive::bench_bags::bench_bags(&policy, None, episodes, repeats, scratch.path())?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", socialdrive::bench_bags::format_table(&report));
             }
         }
         Command::Bench { what: BenchCommand::Planner { iterations, dpl_weights, json } } => {

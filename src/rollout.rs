@@ -35,6 +35,18 @@ pub struct RecordingTopics {
 
 /// Adds the topics of a recording without the scene (`/dpl/latents` too when a DPL encoder
 /// runs): what training rollouts write.
+/// The writer settings of the training rollouts' bags: zstd at its default level, 1 MiB
+/// chunks closed by size alone. The writer's default also closes a chunk after 1 s of log
+/// time, which bounds what a killed recorder loses; a killed training run redoes its rollout
+/// instead, and in a rollout bag (simulated log times) the second makes every chunk small.
+/// Measured by `socialdrive bench bags --episodes 40` (`docs/results/bench_bags.json`, two
+/// sittings): without it writing takes about a fifth less time, reading back about the same,
+/// and the file is 13 % smaller; zstd's higher levels save 2–4 % of the size for 3–50 times
+/// the write time.
+pub fn rollout_writer_options() -> socialdrive_bags::WriterOptions {
+    socialdrive_bags::WriterOptions { max_chunk_duration_ns: None, ..Default::default() }
+}
+
 pub fn add_topics(w: &mut BagWriter, with_latents: bool) -> anyhow::Result<()> {
     add_recording_topics(w, RecordingTopics { latents: with_latents, ..Default::default() })
 }

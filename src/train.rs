@@ -10,7 +10,7 @@
 
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
-use socialdrive_bags::{BagWriter, WriterOptions};
+use socialdrive_bags::BagWriter;
 use socialdrive_dpl::DplEncoder;
 use socialdrive_planner::eval::training_seed;
 use socialdrive_planner::learned::{ActionSelection, LearnedConfig, LearnedPlanner};
@@ -309,8 +309,8 @@ fn collect(
         ..Default::default()
     };
     let mut planner = AvPlanner::Learned(Box::new(LearnedPlanner::new(sim, policy.clone(), learned)));
-    let mut w =
-        BagWriter::create(dir, WriterOptions::default()).with_context(|| format!("creating {}", dir.display()))?;
+    let mut w = BagWriter::create(dir, crate::rollout::rollout_writer_options())
+        .with_context(|| format!("creating {}", dir.display()))?;
     crate::rollout::add_topics(&mut w, dpl.is_some())?;
     // Episode seeds: this run's, this worker's, numbered from the update (below the
     // evaluation range by construction).

@@ -512,3 +512,43 @@ fn the_minibatch_table_is_that_of_its_files() {
     }
     assert!(episodes.windows(2).all(|w| w[0] == w[1]), "the same decisions on every seed");
 }
+
+/// The README's bag-cost row quotes `docs/results/bench_bags.json`, whose marked setting is
+/// the one the rollouts write with.
+#[test]
+fn the_readme_quotes_the_bag_costs_as_measured() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let b = json("bench_bags.json");
+    let row = readme
+        .lines()
+        .find(|l| l.starts_with('|') && l.contains("docs/results/bench_bags.json"))
+        .expect("README.md has a row naming docs/results/bench_bags.json");
+    let costs = b["costs"].as_array().unwrap();
+    let find = |compression: &str, level: u64, span: bool| {
+        costs
+            .iter()
+            .find(|c| {
+                c["compression"] == compression
+                    && c["level"] == level
+                    && c["max_chunk_duration_ns"].is_null() != span
+                    && c["chunk_size"] == 1048576
+            })
+            .unwrap()
+    };
+    let rollouts = find("zstd", 0, false);
+    assert_eq!(rollouts["default"], true, "the rollouts' setting is the marked one");
+    let ms = |c: &serde_json::Value, k: &str| format!("{:.1} ms", 1e3 * c[k].as_f64().unwrap());
+    let mb = |c: &serde_json::Value| format!("{:.2} MB", c["bytes"].as_f64().unwrap() / 1e6);
+    for w in [
+        format!("{} episodes ({} decisions, {} messages)", b["episodes"], b["decisions"], b["messages"]),
+        format!("writes in {}, {}, read back in {}", ms(rollouts, "write_s"), mb(rollouts), ms(rollouts, "read_s")),
+        {
+            let c = find("zstd", 0, true);
+            format!("{}, {}, {}", ms(c, "write_s"), mb(c), ms(c, "read_s"))
+        },
+        format!("uncompressed {}, {}", ms(find("none", 0, true), "write_s"), mb(find("none", 0, true))),
+        format!("level 19 {}, {}", ms(find("zstd", 19, true), "write_s"), mb(find("zstd", 19, true))),
+    ] {
+        assert!(row.contains(&w), "README.md's bag-cost row should quote `{w}`: {row}");
+    }
+}

@@ -43,6 +43,9 @@ pub enum Compression {
 pub struct WriterOptions {
     /// Chunk compression (default zstd).
     pub compression: Compression,
+    /// The zstd level, 1 (fastest) to 19; 0 (the default) leaves it to the library, level 3
+    /// (`socialdrive bench bags` measures the levels against write time and size) [-].
+    pub compression_level: u32,
     /// Target uncompressed chunk size [bytes] (default 1 MiB); a chunk is closed once it is
     /// this large, or on [`BagWriter::flush`].
     pub chunk_size: u64,
@@ -65,6 +68,7 @@ impl Default for WriterOptions {
     fn default() -> Self {
         Self {
             compression: Compression::Zstd,
+            compression_level: 0,
             chunk_size: 1024 * 1024,
             max_chunk_duration_ns: Some(1_000_000_000),
             custom_data: BTreeMap::new(),
@@ -149,6 +153,15 @@ impl BagWriter {
         if options.chunk_size == 0 {
             return Err(BagError::Invalid { path: dir, reason: "chunk_size must be > 0 bytes".into() });
         }
+        if options.compression_level > 19 {
+            return Err(BagError::Invalid {
+                path: dir,
+                reason: format!(
+                    "compression_level {}: zstd's levels are 1 to 19 (0: its default)",
+                    options.compression_level
+                ),
+            });
+        }
         if options.max_chunk_duration_ns == Some(0) {
             return Err(BagError::Invalid {
                 path: dir,
@@ -166,6 +179,7 @@ impl BagWriter {
             .profile(PROFILE)
             .library(LIBRARY)
             .compression(compression)
+            .compression_level(options.compression_level)
             .chunk_size(Some(options.chunk_size))
             .compression_threads(0)
             .create(BufWriter::new(file))

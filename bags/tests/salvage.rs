@@ -350,6 +350,9 @@ fn a_chunk_is_closed_once_it_spans_max_chunk_duration() {
         WriterOptions { max_chunk_duration_ns: Some(0), ..Default::default() },
     );
     assert!(err.err().unwrap().to_string().contains("max_chunk_duration_ns"));
+    let err =
+        BagWriter::create(tmp.path().join("level"), WriterOptions { compression_level: 20, ..Default::default() });
+    assert!(err.err().unwrap().to_string().contains("compression_level 20: zstd's levels are 1 to 19"));
 }
 
 #[test]

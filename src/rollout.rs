@@ -33,8 +33,6 @@ pub struct RecordingTopics {
     pub attention: bool,
 }
 
-/// Adds the topics of a recording without the scene (`/dpl/latents` too when a DPL encoder
-/// runs): what training rollouts write.
 /// The writer settings of the training rollouts' bags: zstd at its default level, 1 MiB
 /// chunks closed by size alone. The writer's default also closes a chunk after 1 s of log
 /// time, which bounds what a killed recorder loses; a killed training run redoes its rollout
@@ -47,6 +45,8 @@ pub fn rollout_writer_options() -> socialdrive_bags::WriterOptions {
     socialdrive_bags::WriterOptions { max_chunk_duration_ns: None, ..Default::default() }
 }
 
+/// Adds the topics of a recording without the scene (`/dpl/latents` too when a DPL encoder
+/// runs): what training rollouts write.
 pub fn add_topics(w: &mut BagWriter, with_latents: bool) -> anyhow::Result<()> {
     add_recording_topics(w, RecordingTopics { latents: with_latents, ..Default::default() })
 }

@@ -79,7 +79,7 @@ fn a_shield_head_closes_what_it_predicts_closed_without_the_shield_and_counts_it
         (vec!["--learned-shield-open", "1.5"], "--learned-shield-open 1.5: must be in (0, 1)"),
         (vec!["--learned-shield-open", "0"], "must be in (0, 1)"),
     ] {
-        let out = bin().args(&base).args(&args).output().unwrap();
+        let out = bin().args(base).args(&args).output().unwrap();
         assert!(!out.status.success());
         assert!(String::from_utf8_lossy(&out.stderr).contains(want), "{}", String::from_utf8_lossy(&out.stderr));
     }

@@ -342,10 +342,10 @@ fn spawn_initialised_spinner(spinner: ros2_client::Spinner, thread_name: String)
         bail!("the node spinner could not start: {e:?}");
     }
     let handle = std::thread::Builder::new().name(thread_name).spawn(move || {
-        if first.is_pending() {
-            if let Err(e) = smol::block_on(spin) {
-                warn!("node spinner stopped: {e:?}");
-            }
+        if first.is_pending()
+            && let Err(e) = smol::block_on(spin)
+        {
+            warn!("node spinner stopped: {e:?}");
         }
     })?;
     Ok(handle)

@@ -7,7 +7,7 @@ use crate::episode::{Episode, Transition};
 use crate::error::TrainerError;
 use crate::metrics::{UpdateMetrics, explained_variance};
 use crate::optim::Adam;
-use crate::rollout::{batch_of, gather_f32, normalised, prepare, shield_lesson};
+use crate::rollout::{batch_of, gather_f32, normalised, prepare, shield_lesson, with_shield_lesson};
 use candle_core::{Device, Tensor};
 use socialdrive_planner::policy::PolicyNet;
 
@@ -34,13 +34,9 @@ pub fn a2c_update(
     let policy_loss = (logp * adv)?.mean_all()?.neg()?;
     let value_loss = (value - gather_f32(&r.returns, &idx)?)?.sqr()?.mean_all()?;
     let entropy = entropy.mean_all()?;
-    let mut loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
+    let loss = ((&policy_loss + (&value_loss * config.value_coef)?)? - (&entropy * config.entropy_coef)?)?;
     let shield = shield_lesson(e.shield_logits.as_ref(), &r.shield_labels, &idx)?;
-    if let Some(lesson) = &shield
-        && config.shield_coef > 0.0
-    {
-        loss = (loss + (&lesson.loss * config.shield_coef)?)?;
-    }
+    let loss = with_shield_lesson(loss, shield.as_ref(), config.shield_coef)?;
     let norms = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
     Ok(UpdateMetrics {
         decisions: r.len(),

@@ -433,22 +433,25 @@ fn transition(
         return Ok(None);
     }
     let mut priors = Priors::from_messages(latents, windows);
+    // Where the HVs' routes meet the AV's, once for the conflict features and the shield's
+    // labels both (as the planner computes them once for its features and its shield).
+    let crossings = if config.policy.conflict_features || config.shield_labels.is_some() {
+        config.advisor.crossings(states)
+    } else {
+        Default::default()
+    };
     if config.policy.conflict_features {
-        priors.conflicts = config.advisor.conflicts(states);
+        priors.conflicts = RuleBasedPlanner::soonest(&crossings);
     }
-    let ladder = episode.ladder.get_or_insert_with(|| {
-        let speed = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map_or(0.0, |v| v.speed);
-        SpeedLadder::new(config.target_speeds.clone(), speed)
-    });
+    let av_speed = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map_or(0.0, |v| v.speed);
+    let ladder = episode.ladder.get_or_insert_with(|| SpeedLadder::new(config.target_speeds.clone(), av_speed));
     let advice = episode.advisor.as_mut().and_then(|a| advise(a, states, config.decision_period));
     let mut input = build_input(&config.policy, &obs, &priors, &AvSelf { set_speed: ladder.target_speed(), advice });
     // A shielded decision learns the distribution it was sampled from: the closed actions'
     // logits are masked in every update as they were in the rollout.
     input.allowed = socialdrive_planner::policy::PolicyInput::allowed_from_probabilities(&action.probabilities);
     let shield_open = config.shield_labels.map(|cfg| {
-        let av_speed = states.vehicles.iter().find(|v| v.role == VehicleState::ROLE_AV).map_or(0.0, |v| v.speed);
-        let (crossings, leader) = (config.advisor.crossings(states), config.advisor.leader(states));
-        socialdrive_planner::shield::open_actions(&crossings, leader, av_speed, ladder, &cfg)
+        socialdrive_planner::shield::open_actions(&crossings, config.advisor.leader(states), av_speed, ladder, &cfg)
     });
     if let Some(a) = socialdrive_sim::HighLevelAction::from_index(usize::from(action.action)) {
         ladder.apply(a);

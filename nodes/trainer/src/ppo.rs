@@ -9,7 +9,7 @@ use crate::episode::{Episode, Transition};
 use crate::error::TrainerError;
 use crate::metrics::{Means, UpdateMetrics, explained_variance};
 use crate::optim::Adam;
-use crate::rollout::{batch_of, gather_f32, minibatches, normalised, prepare, shield_lesson};
+use crate::rollout::{batch_of, gather_f32, minibatches, normalised, prepare, shield_lesson, with_shield_lesson};
 use candle_core::{Device, Tensor};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -84,11 +84,7 @@ pub fn ppo_update(
                 loss = (loss + (ce? * advisor_coef)?)?;
             }
             let shield = shield_lesson(e.shield_logits.as_ref(), &r.shield_labels, idx)?;
-            if let Some(lesson) = &shield
-                && config.shield_coef > 0.0
-            {
-                loss = (loss + (&lesson.loss * config.shield_coef)?)?;
-            }
+            loss = with_shield_lesson(loss, shield.as_ref(), config.shield_coef)?;
             let norms = adam.step(net, &loss.backward()?, config.max_grad_norm)?;
             let ratios: Vec<f32> = ratio.detach().to_vec1()?;
             let n = ratios.len() as f64;

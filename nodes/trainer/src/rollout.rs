@@ -112,6 +112,14 @@ pub struct ShieldLesson {
     pub missed: usize,
 }
 
+/// `loss` plus `coef` times the lesson's loss, where there is a lesson and a weight.
+pub fn with_shield_lesson(loss: Tensor, lesson: Option<&ShieldLesson>, coef: f64) -> candle_core::Result<Tensor> {
+    match lesson {
+        Some(l) if coef > 0.0 => loss + (&l.loss * coef)?,
+        _ => Ok(loss),
+    }
+}
+
 /// V(s) of every input under `net`, without gradients.
 pub fn values_of(net: &PolicyNet, inputs: &[&PolicyInput]) -> candle_core::Result<Vec<f64>> {
     let mut out = Vec::with_capacity(inputs.len());
